@@ -14,12 +14,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .emit import drift_view, render_traffic_module, write_atomically
+from .emit import drift_view, render_granular_module, render_traffic_module, write_atomically
 from .errors import ModelError, VerificationError
+from .granular import derive_granular
 from .model import load_model
-from .report import render_traffic_report
+from .report import render_granular_report, render_traffic_report
 from .traffic import derive_traffic
-from .verify import verify_traffic
+from .verify import verify_granular, verify_traffic
 
 
 @dataclass(frozen=True)
@@ -33,8 +34,13 @@ class Rendered:
 def render(model_path: str | Path) -> Rendered:
     """Load, derive and verify a model; return the generated texts (nothing is written)."""
     model = load_model(model_path)
-    if model.family != "traffic":
-        raise ModelError(model.source, "phi", "the granular family is not implemented yet (issue 4): only traffic models (U, V) derive")
+    if model.family == "granular":
+        gder = derive_granular(model)
+        verify_granular(gder)
+        c = gder.constants
+        summary = (f"h_c = {float(c['H_C']):.6f}, T_c = {float(c['T_C']):.6f}, c0 = {float(c['C0']):.6f}, "
+                   f"eps = {float(c['EPS_COEFF']):.6f} sqrt(-mu); {len(gder.verification)} independent checks passed")
+        return Rendered(model.name, render_granular_module(gder), render_granular_report(gder), summary)
     der = derive_traffic(model)
     verify_traffic(der)
     c = der.constants
@@ -84,6 +90,10 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{path}: no drift ({args.out / rendered.name}.py matches a fresh derivation, {elapsed:.1f} s)")
             continue
         module_path, report_path = args.out / f"{rendered.name}.py", args.out / f"{rendered.name}.md"
+        if Path(path).resolve() in (module_path.resolve(), report_path.resolve()):
+            print(f"derive: error: {path}: writing {module_path} would overwrite the model file; choose another --out",
+                  file=sys.stderr)
+            return 2
         write_atomically({module_path: rendered.module, report_path: rendered.report})
         print(f"{path} -> {module_path}, {report_path} ({elapsed:.1f} s)\n  {rendered.summary}")
     return status

@@ -78,3 +78,51 @@ def paper_dispersion_residuals(coefficients: list[sp.Expr]) -> list[sp.Expr]:
 def substitute_generic(expr: sp.Expr) -> sp.Expr:
     """Replace the symbols c0, D by their generic forms (UV)' and U'V - UV'."""
     return expr.subs({c0: product_derivative(1), D: hirota_derivative(0)})
+
+
+#: mu of T = T_c (1 - mu) (granular) and nu = -mu > 0 on the weakly stable side, where eq. (4) holds.
+mu = sp.Symbol("mu", real=True)
+nu = sp.Symbol("nu", positive=True)
+
+
+def near_neutral(coefficients: list[sp.Expr]) -> list[sp.Expr]:
+    """The k_j at D = D_n (1 - mu), D_n = 2 c0^2 / a the neutral value: the control parameter
+    of the granular family (T) enters only through D, linearly."""
+    return [sp.simplify(k.subs(D, 2 * c0**2 * (1 - mu) / a)) for k in coefficients]
+
+
+def reduced_equation_scaling(k2: sp.Expr, k3: sp.Expr, k4: sp.Expr) -> dict[str, sp.Expr]:
+    """Scales that turn the long-wave sigma_+ into eq. (4), for mu = -nu < 0.
+
+    With sigma_+ = i c0 theta + k2 theta^2 + k3 theta^3 + k4 theta^4 (k2 = kappa2 mu exactly,
+    k3 = i kappa3 and k4 = kappa4 at mu = 0), the slow mode obeys, in the frame X = n + c0 t,
+    d_t r + kappa3 d_X^3 r = -k2 d_X^2 r + kappa4 d_X^4 r. Setting z = b X, tau = s t and
+    matching d_tau r - d_z^3 r = eps (d_z^2 - d_z^4) r gives b^2 = kappa2 nu / (-kappa4),
+    s = -kappa3 b^3 and eps = kappa2 nu / (-kappa3 b). The noise f of the second-order lattice
+    equation enters the slow mode divided by the residue sigma_+ - sigma_- -> a, and the time
+    change divides it by s: xi = f / (a s). A white noise <f_n f_m> = Gamma delta_nm delta(t-t')
+    then has <xi xi> = D_xi delta(z - z') delta(tau - tau') with D_xi = Gamma b / (a^2 s)
+    (delta_nm -> b delta(z - z'), delta(t - t') = s delta(tau - tau')).
+    """
+    gamma_noise = sp.Symbol("Gamma", positive=True)
+    kappa2 = sp.diff(k2, mu)
+    kappa3 = sp.simplify((k3 / sp.I).subs(mu, 0))
+    kappa4 = sp.simplify(k4.subs(mu, 0))
+    b = sp.sqrt(sp.simplify(kappa2 / -kappa4)) * sp.sqrt(nu)
+    s = sp.simplify(-kappa3 * b**3)
+    eps = sp.simplify(kappa2 * nu / (-kappa3 * b))
+    return {"kappa2": kappa2, "kappa3": kappa3, "kappa4": kappa4, "b": b, "s": s, "eps": eps,
+            "noise_factor": sp.simplify(1 / (a * s)), "noise_intensity": sp.simplify(gamma_noise * b / (a**2 * s))}
+
+
+def reduced_equation_residuals(k: list[sp.Expr], scaling: dict[str, sp.Expr]) -> dict[str, sp.Expr]:
+    """Identities that must vanish: k2 is exactly linear in mu, and the scaled operator
+    coefficients of d_z^3, d_z^2, d_z^4 are -1, eps, -eps at leading order."""
+    b, s, eps = scaling["b"], scaling["s"], scaling["eps"]
+    lead = {mu: -nu}
+    return {
+        "k2 exactly linear in mu": sp.simplify(sp.diff(k[2], mu, 2)),
+        "d_z^3 coefficient = -1": sp.simplify((k[3] / sp.I).subs(mu, 0) * b**3 / s + 1),
+        "d_z^2 coefficient = eps": sp.simplify(-k[2].subs(lead) * b**2 / s - eps),
+        "d_z^4 coefficient = -eps": sp.simplify(k[4].subs(mu, 0) * b**4 / s + eps),
+    }

@@ -41,3 +41,19 @@ def is_paper_traffic_model(model: Model) -> bool:
         return False
     with mpmath.workdps(40):
         return vanishes_identically(fu - u) and vanishes_identically(fv - v)
+
+
+#: Section 4 values as printed (the text before Fig. 3).
+GRANULAR_PRINTED: dict[str, tuple[str, str]] = {
+    "H_C": ("2", "U~''(h_c) = 0"),
+    "T_C": ("3.95798", "T_c = T_n(h_c)"),
+}
+
+
+def is_paper_granular_model(model: Model) -> bool:
+    """True when U~, phi and zeta are those of eq. (4.1): tanh(h - 2) + tanh 2, sech^2 h, zeta = 2."""
+    fu, fphi = model.functions.get("U"), model.functions.get("phi")
+    if fu is None or fphi is None or model.parameters.get("zeta") != 2:
+        return False
+    with mpmath.workdps(40):
+        return vanishes_identically(fu - sp.tanh(H - 2) - sp.tanh(2)) and vanishes_identically(fphi - sp.sech(H) ** 2)

@@ -20,7 +20,7 @@ import sympy as sp
 
 from . import kink, linear, nonlinear
 from .critical import CriticalPoint, find_critical_point
-from .generic import derivative_table, evaluate, hirota_derivative, numeric_derivatives, product_derivative
+from .generic import derivative_table, evaluate, hirota_derivative, numeric_derivatives, product_derivative, snap_zero, tidy
 from .model import H, Model
 
 WORKING_DPS = 40
@@ -159,19 +159,6 @@ def _sech_moment(p, n: int):
     return mpmath.sqrt(mpmath.pi) * mpmath.gamma(p / 2 + n) / mpmath.gamma(p / 2 + n + mpmath.mpf(1) / 2)
 
 
-def _snap_zero(x, scale):
-    """x, or exactly 0 when it is zero to working precision (below 1e-30 of the scale of its terms).
-
-    Quantities such as C21 = (UV)''/2 vanish at h_c; their 40-digit evaluation leaves noise
-    near 1e-41 whose value depends on evaluation order. Snapping makes the output exact
-    and reproducible.
-    """
-    threshold = mpmath.mpf(10) ** (-30) * max(1, scale)
-    if isinstance(x, mpmath.mpc):
-        return mpmath.mpc(_snap_zero(x.real, scale), _snap_zero(x.imag, scale))
-    return mpmath.mpf(0) if abs(x) < threshold else x
-
-
 def derive_traffic(model: Model) -> TrafficDerivation:
     """Derive all section-3 quantities for a traffic model (raises ModelError on bad models)."""
     with mpmath.workdps(WORKING_DPS):
@@ -226,9 +213,9 @@ def derive_traffic(model: Model) -> TrafficDerivation:
                       for kj in generic.dispersion]
 
         scale = max(abs(v) for v in values.values())
-        constants = {k: _snap_zero(v, scale) for k, v in constants.items()}
-        c_mn = {k: _snap_zero(v, scale) for k, v in c_mn.items()}
-        dispersion = [_snap_zero(v, scale) for v in dispersion]
+        constants = {k: snap_zero(v, scale) for k, v in constants.items()}
+        c_mn = {k: snap_zero(v, scale) for k, v in c_mn.items()}
+        dispersion = [snap_zero(v, scale) for v in dispersion]
         derivation = TrafficDerivation(model, critical, values, constants, c_mn, remainders, dispersion,
                                        generic=generic)
         derivation.closed_forms = _closed_forms(model, critical, table, generic)
@@ -251,19 +238,12 @@ def _closed_forms(model: Model, critical: CriticalPoint, table, generic: Generic
         return {"H_C": hc} if hc is not None else {}
     exact = {sym: expr.subs(H, hc) for sym, expr in table.items() if int(str(sym)[1:]) <= 4}
     out = {"H_C": hc}
-    c0_exact = _tidy(product_derivative(1).subs(exact))
-    d_exact = _tidy(hirota_derivative(0).subs(exact))
-    out["A_C"] = _tidy(2 * c0_exact**2 / d_exact)
+    c0_exact = tidy(product_derivative(1).subs(exact))
+    d_exact = tidy(hirota_derivative(0).subs(exact))
+    out["A_C"] = tidy(2 * c0_exact**2 / d_exact)
     out["C0"] = c0_exact
-    out["BETA"] = _tidy(generic.kink["beta"].subs(exact))
-    out["AMPLITUDE_FACTOR"] = _tidy(generic.kink["amplitude_squared_over_gamma"].subs(exact))
+    out["BETA"] = tidy(generic.kink["beta"].subs(exact))
+    out["AMPLITUDE_FACTOR"] = tidy(generic.kink["amplitude_squared_over_gamma"].subs(exact))
     for name in ("RHO23", "RHO32", "RHO41", "ETA"):
-        out[name] = _tidy(generic.kink[name.lower()].subs(exact))
+        out[name] = tidy(generic.kink[name.lower()].subs(exact))
     return out
-
-
-def _tidy(expr: sp.Expr) -> sp.Expr:
-    """A closed form in lowest terms: rational simplification and square roots denested.
-
-    Much faster than sp.simplify on hyperbolic constants, and deterministic."""
-    return sp.factor(sp.cancel(sp.sqrtdenest(sp.cancel(expr))))

@@ -19,6 +19,9 @@ tolerance raises :class:`VerificationError`, and nothing is written.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import mpmath
 import numpy as np
 import scipy.sparse as sps
@@ -27,6 +30,7 @@ from scipy.optimize import brentq
 from scipy.sparse.linalg import eigs
 
 from .errors import VerificationError
+from .granular import GranularDerivation
 from .model import H
 from .traffic import WORKING_DPS, TrafficDerivation
 
@@ -49,7 +53,7 @@ def verify_traffic(der: TrafficDerivation) -> dict[str, dict]:
     with mpmath.workdps(WORKING_DPS):
         _check_critical(der, out)
         _check_kink_constants(der, out)
-        _check_lattice_spectrum(der, out)
+        _check_lattice_spectrum(_traffic_lattice(der), der.generic.dispersion, der.constants["A_C"], der.constants["H_C"], out)
         _check_nonlinear(der, out)
         _check_kink_solution(der, out)
         _check_solvability(der, out)
@@ -112,33 +116,93 @@ def _check_kink_constants(der: TrafficDerivation, out: dict) -> None:
                 "formula after eq. (M) / eq. (neutral) with numerically differentiated U, V")
 
 
-def _ring_matrix(der: TrafficDerivation, a: float, h: float, n: int) -> sps.csc_matrix:
-    """The linearised ring lattice (eq. linear) in (r, v) form, 2n x 2n, sparse."""
+@dataclass(frozen=True)
+class _Lattice:
+    """A family's linearised ring lattice, dv_n = A (r_{n+1} - r_n) + B (r_n - r_{n-1}) - rate v_n.
+
+    Both families have this form (traffic: A = a U'V, B = a U V', rate = a; granular:
+    A = zeta U'/2 + T phi'', B = zeta U'/2 - T phi'', rate = zeta), so one set of lattice
+    checks serves both. Everything is built from mpmath.diff of the model's own functions.
+    """
+
+    control: str  # the parameter that crosses the neutral curve: "a" or "T"
+    coefficients: Callable  # (p, h) -> (A, B, rate) as floats
+    c0: Callable  # h -> c0 (mpf)
+    neutral: Callable  # h -> p_n(h) (mpf) or None where there is no neutral curve
+    dispersion_values: Callable  # (p, h) -> {linear.a, linear.c0, linear.D: value}
+
+
+def _traffic_lattice(der: TrafficDerivation) -> _Lattice:
+    from . import linear
+
     u, v = _model_functions(der)
-    ahead = a * float(mpmath.diff(u, h) * v(h))  # a U'V on r_{n+1} - r_n
-    behind = a * float(u(h) * mpmath.diff(v, h))  # a U V' on r_n - r_{n-1}
+
+    def c0(h):
+        return mpmath.diff(lambda x: u(x) * v(x), h)
+
+    def hirota(h):
+        return mpmath.diff(u, h) * v(h) - u(h) * mpmath.diff(v, h)
+
+    def neutral(h):
+        c, d = c0(h), hirota(h)
+        return 2 * c**2 / d if c > 0 and d > 0 else None
+
+    return _Lattice(
+        "a",
+        lambda a, h: (a * float(mpmath.diff(u, h) * v(h)), a * float(u(h) * mpmath.diff(v, h)), a),
+        c0, neutral,
+        lambda a, h: {linear.a: a, linear.c0: c0(h), linear.D: hirota(h)},
+    )
+
+
+def _granular_lattice(der: GranularDerivation) -> _Lattice:
+    from . import linear
+
+    u, phi = sp.lambdify(H, der.U, "mpmath"), sp.lambdify(H, der.phi, "mpmath")
+    zeta = float(der.constants["ZETA"])
+
+    def c0(h):
+        return mpmath.diff(u, h)
+
+    def phi2(h):
+        return mpmath.diff(phi, h, 2)
+
+    def coefficients(t, h):
+        half, stiff = zeta * float(c0(h)) / 2, t * float(phi2(h))
+        return half + stiff, half - stiff, zeta
+
+    def neutral(h):
+        c, p = c0(h), phi2(h)
+        return c**2 / p if c > 0 and p > 0 else None
+
+    return _Lattice("T", coefficients, c0, neutral,
+                    lambda t, h: {linear.a: zeta, linear.c0: c0(h), linear.D: 2 * t * phi2(h) / zeta})
+
+
+def _ring_matrix(lat: _Lattice, p: float, h, n: int) -> sps.csc_matrix:
+    """The linearised ring lattice in (r, v) form, 2n x 2n, sparse."""
+    ahead, behind, rate = lat.coefficients(p, h)
     idx = np.arange(n)
     rows = np.concatenate([idx, n + idx, n + idx, n + idx, n + idx])
     cols = np.concatenate([n + idx, (idx + 1) % n, idx, (idx - 1) % n, n + idx])
-    vals = np.concatenate([np.ones(n), np.full(n, ahead), np.full(n, behind - ahead), np.full(n, -behind), np.full(n, -a)])
+    vals = np.concatenate([np.ones(n), np.full(n, ahead), np.full(n, behind - ahead), np.full(n, -behind), np.full(n, -rate)])
     return sps.csc_matrix((vals, (rows, cols)), shape=(2 * n, 2 * n))
 
 
-def _ring_eigenvalues(der: TrafficDerivation, a: float, h: float) -> np.ndarray:
-    """All eigenvalues of the RING_SIZE-car ring (dense numpy.linalg.eigvals)."""
-    return np.linalg.eigvals(_ring_matrix(der, a, h, RING_SIZE).toarray())
+def _ring_eigenvalues(lat: _Lattice, p: float, h) -> np.ndarray:
+    """All eigenvalues of the RING_SIZE-particle ring (dense numpy.linalg.eigvals)."""
+    return np.linalg.eigvals(_ring_matrix(lat, p, h, RING_SIZE).toarray())
 
 
-def _fit_long_waves(der: TrafficDerivation, a: float, h: float) -> list[float]:
-    """k1/i, k2, k3/i, k4 fitted to the slowest eigenvalues of a LONG_RING-car ring.
+def _fit_long_waves(lat: _Lattice, p: float, h) -> list[float]:
+    """k1/i, k2, k3/i, k4 fitted to the slowest eigenvalues of a LONG_RING-particle ring.
 
     The modes theta_m = 2 pi m / LONG_RING (m = 1..6) lie far inside the radius of
-    convergence of the long-wave series (|theta| ~ a/(4 c0)); each eigenvalue is found by
+    convergence of the long-wave series (|theta| ~ rate/(4 c0)); each eigenvalue is found by
     shift-invert (scipy.sparse.linalg.eigs) near i c0 theta_m, c0 by numerical differentiation.
     """
-    jac = _ring_matrix(der, a, h, LONG_RING).astype(complex)  # a complex shift needs a complex operator
-    u, v = _model_functions(der)
-    c0 = float(mpmath.diff(lambda x: u(x) * v(x), h))
+    jac = _ring_matrix(lat, p, h, LONG_RING).astype(complex)  # a complex shift needs a complex operator
+    c0 = float(lat.c0(h))
     th = 2 * np.pi * np.arange(1, 7) / LONG_RING
     start = np.linspace(1.0, 2.0, 2 * LONG_RING).astype(complex)  # a fixed ARPACK start: reproducible residuals
     sig = np.array([eigs(jac, k=1, sigma=1j * c0 * t, v0=start, return_eigenvectors=False, tol=0)[0] for t in th])
@@ -147,11 +211,10 @@ def _fit_long_waves(der: TrafficDerivation, a: float, h: float) -> list[float]:
     return [im[0], re[0], im[1], re[1]]
 
 
-def _slow_branch(der: TrafficDerivation, a: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+def _slow_branch(lat: _Lattice, p: float, h) -> tuple[np.ndarray, np.ndarray]:
     """Phases theta_m and the matrix eigenvalues of the slow branch for modes m = 1..RING_MODES."""
-    eig = _ring_eigenvalues(der, a, h)
-    u, v = _model_functions(der)
-    c0 = float(mpmath.diff(lambda x: u(x) * v(x), h))
+    eig = _ring_eigenvalues(lat, p, h)
+    c0 = float(lat.c0(h))
     thetas = 2 * np.pi * np.arange(1, RING_MODES + 1) / RING_SIZE
     return thetas, np.array([eig[np.argmin(np.abs(eig - 1j * c0 * t))] for t in thetas])
 
@@ -161,53 +224,49 @@ def _exact_sigma_plus(a, c0, dh, th):
     return -a / 2 + mpmath.sqrt(a**2 / 4 - a * dh * (1 - mpmath.cos(th)) + 1j * a * c0 * mpmath.sin(th))
 
 
-def _check_lattice_spectrum(der: TrafficDerivation, out: dict) -> None:
+def _check_lattice_spectrum(lat: _Lattice, dispersion: list[sp.Expr], p_c, h_c, out: dict) -> None:
     """Ring eigenvalues against eq. (sigmapm); the finite-ring neutral point against eq. (neutral-con)."""
     from . import linear
 
-    c = der.constants
-    u, v = _model_functions(der)
-    uv = lambda x: u(x) * v(x)  # noqa: E731
-    for label, h in (("h_c", c["H_C"]), ("h_c - 0.2", c["H_C"] - mpmath.mpf("0.2")),
-                     ("h_c + 0.2", c["H_C"] + mpmath.mpf("0.2"))):
-        c0 = mpmath.diff(uv, h)
-        dh = mpmath.diff(u, h) * v(h) - u(h) * mpmath.diff(v, h)
-        if not (c0 > 0 and dh > 0):
+    p_name = lat.control
+    for label, h in (("h_c", h_c), ("h_c - 0.2", h_c - mpmath.mpf("0.2")), ("h_c + 0.2", h_c + mpmath.mpf("0.2"))):
+        p_n = lat.neutral(h)
+        if p_n is None:
             continue
-        a_n = 2 * c0**2 / dh
-        # eq. (neutral-con) for the longest wave theta_1 = 2 pi / N: a* = a_n cos^2(theta_1 / 2)
-        def growth(a, h=h):
-            _, slow = _slow_branch(der, a, float(h))
+
+        # eq. (neutral-con) for the longest wave theta_1 = 2 pi / N: p* = p_n cos^2(theta_1 / 2), in both families
+        def growth(p, h=h):
+            _, slow = _slow_branch(lat, p, h)
             return slow[0].real
 
-        a_star = brentq(growth, 0.8 * float(a_n), 1.2 * float(a_n), xtol=1e-14, rtol=1e-14)
-        expected = float(a_n) * np.cos(np.pi / RING_SIZE) ** 2
-        _record(out, f"neutral curve at {label}: ring neutral point vs a_n cos^2(pi/N)", abs(a_star - expected) / expected,
-                1e-9, f"brentq on the slowest eigenvalue of the {RING_SIZE}-car ring matrix (numpy.linalg.eigvals)")
-    a_test = float(c["A_C"]) * 0.75
-    eig = _ring_eigenvalues(der, a_test, float(c["H_C"]))
+        p_star = brentq(growth, 0.8 * float(p_n), 1.2 * float(p_n), xtol=1e-14, rtol=1e-14)
+        expected = float(p_n) * np.cos(np.pi / RING_SIZE) ** 2
+        _record(out, f"neutral curve at {label}: ring neutral point vs {p_name}_n cos^2(pi/N)", abs(p_star - expected) / expected,
+                1e-9, f"brentq on the slowest eigenvalue of the {RING_SIZE}-particle ring matrix (numpy.linalg.eigvals)")
+    p_test = float(p_c) * 0.75
+    eig = _ring_eigenvalues(lat, p_test, h_c)
+    at_test = lat.dispersion_values(p_test, h_c)
     worst = 0.0
     for m in range(1, RING_MODES + 1):
-        predicted = complex(_exact_sigma_plus(a_test, c["C0"], c["HIROTA"], 2 * mpmath.pi * m / RING_SIZE))
+        predicted = complex(_exact_sigma_plus(at_test[linear.a], at_test[linear.c0], at_test[linear.D], 2 * mpmath.pi * m / RING_SIZE))
         nearest = eig[np.argmin(np.abs(eig - predicted))]
         worst = max(worst, abs(nearest - predicted) / abs(predicted))
-    _record(out, "sigma_+ (eq. sigmapm) vs ring eigenvalues at a = 3/4 a_c", worst, 1e-10,
-            f"modes m = 1..{RING_MODES}: distance to the nearest eigenvalue of the {RING_SIZE}-car ring matrix")
-    taylor = mpmath.taylor(lambda th: _exact_sigma_plus(mpmath.mpf(a_test), c["C0"], c["HIROTA"], th), 0, 4)
-    values = {linear.a: a_test, linear.c0: c["C0"], linear.D: c["HIROTA"]}
+    _record(out, f"sigma_+ (eq. sigmapm) vs ring eigenvalues at {p_name} = 3/4 {p_name}_c", worst, 1e-10,
+            f"modes m = 1..{RING_MODES}: distance to the nearest eigenvalue of the {RING_SIZE}-particle ring matrix")
+    taylor = mpmath.taylor(lambda th: _exact_sigma_plus(mpmath.mpf(at_test[linear.a]), at_test[linear.c0], at_test[linear.D], th), 0, 4)
     for j in range(1, 5):
-        series = complex(sp.N(der.generic.dispersion[j].subs(values), 30))
+        series = complex(sp.N(dispersion[j].subs(at_test), 30))
         ref = complex(taylor[j])
-        _record(out, f"dispersion k{j} at a = 3/4 a_c vs mpmath.taylor of eq. (sigmapm)",
+        _record(out, f"dispersion k{j} at {p_name} = 3/4 {p_name}_c vs mpmath.taylor of eq. (sigmapm)",
                 abs(series - ref) / abs(ref), 1e-13, "numerical Taylor coefficients at 40 digits, compared in double")
-    for label, a_fit in (("a = 3/4 a_c", a_test), ("a = a_c", float(c["A_C"]))):
-        fitted = _fit_long_waves(der, a_fit, float(c["H_C"]))
-        values = {linear.a: a_fit, linear.c0: c["C0"], linear.D: c["HIROTA"]}
+    for label, p_fit in ((f"{p_name} = 3/4 {p_name}_c", p_test), (f"{p_name} = {p_name}_c", float(p_c))):
+        fitted = _fit_long_waves(lat, p_fit, h_c)
+        values = lat.dispersion_values(p_fit, h_c)
         for j, fit in enumerate(fitted, start=1):
-            exact = complex(sp.N(der.generic.dispersion[j].subs(values), 30))
+            exact = complex(sp.N(dispersion[j].subs(values), 30))
             exact = exact.imag if j % 2 else exact.real
-            scale = max(abs(exact), float(c["C0"] ** 2 / a_fit))  # k2 = c0^2/a - D/2 vanishes at a = a_c
-            _record(out, f"dispersion k{j} at {label} vs {LONG_RING}-car ring eigenvalues", abs(fit - exact) / scale,
+            scale = max(abs(exact), float(values[linear.c0] ** 2 / values[linear.a]))  # k2 = c0^2/a - D/2 vanishes at p_c
+            _record(out, f"dispersion k{j} at {label} vs {LONG_RING}-particle ring eigenvalues", abs(fit - exact) / scale,
                     1e-5, "lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix")
 
 
@@ -315,3 +374,61 @@ def _check_solvability(der: TrafficDerivation, out: dict) -> None:
     _record(out, "GAMMA_STAR: two-kink solvability system by quadrature", _rel(c["GAMMA_STAR"], 1 / inv_g), 1e-15,
             "shared integration constant eliminated numerically (mpmath.lu_solve)")
     del k
+
+
+def verify_granular(der: GranularDerivation) -> dict[str, dict]:
+    """The granular family's checks; return the VERIFICATION record or raise VerificationError."""
+    out: dict[str, dict] = {}
+    c = der.constants
+    with mpmath.workdps(WORKING_DPS):
+        label = der.critical.label
+        _record(out, f"H_C: |{label}(h_c)| by mpmath.diff", der.critical.residual, 1e-25,
+                "numerical second derivative of U at h_c")
+        hc = der.critical.closed_form
+        if hc is not None:
+            _record(out, "H_C: closed form vs numeric root", _rel(mpmath.mpf(str(sp.N(hc, WORKING_DPS))), c["H_C"]),
+                    1e-30, "closed form evaluated to 40 digits against the bracketed root")
+        u, phi = sp.lambdify(H, der.U, "mpmath"), sp.lambdify(H, der.phi, "mpmath")
+        h0 = c["H_C"]
+        c0, phi2 = mpmath.diff(u, h0), mpmath.diff(phi, h0, 2)
+        for name, value in (("C0", c0), ("PHI2", phi2), ("T_C", c0**2 / phi2), ("U3", mpmath.diff(u, h0, 3))):
+            _record(out, f"{name}: from mpmath.diff derivatives", _rel(c[name], value), 1e-20,
+                    "numerically differentiated U and phi at h_c")
+        lattice = _granular_lattice(der)
+        _check_lattice_spectrum(lattice, der.generic.dispersion, c["T_C"], h0, out)
+        _check_reduced_equation(der, out)
+    failed = {k: v for k, v in out.items() if not v["residual"] <= v["tolerance"]}
+    if failed:
+        lines = "; ".join(f"{k}: residual {v['residual']:.3g} > {v['tolerance']:.3g}" for k, v in failed.items())
+        raise VerificationError(f"{der.model.source}: independent checks failed: {lines}")
+    der.verification = out
+    return out
+
+
+def _check_reduced_equation(der: GranularDerivation, out: dict) -> None:
+    """Eq. (4) against the exact eq. (sigmapm) at T = T_c (1 + nu): the scaled growth rate
+    lambda_k = (sigma_+(theta = b k) - i c0 theta)/s must approach -i k^3 - eps k^2 (1 + k^2)
+    (e^{+ikz} convention; the paper's e^{-ikz} flips the sign of i k^3) with an error O(nu)."""
+    c = der.constants
+    zeta, c0, d_c = c["ZETA"], c["C0"], c["D_C"]
+
+    def worst(nu):
+        b, s, eps = c["Z_COEFF"] * mpmath.sqrt(nu), c["TAU_COEFF"] * nu**1.5, c["EPS_COEFF"] * mpmath.sqrt(nu)
+        err = mpmath.mpf(0)
+        residue = mpmath.mpf(0)
+        for k in (mpmath.mpf("0.5"), mpmath.mpf(1), mpmath.mpf(2)):
+            th = b * k
+            sig = _exact_sigma_plus(zeta, c0, d_c * (1 + nu), th)
+            lam = (sig - 1j * c0 * th) / s
+            err = max(err, abs(lam.imag + k**3) / k**3, abs(lam.real + eps * k**2 * (1 + k**2)) / (eps * k**2 * (1 + k**2)))
+            residue = max(residue, abs(zeta / (2 * sig + zeta) - 1))
+        return err, residue
+
+    e1, r1 = worst(mpmath.mpf(10) ** -8)
+    e2, _ = worst(mpmath.mpf(10) ** -8 / 4)
+    _record(out, "eq. (4): scaled exact sigma_+ vs -i k^3 - eps k^2 (1 + k^2) at mu = -1e-8", e1, 1e-4,
+            "exact eq. (sigmapm) in mpmath at theta = b k, k = 1/2, 1, 2; relative error of real and imaginary parts")
+    _record(out, "eq. (4): the error is O(mu) (order from mu = -1e-8 and -2.5e-9; expect 1)", abs(mpmath.log(e1 / e2, 4) - 1), 0.1,
+            "ratio of the relative errors at two mu")
+    _record(out, "eq. (4): slow-branch residue 1/(sigma_+ - sigma_-) vs 1/zeta (noise factor) at mu = -1e-8", r1, 1e-2,
+            "zeta/(2 sigma_+ + zeta) - 1 at theta = b k: the noise enters the slow mode as f/zeta to O(sqrt(-mu))")

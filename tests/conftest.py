@@ -12,6 +12,7 @@ mpmath.mp.dps = 40  # the precision the derivation carries (derive.traffic.WORKI
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("gov_paper", "ov_bando", "gov_f0_half", "gov_exp_back")
+GRANULAR_MODELS = ("granular_paper", "granular_atan_exp")
 
 
 def pytest_addoption(parser):
@@ -42,6 +43,21 @@ def derivations():
     for name in MODELS:
         der = derive_traffic(load_model(ROOT / "models" / f"{name}.py"))
         verify_traffic(der)
+        out[name] = der
+    return out
+
+
+@pytest.fixture(scope="session")
+def granular_derivations():
+    """{model name: verified GranularDerivation} for every shipped granular model."""
+    from derive.granular import derive_granular
+    from derive.model import load_model
+    from derive.verify import verify_granular
+
+    out = {}
+    for name in GRANULAR_MODELS:
+        der = derive_granular(load_model(ROOT / "models" / f"{name}.py"))
+        verify_granular(der)
         out[name] = der
     return out
 

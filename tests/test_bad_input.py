@@ -24,6 +24,11 @@ CASES = {
     "degenerate": ("U = h + (h - 2)**5 / 100\nV = Integer(1)\n", ["(UV)''' = 0"]),
     "complex": ("U = tanh(h - 2) + I\nV = Integer(1)\n", ["U", "complex constants"]),
     "other_symbol": ("k = symbols('k')\nU = tanh(h - k)\nV = Integer(1)\n", ["depends on k", "headway h only"]),
+    "granular_no_zeta": ("U = tanh(h - 2) + tanh(2)\nphi = exp(-h)\n", ["zeta", "not defined"]),
+    "granular_bad_zeta": ("U = tanh(h - 2) + tanh(2)\nphi = exp(-h)\nzeta = -1\n", ["zeta", "must be positive"]),
+    "granular_concave": ("U = tanh(h - 2) + tanh(2)\nphi = -exp(-h)\nzeta = 2\n", ["phi''", "is not > 0"]),
+    "granular_u_decreasing": ("U = 3 - tanh(h - 2)\nphi = exp(-h)\nzeta = 2\n", ["c0 = U'", "is not > 0"]),
+    "granular_no_root": ("U = 1 - exp(-h)\nphi = exp(-h)\nzeta = 2\n", ["no critical point", "U''"]),
     "bad_name": ("U = tanh(h - 2) + tanh(2)\nV = Integer(1)\nname = 'not valid'\n", ["name", "identifier"]),
 }
 

@@ -1,4 +1,4 @@
-"""The command line: writing, --check (drift) and the granular family's clear refusal."""
+"""The command line: writing and --check (drift), for both families."""
 
 from __future__ import annotations
 
@@ -30,9 +30,22 @@ def test_writes_module_and_report(tmp_path, capsys):
     assert "gamma* = 0.833333" in capsys.readouterr().out
 
 
-def test_granular_family_is_refused_clearly(tmp_path, capsys):
+def test_minimal_granular_model_derives(tmp_path, capsys):
+    """The minimal granular file of DESIGN.md (its own symbol r) derives, and --check then finds no drift."""
     model = tmp_path / "gran.py"
     model.write_text("from sympy import symbols, tanh, sech\nr = symbols('r')\n"
                      "U = tanh(r - 2) + tanh(2)\nphi = sech(r)**2\nzeta = 2\n")
+    out = tmp_path / "generated"
+    assert main([str(model), "--out", str(out)]) == 0
+    assert "T_c = 3.957981" in capsys.readouterr().out
+    assert (out / "gran.py").exists() and (out / "gran.md").exists()
+    assert main([str(model), "--out", str(out), "--check"]) == 0
+
+
+def test_refuses_to_overwrite_its_own_model_file(tmp_path, capsys):
+    model = tmp_path / "gran.py"
+    text = "from sympy import symbols, tanh, sech\nr = symbols('r')\nU = tanh(r - 2) + tanh(2)\nphi = sech(r)**2\nzeta = 2\n"
+    model.write_text(text)
     assert main([str(model), "--out", str(tmp_path)]) == 2
-    assert "granular family is not implemented yet" in capsys.readouterr().err
+    assert "would overwrite the model file" in capsys.readouterr().err
+    assert model.read_text() == text
