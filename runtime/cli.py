@@ -1,4 +1,4 @@
-"""``python -m runtime simulate|resume|validate ...``: run, continue or validate a generated traffic model.
+"""``python -m runtime simulate|resume|validate|spectrum ...``: run, continue or validate a generated model.
 
 MODEL is a generated module's path (generated/gov_paper.py) or its name (gov_paper).
 Exit status: 0 success, 2 bad input or a run that stopped (collision, non-finite value);
@@ -47,21 +47,40 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
     val.add_argument("--quick", action="store_true", help="eps = 1/2 and 1/4 only, shorter runs (about a minute)")
     val.add_argument("--out", type=Path, default=None, help="output folder (default validation/MODEL)")
+    val.add_argument("--runs", type=int, default=None,
+                     help="granular models: runs per mu (default 400, --quick 24)")
+    val.add_argument("--workers", type=int, default=None, help="granular models: worker processes (default: all cores)")
+    spec = sub.add_parser("spectrum", help="granular family: a noisy ensemble (eq. 1d_powder) and its spectral exponents",
+                          description="Run an ensemble of independent noisy runs of a generated granular model, fit the "
+                                      "exponents of the power spectra of its observables and save the ensemble (.npz).")
+    spec.add_argument("model", help="generated module path or model name (e.g. granular_paper)")
+    spec.add_argument("--N", type=int, default=256, help="number of particles (default 256)")
+    spec.add_argument("--mu", type=float, default=1 / 64, help="T = T_c (1 - mu) (default 1/64, the paper's)")
+    spec.add_argument("--X", type=float, default=9 / 1024, help="noise amplitude: uniform in [-X, X] (default 9/1024)")
+    spec.add_argument("--noise", choices=("uniform", "gaussian"), default="uniform",
+                      help="uniform in [-X, X] (the paper's simulation) or Gaussian of the same variance X^2/3")
+    spec.add_argument("--conserve", action="store_true", help="remove the particle mean of the noise (conserves sum h_n)")
+    spec.add_argument("--dt", type=float, default=1 / 16, help="RK4 step (default 1/16); the noise intensity is X^2 dt/3")
+    spec.add_argument("--t-max", type=float, default=2.0**11, help="length of each run (default 2^11)")
+    spec.add_argument("--runs", type=int, default=100, help="number of independent runs (default 100)")
+    spec.add_argument("--seed", type=int, default=0, help="root seed: run i uses SeedSequence(seed).spawn(runs)[i]")
+    spec.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    spec.add_argument("--out", type=Path, required=True, help="output .npz of the ensemble (written atomically)")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    if args.command == "validate":
-        from .validate import validate
-
-        try:
-            report = validate(args.model, quick=args.quick, out=args.out, progress=True)
-        except (SimulationError, FileNotFoundError, RuntimeError) as exc:
-            print(f"runtime: error: {exc}", file=sys.stderr)
-            return 2
-        print(f"{report}")
-        return 0
+    try:
+        if args.command == "validate":
+            print(_validate(args))
+            return 0
+        if args.command == "spectrum":
+            print(_spectrum(args))
+            return 0
+    except (SimulationError, FileNotFoundError, RuntimeError, ValueError) as exc:
+        print(f"runtime: error: {exc}", file=sys.stderr)
+        return 2
     try:
         if args.command == "resume":
             result = resume(args.checkpoint, progress=True)
@@ -78,3 +97,35 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{path}: {result.metadata['model']} N = {p['N']}, a = {p['a']:.6g}, h = {p['h']:.6g}, t = {p['t_max']:g}; "
           f"final h_max = {result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({result.metadata['wall_seconds']:.2f} s)")
     return 0
+
+
+def _validate(args) -> Path:
+    from .loader import load_generated
+
+    if load_generated(args.model).MODEL["family"] == "granular":
+        from .granular import study
+
+        runs = args.runs or (24 if args.quick else 400)
+        return study(args.model, runs=runs, workers=args.workers, out=args.out, progress=True,
+                     n_boot=200 if args.quick else 1000)
+    from .validate import validate
+
+    return validate(args.model, quick=args.quick, out=args.out, progress=True)
+
+
+def _spectrum(args) -> str:
+    from .ensemble import run_ensemble
+    from .granular import exponents
+    from .noisy import NoisySetup
+
+    setup = NoisySetup(N=args.N, mu=args.mu, X=args.X, noise=args.noise, conserve=args.conserve, dt=args.dt,
+                       t_max=args.t_max)
+    ens = run_ensemble(args.model, setup, args.runs, seed=args.seed, workers=args.workers, progress=True)
+    path = ens.save(args.out)
+    rows, _ = exponents(ens, n_boot=200)
+    lines = [f"{path}: {ens.metadata['model']}, {args.runs} runs, mu = {args.mu:g}, seed {args.seed} "
+             f"({ens.metadata['wall_seconds']:.1f} s); alpha of P(f) ~ f^-alpha, f in cycles per record, 95 % bootstrap:"]
+    for r in rows:
+        lines.append(f"  {r.observable + ' [' + r.estimator + ']':>24} f = {r.f_range[0]}..{r.f_range[1]}: "
+                     f"{r.fit.alpha:.3f}  [{r.fit.ci_low:.3f}, {r.fit.ci_high:.3f}]")
+    return "\n".join(lines)

@@ -111,22 +111,27 @@ class Stepper:
 def stepper_for(model: str | Path | ModuleType) -> Stepper:
     """The RK4 stepper of a generated module (written and imported once per process)."""
     mod = model if isinstance(model, ModuleType) else load_generated(model)
+    return Stepper(mod, compiled_template(STEPPER_TEMPLATE, mod, "hn_rk4").advance)
+
+
+def compiled_template(template: str, mod: ModuleType, prefix: str) -> ModuleType:
+    """Write ``template`` (formatted with the generated module's file and import names) once
+    to the cache folder and import it; the name hashes the generated file and the template."""
     source_path = Path(mod.__file__)
-    digest = hashlib.sha256(source_path.read_bytes() + STEPPER_TEMPLATE.encode()).hexdigest()[:16]
-    name = f"hn_rk4_{source_path.stem}_{digest}"
+    digest = hashlib.sha256(source_path.read_bytes() + template.encode()).hexdigest()[:16]
+    name = f"{prefix}_{source_path.stem}_{digest}"
     if name in sys.modules:
-        return Stepper(mod, sys.modules[name].advance)
+        return sys.modules[name]
     folder = _cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}.py"
     if not path.exists():
-        text = STEPPER_TEMPLATE.format(generated=source_path.name, module=module_name(source_path))
+        text = template.format(generated=source_path.name, module=module_name(source_path))
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.")
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)
-    stepper_module = load_generated(path, name=name)
-    return Stepper(mod, stepper_module.advance)
+    return load_generated(path, name=name)
 
 
 def new_workspace(n: int) -> np.ndarray:

@@ -52,7 +52,7 @@ class Result:
 
     def save(self, path: str | Path) -> Path:
         """Write atomically to ``path`` (.npz): an interrupted save leaves any old file intact."""
-        _save_npz(Path(path), {k: getattr(self, k) for k in self._ARRAYS}, self.metadata)
+        save_npz(Path(path), {k: getattr(self, k) for k in self._ARRAYS}, self.metadata)
         return Path(path)
 
     @classmethod
@@ -198,7 +198,7 @@ class _State:
                   "distance": np.array(self.distance), "shift": np.array(self.shift)}
         info = {"problem": problem, "meta": meta, "done": self.done, "seed": self.seed, "wall": self.wall,
                 "format": "hn-runtime checkpoint 1"}
-        _save_npz(path, arrays, info)
+        save_npz(path, arrays, info)
 
     @classmethod
     def load(cls, path: str | Path) -> tuple[dict, _State, dict]:
@@ -218,7 +218,7 @@ class _State:
         return info["problem"], state, info["meta"]
 
 
-def _save_npz(path: Path, arrays: dict, info: dict) -> None:
+def save_npz(path: Path, arrays: dict, info: dict) -> None:
     """np.savez to a temporary file in the same folder, then rename: never a half-written file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
