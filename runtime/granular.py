@@ -69,13 +69,27 @@ def exponents(ens: Ensemble, n_boot: int = 1000, seed: int = 0) -> tuple[list[Ex
     mu = ens.setup.mu
     for name, series in observables(ens).items():
         estimators = ESTIMATORS if name == "rho" else {"hann": ESTIMATORS["hann"]}
+        ranges = list(FIT_RANGES)
+        if name.startswith("rho_m"):  # above the carrier peak of the mode (see carrier_index)
+            lo = int(np.ceil(4 * carrier_index(ens, int(name[5:]))))
+            if lo * 3 <= min(1000, ens.setup.n_samples // 2):
+                ranges.append((lo, 1000))
         for est, (window, detrend) in estimators.items():
             spec = ensemble_periodogram(series, dt=ens.setup.sample_interval, window=window, detrend=detrend)
             spectra[f"{name} [{est}]"] = spec
-            for fr in FIT_RANGES:
+            for fr in ranges:
                 if fr[1] <= spec.f_index[-1]:
                     rows.append(ExponentRow(mu, name, est, fr, fit_exponent(spec, f_range=fr, n_boot=n_boot, seed=seed)))
     return rows, spectra
+
+
+def carrier_index(ens: Ensemble, m: int) -> float:
+    """The frequency (cycles per record) at which mode m of the lab-frame density rotates: the particles drift
+    at V_cm, so rho_m ~ exp(2 pi i m V_cm t / L) and its spectrum peaks at m V_cm t_max / L."""
+    s = ens.series
+    v_cm = float(np.mean(s["x_cm"][:, -1] / ens.t[-1]))
+    length = float(np.mean(s["mean_h"])) * ens.setup.N
+    return m * v_cm * ens.t[-1] / length
 
 
 @dataclass(frozen=True)
@@ -128,6 +142,9 @@ def study(model: str | Path, runs: int = 400, seed: int = 0, workers: int | None
     report = _report(mod, all_rows, figures, metas, shares, theory, runs, seed, wall)
     (out / "report.md").write_text(report, encoding="utf-8")
     (out / "exponents.json").write_text(json.dumps([_row_json(r) for r in all_rows], indent=1), encoding="utf-8")
+    meta = {"model": name, "model_sha256": mod.MODEL["sha256"], "runtime_version": __version__, "runs": runs,
+            "seed": seed, "wall_seconds": wall, "ensembles": {f"{mu:+.6g}": m for mu, m in metas.items()}}
+    (out / "validation.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
     return out / "report.md"
 
 
@@ -239,6 +256,9 @@ def _report(mod, rows: list[ExponentRow], figures: dict[str, str], metas: dict, 
     for r in paper_rows:
         w.append(f"- The paper's observable and estimator at mu = {r.mu:+.4g}: alpha = {r.fit.alpha:.3f} "
                  f"[{r.fit.ci_low:.3f}, {r.fit.ci_high:.3f}] over f = 10..1000 (the paper: 4/3).")
+    w.append("- The density modes rho_m peak at their carrier f = m V_cm t_max / L (the lab-frame rotation of the mode, "
+             "about 3.9 m here), so a single power law across f = 10..1000 does not describe them; their fits above "
+             "4 times the carrier are in the table (ranges starting above 10).")
     if hits:
         w.append("- Intervals over f = 10..1000 that contain 4/3: "
                  + "; ".join(f"{r.observable} [{r.estimator}] at mu = {r.mu:+.4g}" for r in hits) + ".")

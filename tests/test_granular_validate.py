@@ -27,6 +27,8 @@ def test_spectrum_study(tmp_path, runslow):
         assert not (r["ci_low"] <= 4 / 3 <= r["ci_high"])
     assert "The paper's observable and estimator" in report
     assert len(list((tmp_path / "val").glob("ensemble_mu*.npz"))) == len(mus)
+    meta = json.loads((tmp_path / "val" / "validation.json").read_text())
+    assert meta["model"] == "granular_paper" and meta["runs"] == runs and len(meta["ensembles"]) == len(mus)
 
 
 def test_spectrum_command(tmp_path, capsys):
