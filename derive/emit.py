@@ -49,52 +49,64 @@ class _Printer(PythonCodePrinter):
         return f"_tanh({self._print(expr.args[0])})"
 
 
-#: tanh(x) = u / (u + 2), u = expm1(2|x|): Taylor series of expm1 at y = |x|/32 (evaluated
-#: by Estrin's scheme: short dependency chains), then six exact doublings
-#: expm1(2y) = expm1(y) (expm1(y) + 2). Straight-line arithmetic, so LLVM vectorises loops
-#: that call it (numba's math.tanh is a scalar libm call and PyPI's llvmlite has no SVML).
-#: Measured: at most 5 ulp (3.3e-16 absolute) on [-25, 25]; 6 ns against 18 ns per value.
-_TANH_TERMS = 17
-_TANH_DOUBLINGS = 6
-
-
-def _estrin(coeffs: list[str], var: str) -> tuple[list[str], str]:
-    """Lines evaluating sum_k coeffs[k] var^k by Estrin's scheme, and the name of the result."""
-    names, lines = [], []
-    for i in range(0, len(coeffs), 2):
-        pair = f"{coeffs[i]} + {coeffs[i + 1]} * {var}" if i + 1 < len(coeffs) else coeffs[i]
-        names.append(f"q0_{i // 2}")
-        lines.append(f"    {names[-1]} = {pair}")
-    power, level = f"{var}2", 0
-    lines.append(f"    {power} = {var} * {var}")
-    while len(names) > 1:
-        level += 1
-        merged = []
-        for i in range(0, len(names), 2):
-            merged.append(f"q{level}_{i // 2}")
-            rest = f" + {power} * {names[i + 1]}" if i + 1 < len(names) else ""
-            lines.append(f"    {merged[-1]} = {names[i]}{rest}")
-        names = merged
-        if len(names) > 1:
-            lines.append(f"    {var}{2 ** (level + 1)} = {power} * {power}")
-            power = f"{var}{2 ** (level + 1)}"
-    return lines, names[0]
+#: Coefficients of tanh(w) ~ w P(w^2)/Q(w^2) on |w| <= ln2/4, constant terms first: the (2,2)
+#: minimax rational in relative error (4.9e-18), computed by derive/tanh_fit.py (whose fit()
+#: the tests re-run against these literals); its P(0) = 1 - 4.9e-18 is 1 in double.
+_TANH_P = ("1", "0.1110990569848395724385146", "0.001057398053451855068111187")
+_TANH_Q = ("1", "0.4444323903181648107757657", "0.01586819482833336111475875")
+#: Beyond |x| = 22 tanh rounds to +-1 (1 - tanh 22 = 1.6e-19), and the clamp keeps 2^k finite.
+_TANH_CLAMP = 22.0
+_ROUNDER = 1.5 * 2.0**52  # t = a c + 1.5 2^52 rounds a c to an integer k held in t's low mantissa bits
 
 
 def _tanh_source() -> str:
-    coeffs = [repr(float(1 / sp.factorial(k))) for k in range(1, _TANH_TERMS + 1)]
-    poly, result = _estrin(coeffs, "y")
+    """The emitted ``_tanh``: straight-line arithmetic that LLVM vectorises, to 3.5 ulp.
+
+    numba's math.tanh is a scalar libm call, and PyPI's llvmlite has no SVML, so a loop
+    calling it stays scalar (70 ns per car per RK4 step). The kernel instead reduces the
+    argument by multiples of ln2/2, where tanh has an exact rational form:
+
+    * a = min(|x|, 22) = k ln2/2 + w with k = round(2a/ln2), |w| <= ln2/4. k comes from the
+      rounding constant 1.5 2^52 (no float-to-int conversion, which does not vectorise well,
+      and NaN stays harmless); w is one multiply-add. When it is not fused the product
+      k ln2/2 is rounded, but the slope of tanh falls like e^{-2a} while that error grows
+      like a: at most about half an ulp more (k = 1).
+    * tanh(w) = w P/Q, the minimax rational above (exact to 0.04 ulp; the rest is rounding).
+    * tanh(a) = (T + tanh w)/(1 + T tanh w) with T = tanh(k ln2/2) = (2^k - 1)/(2^k + 1).
+      Multiplied out, tanh(a) = (d E + wP)/(d E + Q) with d = (2^k - 1)/2, E = Q + wP; d is
+      exact, built from k's bits as 2^(k-1) - 1/2, and is exactly 0 for k = 0, so small |x|
+      is w P/Q with no cancellation (subnormals included). For large k the rounding of d E
+      cancels between numerator and denominator.
+    * The sign of x is put back with copysign (an odd function, so tanh(-x) = -tanh(x)
+      exactly, and the formula is only used where it is most accurate, a >= 0).
+
+    Measured against mpmath: at most 3.45 ulp, mean 0.44, over 10^6 points of the real line
+    (subnormals included) and 3 10^6 in the worst region, k = 1 with w near -ln2/4, where
+    the numerator d E + wP loses a factor 2 to cancellation. It needs no fast-math beyond
+    FAST (in particular no reassociation, which would fold t - 1.5 2^52 away). About 20
+    vector operations and one division: 2.7 ns per value in a vectorised loop against 6.6 ns
+    for the expm1 Taylor series it replaces (which was also 16 ulp off on subnormals).
+    """
+    p = [repr(float(mpmath.mpf(c))) for c in _TANH_P]
+    q = [repr(float(mpmath.mpf(c))) for c in _TANH_Q]
+    assert p[0] == q[0] == "1.0"
+    two_over_ln2, half_ln2 = float(2 / mpmath.log(2)), float(mpmath.log(2) / 2)
+    half_exponent = 1022 << 52  # bits of 2^-1: adding k << 52 gives the bits of 2^(k-1)
     lines = [
         "@njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')",
         "def _tanh(x):",
-        '    """tanh(x) to a few ulp, vectorisable (see derive/emit.py); NaN stays NaN."""',
+        '    """tanh(x) to 3.5 ulp, vectorisable (see derive/emit.py); NaN stays NaN, tanh(+-inf) = +-1."""',
         "    a = abs(x)",
-        "    a = 19.0625 if a > 19.0625 else a  # tanh = +-1 in double beyond; a NaN compares false",
-        f"    y = a * {2.0 / 2**_TANH_DOUBLINGS!r}",
-        *poly,
-        f"    u = {result} * y",
-        *["    u = u * u + (u + u)"] * _TANH_DOUBLINGS,
-        "    return math.copysign(u / (u + 2.0), x)",
+        f"    a = {_TANH_CLAMP!r} if a > {_TANH_CLAMP!r} else a  # a NaN compares false and stays",
+        f"    t = a * {two_over_ln2!r} + {_ROUNDER!r}  # 1.5 2^52 + k, k = round(2a/ln2)",
+        f"    kf = t - {_ROUNDER!r}",
+        f"    w = a - kf * {half_ln2!r}  # a = k ln2/2 + w, |w| <= ln2/4",
+        "    u = w * w",
+        f"    wp = w * u * ({p[2]} * u + {p[1]}) + w  # w P(w^2)",
+        f"    q = ({q[2]} * u + {q[1]}) * u + 1.0  # Q(w^2); tanh(w) = wP/Q",
+        f"    d = np.int64((np.float64(t).view(np.int64) << 52) + {half_exponent}).view(np.float64) - 0.5  # (2^k - 1)/2",
+        "    e = d * (q + wp)",
+        "    return math.copysign((e + wp) / (e + q), x)",
     ]
     return "\n".join(lines) + "\n"
 
@@ -149,7 +161,7 @@ def _header(m, family: str, equation: list[str], functions: dict[str, sp.Expr]) 
     if m.description:
         lines += ["", m.description]
     lines += ["", f"The derivation and its checks are explained in {m.name}.md beside this file.", '"""', "",
-              "import cmath", "import math", "", "from numba import njit", "",
+              "import cmath", "import math", "", "import numpy as np", "from numba import njit", "",
               "# fast-math flags that allow vectorised (SVML) transcendental functions but keep NaN and",
               "# infinity semantics, so that the integrator's blow-up checks stay valid",
               'FAST = {"nsz", "arcp", "contract", "afn"}', ""]

@@ -18,6 +18,7 @@ The derivation and its checks are explained in granular_atan_exp.md beside this 
 import cmath
 import math
 
+import numpy as np
 from numba import njit
 
 # fast-math flags that allow vectorised (SVML) transcendental functions but keep NaN and
@@ -126,42 +127,18 @@ VERIFICATION = {
 
 @njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')
 def _tanh(x):
-    """tanh(x) to a few ulp, vectorisable (see derive/emit.py); NaN stays NaN."""
+    """tanh(x) to 3.5 ulp, vectorisable (see derive/emit.py); NaN stays NaN, tanh(+-inf) = +-1."""
     a = abs(x)
-    a = 19.0625 if a > 19.0625 else a  # tanh = +-1 in double beyond; a NaN compares false
-    y = a * 0.03125
-    q0_0 = 1.0 + 0.5 * y
-    q0_1 = 0.16666666666666666 + 0.041666666666666664 * y
-    q0_2 = 0.008333333333333333 + 0.001388888888888889 * y
-    q0_3 = 0.0001984126984126984 + 2.48015873015873e-05 * y
-    q0_4 = 2.7557319223985893e-06 + 2.755731922398589e-07 * y
-    q0_5 = 2.505210838544172e-08 + 2.08767569878681e-09 * y
-    q0_6 = 1.6059043836821613e-10 + 1.1470745597729725e-11 * y
-    q0_7 = 7.647163731819816e-13 + 4.779477332387385e-14 * y
-    q0_8 = 2.8114572543455206e-15
-    y2 = y * y
-    q1_0 = q0_0 + y2 * q0_1
-    q1_1 = q0_2 + y2 * q0_3
-    q1_2 = q0_4 + y2 * q0_5
-    q1_3 = q0_6 + y2 * q0_7
-    q1_4 = q0_8
-    y4 = y2 * y2
-    q2_0 = q1_0 + y4 * q1_1
-    q2_1 = q1_2 + y4 * q1_3
-    q2_2 = q1_4
-    y8 = y4 * y4
-    q3_0 = q2_0 + y8 * q2_1
-    q3_1 = q2_2
-    y16 = y8 * y8
-    q4_0 = q3_0 + y16 * q3_1
-    u = q4_0 * y
-    u = u * u + (u + u)
-    u = u * u + (u + u)
-    u = u * u + (u + u)
-    u = u * u + (u + u)
-    u = u * u + (u + u)
-    u = u * u + (u + u)
-    return math.copysign(u / (u + 2.0), x)
+    a = 22.0 if a > 22.0 else a  # a NaN compares false and stays
+    t = a * 2.8853900817779268 + 6755399441055744.0  # 1.5 2^52 + k, k = round(2a/ln2)
+    kf = t - 6755399441055744.0
+    w = a - kf * 0.34657359027997264  # a = k ln2/2 + w, |w| <= ln2/4
+    u = w * w
+    wp = w * u * (0.0010573980534518551 * u + 0.11109905698483957) + w  # w P(w^2)
+    q = (0.015868194828333362 * u + 0.44443239031816484) * u + 1.0  # Q(w^2); tanh(w) = wP/Q
+    d = np.int64((np.float64(t).view(np.int64) << 52) + 4602678819172646912).view(np.float64) - 0.5  # (2^k - 1)/2
+    e = d * (q + wp)
+    return math.copysign((e + wp) / (e + q), x)
 
 
 @njit(cache=True, error_model='numpy')

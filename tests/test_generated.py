@@ -118,14 +118,41 @@ def test_generated_module_imports_without_sympy():
 
 
 def test_vectorisable_tanh_is_accurate_and_keeps_nan():
-    """The emitted _tanh (derive/emit.py): measured at most 5 ulp; the bound asserted is 8 ulp."""
+    """The emitted _tanh (derive/emit.py): at most 3.45 ulp against mpmath, 3 ulp against np.tanh
+    on these points; the bound asserted is 4 ulp, over the whole line including subnormals."""
     mod = load_generated("gov_paper")
-    x = np.concatenate([np.linspace(-25, 25, 40001), np.logspace(-300, 1.4, 3000), -np.logspace(-300, 1.4, 3000)])
+    x = np.concatenate([np.linspace(-25, 25, 40001), np.logspace(-320, 1.4, 3000), -np.logspace(-320, 1.4, 3000)])
     got = np.array([mod._tanh(v) for v in x])
     ref = np.tanh(x)
-    assert np.max(np.abs(got - ref) / np.spacing(np.abs(ref))) <= 8
+    assert np.max(np.abs(got - ref) / np.spacing(np.abs(ref))) <= 4
+    assert np.array_equal(np.array([mod._tanh(-v) for v in x]), -got)  # exactly odd
+    assert np.max(np.abs(got)) <= 1.0
     assert mod._tanh(0.0) == 0.0 and mod._tanh(40.0) == 1.0 and mod._tanh(-40.0) == -1.0
+    assert mod._tanh(np.inf) == 1.0 and mod._tanh(-np.inf) == -1.0 and mod._tanh(5e-324) == 5e-324
     assert np.isnan(mod._tanh(float("nan")))
+
+
+def test_tanh_against_mpmath_near_its_worst_case():
+    """Where the kernel's rounding errors are largest (just above ln2/4, where 2^k = 2) and on a
+    random sample of [0, 22], measured in ulps of the exact value."""
+    mod = load_generated("gov_paper")
+    rng = np.random.default_rng(20261214)
+    x = np.concatenate([rng.uniform(0.17, 0.25, 1500), rng.uniform(0, 22, 1500)])
+    with mpmath.workdps(40):
+        err = [abs(mpmath.mpf(mod._tanh(v)) - mpmath.tanh(v)) / np.spacing(np.tanh(v)) for v in x]
+    assert max(err) < 3.5
+
+
+def test_tanh_rational_is_the_minimax_fit():
+    """The rational of _tanh's reduced range is the (2,2) minimax fit of derive/tanh_fit.py."""
+    from derive.emit import _TANH_P, _TANH_Q
+    from derive.tanh_fit import fit
+
+    p, q, err = fit()
+    assert err < 5e-18  # the approximation itself is exact to 0.04 ulp: all error is rounding
+    assert float(p[0]) == float(_TANH_P[0]) == 1.0  # P(0) = 1 - 4.9e-18 is 1 in double
+    for mine, fitted in zip(_TANH_P[1:] + _TANH_Q, p[1:] + q, strict=True):
+        assert abs(mpmath.mpf(mine) - fitted) <= 1e-20
 
 
 @pytest.mark.parametrize("name", MODELS)
