@@ -3,8 +3,12 @@ results on disk, seeding, blow-up reports, bad input, and a short validation aga
 
 from __future__ import annotations
 
+import re
+import sys
+
 import numpy as np
 import pytest
+from numba import njit
 
 from runtime.cli import main as runtime_main
 from runtime.initial import paper_profile
@@ -51,7 +55,7 @@ def _python_rk4(mod, r, v, a, h, dt, steps):
     return r, v
 
 
-@pytest.mark.parametrize("name", ["gov_paper", "ov_bando"])
+@pytest.mark.parametrize("name", ["gov_paper", "ov_bando", "gov_exp_back"])
 def test_compiled_loop_equals_plain_python(name):
     mod = load_generated(name)
     stepper = stepper_for(mod)
@@ -68,6 +72,38 @@ def test_compiled_loop_equals_plain_python(name):
     np.testing.assert_allclose(r, r_ref, rtol=0, atol=1e-13)
     np.testing.assert_allclose(v, v_ref, rtol=0, atol=1e-13)
     assert hmax[0] == pytest.approx(mod.H_C + r.max()) and hmin[0] == pytest.approx(mod.H_C + r.min())
+
+
+def test_blow_up_is_reported_by_step_and_car():
+    """A non-finite value stops the run after the step that produced it (status 1, first bad car);
+    a headway <= 0 does too (status 2), and the state is left as it was after that step."""
+    mod = load_generated("gov_paper")
+    stepper = stepper_for(mod)
+    n, h = 16, mod.H_C
+    hmax, hmin = np.empty(4), np.empty(4)
+    r, v = np.zeros(n), np.zeros(n)
+    r[5] = 0.5  # with a drag of 1e308 the slopes of the cars near car 5 overflow in the first step
+    status, step, car = stepper.advance(r, v, 1e308, h, 2.0**-4, 4, 8, new_workspace(n), hmax, hmin)
+    bad = ~(np.isfinite(r) & np.isfinite(v))
+    assert (status, step) == (1, 1) and bad[car] and not bad[:car].any()
+    r, v = np.zeros(n), np.zeros(n)
+    v[9], v[10] = -40.0, 40.0  # car 9 closes its headway within the first few steps
+    status, step, car = stepper.advance(r, v, 1.0, h, 2.0**-4, 4, 8, new_workspace(n), hmax, hmin)
+    assert (status, car) == (2, 9) and 1 <= step < 32 and h + r[9] <= 0.0 < h + np.delete(r, 9).min()
+
+
+def test_the_model_pass_of_the_stepper_is_vectorised():
+    """The pass that evaluates the model (a tanh per car) must compile to SIMD arithmetic: a scalar
+    libm call or a branch in the emitted _tanh would quietly make every run several times slower."""
+    stepper = stepper_for(load_generated("gov_paper"))
+    products = sys.modules[stepper.advance.py_func.__module__].products
+    options = {k: v for k, v in products.targetoptions.items() if k not in ("cache", "nopython")}  # cached code has no IR to show
+    fresh = njit(**options)(products.py_func)
+    y, g = np.full(64, 1.6), np.empty(64)
+    fresh(y, g)
+    body = fresh.inspect_llvm(fresh.signatures[0]).split("\ndefine")[1]  # products itself, not its wrappers
+    assert re.search(r"fdiv [^\n]*<\d+ x double>", body), "the tanh division is not vectorised"
+    assert not re.search(r"call [^\n]*double @(?!llvm\.)", body), "a scalar function call is left in the model pass"
 
 
 def test_mean_headway_is_conserved():
