@@ -44,10 +44,74 @@ NOISE_KINDS = ("uniform", "gaussian")
 NOISY_TEMPLATE = '''"""Noisy RK4 stepper for {generated} (written by runtime.noisy; do not edit)."""
 import math
 
-import numpy as np
 from numba import njit
 
-from {module} import rhs
+from {module} import bond, force
+
+# the generated modules' flags (no reassociation; NaN and infinity keep their meaning)
+FAST = {{"nsz", "arcp", "contract", "afn"}}
+# the sum of U~ over the bonds (the centre-of-mass drive) may be reassociated: it is
+# vectorised that way, still deterministic on a given machine
+SUM = {{"nsz", "arcp", "contract", "afn", "reassoc"}}
+
+
+@njit(cache=True, fastmath=FAST, error_model="numpy")
+def evaluate(y, ub, f):
+    """ub[i] = U~((y_i + y_(i+1))/2) at the bonds and f[i] = phi'(y_i) at the sites: the one pass
+    per stage that evaluates the model (two tanh per particle for the paper's functions)."""
+    n = y.shape[0]
+    for i in range(n - 1):
+        ub[i] = bond(0.5 * (y[i] + y[i + 1]))
+        f[i] = force(y[i])
+    ub[n - 1] = bond(0.5 * (y[n - 1] + y[0]))
+    f[n - 1] = force(y[n - 1])
+
+
+@njit(cache=True, fastmath=SUM, error_model="numpy")
+def mean(x):
+    total = 0.0
+    for i in range(x.shape[0]):
+        total += x[i]
+    return total / x.shape[0]
+
+
+@njit(fastmath=FAST, error_model="numpy", inline="always")
+def _slope(ub, f, noise, tv, zeta, T, i, ahead, behind):
+    """dv_i/dt of eq. (1d_powder) at velocity tv."""
+    return zeta * (ub[i] - ub[behind] - tv) + T * (f[ahead] + f[behind] - 2.0 * f[i]) + noise[i]
+
+
+@njit(fastmath=FAST, error_model="numpy", inline="always")
+def _stage(h, v, ub, f, noise, k_prev, c_prev, k, c_next, y, zeta, T, i, ahead, behind):
+    """Particle i at an RK4 stage: velocity v + c_prev k_prev, slope k, and its headway at the next stage."""
+    tv = v[i] + c_prev * k_prev[i]
+    k[i] = _slope(ub, f, noise, tv, zeta, T, i, ahead, behind)
+    y[i] = h[i] + c_next * tv
+
+
+@njit(fastmath=FAST, error_model="numpy", inline="always")
+def _stage_pass(h, v, ub, f, noise, k_prev, c_prev, k, c_next, y, zeta, T):
+    n = h.shape[0]
+    _stage(h, v, ub, f, noise, k_prev, c_prev, k, c_next, y, zeta, T, 0, 1, n - 1)
+    for i in range(1, n - 1):
+        _stage(h, v, ub, f, noise, k_prev, c_prev, k, c_next, y, zeta, T, i, i + 1, i - 1)
+    _stage(h, v, ub, f, noise, k_prev, c_prev, k, c_next, y, zeta, T, n - 1, 0, n - 2)
+
+
+@njit(fastmath=FAST, error_model="numpy", inline="always")
+def _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, i, ahead, behind):
+    """Particle i after the fourth stage: the RK4 update of h_i, v_i (position slopes are the
+    stage velocities) and its next headway into y; False if not finite or h_i <= 0."""
+    v2 = v[i] + half * k1[i]
+    v3 = v[i] + half * k2[i]
+    v4 = v[i] + dt * k3[i]
+    k4 = _slope(ub, f, noise, v4, zeta, T, i, ahead, behind)
+    h_new = h[i] + sixth * (v[i] + 2.0 * (v2 + v3) + v4)
+    v_new = v[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4)
+    h[i] = h_new
+    v[i] = v_new
+    y[i] = h_new
+    return (h_new > 0.0) & (h_new < math.inf) & (abs(v_new) < math.inf)
 
 
 @njit(cache=True)
@@ -61,12 +125,12 @@ def _draw(rng, noise, amplitude, gaussian, conserve):
         for i in range(n):
             noise[i] = rng.uniform(-amplitude, amplitude)
     if conserve:
-        mean = 0.0
+        total = 0.0
         for i in range(n):
-            mean += noise[i]
-        mean /= n
+            total += noise[i]
+        total /= n
         for i in range(n):
-            noise[i] -= mean
+            noise[i] -= total
 
 
 @njit(cache=True)
@@ -109,52 +173,46 @@ def _observe(h, x_cm, modes, width, sample, rho, mean_h, rho_modes, detector, x_
     detector[sample] = count / width
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST, error_model="numpy")
 def advance(h, v, state, zeta, T, dt, n_samples, steps_per_sample, rng, amplitude, gaussian, conserve,
             work, modes, width, rho, mean_h, rho_modes, detector, x_store):
     """RK4 with noise for n_samples * steps_per_sample steps in place; returns (status, step, particle).
 
-    state = [X_cm, V_cm] (updated in place); work is a (12, N) scratch array; modes must be
-    ascending positive integers. status: 0 ok, 1 a non-finite value, 2 a headway <= 0.
+    state = [X_cm, V_cm] (updated in place); work is a (8, N) scratch array; modes must be
+    ascending positive integers. status: 0 ok, 1 a non-finite value, 2 a headway <= 0. The
+    noise of a step is drawn once and used in all four stages. h, v finite on entry.
     """
     n = h.shape[0]
-    k1h, k1v, k2h, k2v = work[0], work[1], work[2], work[3]
-    k3h, k3v, k4h, k4v = work[4], work[5], work[6], work[7]
-    th, tv, noise, y = work[8], work[9], work[10], work[11]
+    y, ub, f, k1, k2, k3, noise, scratch = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
     half, sixth = 0.5 * dt, dt / 6.0
+    for i in range(n):
+        y[i] = h[i]
+        noise[i] = 0.0
     step = 0
     for sample in range(n_samples):
         for _ in range(steps_per_sample):
-            _draw(rng, noise, amplitude, gaussian, conserve)
+            if amplitude != 0.0:
+                _draw(rng, noise, amplitude, gaussian, conserve)
             xc, vc = state[0], state[1]
-            d1 = rhs(h, v, noise, k1h, k1v, zeta, T)
-            a1 = zeta * (d1 - vc)
-            for i in range(n):
-                th[i] = h[i] + half * k1h[i]
-                tv[i] = v[i] + half * k1v[i]
-            d2 = rhs(th, tv, noise, k2h, k2v, zeta, T)
-            a2 = zeta * (d2 - (vc + half * a1))
-            for i in range(n):
-                th[i] = h[i] + half * k2h[i]
-                tv[i] = v[i] + half * k2v[i]
-            d3 = rhs(th, tv, noise, k3h, k3v, zeta, T)
-            a3 = zeta * (d3 - (vc + half * a2))
-            for i in range(n):
-                th[i] = h[i] + dt * k3h[i]
-                tv[i] = v[i] + dt * k3v[i]
-            d4 = rhs(th, tv, noise, k4h, k4v, zeta, T)
-            a4 = zeta * (d4 - (vc + dt * a3))
+            evaluate(y, ub, f)
+            a1 = zeta * (mean(ub) - vc)
+            _stage_pass(h, v, ub, f, noise, v, 0.0, k1, half, y, zeta, T)
+            evaluate(y, ub, f)
+            a2 = zeta * (mean(ub) - (vc + half * a1))
+            _stage_pass(h, v, ub, f, noise, k1, half, k2, half, y, zeta, T)
+            evaluate(y, ub, f)
+            a3 = zeta * (mean(ub) - (vc + half * a2))
+            _stage_pass(h, v, ub, f, noise, k2, half, k3, dt, y, zeta, T)
+            evaluate(y, ub, f)
+            a4 = zeta * (mean(ub) - (vc + dt * a3))
             state[0] = xc + sixth * (vc + 2.0 * (vc + half * a1 + vc + half * a2) + vc + dt * a3)
             state[1] = vc + sixth * (a1 + 2.0 * (a2 + a3) + a4)
-            lo = math.inf
-            total = 0.0
-            for i in range(n):
-                h[i] += sixth * (k1h[i] + 2.0 * (k2h[i] + k3h[i]) + k4h[i])
-                v[i] += sixth * (k1v[i] + 2.0 * (k2v[i] + k3v[i]) + k4v[i])
-                lo = min(lo, h[i])
-                total += h[i] + v[i]
+            ok = _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, 0, 1, n - 1)
+            for i in range(1, n - 1):
+                ok = ok & _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, i, i + 1, i - 1)
+            ok = ok & _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, n - 1, 0, n - 2)
             step += 1
-            if not (math.isfinite(total) and lo > 0.0):
+            if not ok:
                 for i in range(n):
                     if not (math.isfinite(h[i]) and math.isfinite(v[i])):
                         return 1, step, i
@@ -162,7 +220,7 @@ def advance(h, v, state, zeta, T, dt, n_samples, steps_per_sample, rng, amplitud
                     if h[i] <= 0.0:
                         return 2, step, i
                 return 1, step, -1
-        _observe(h, state[0], modes, width, sample, rho, mean_h, rho_modes, detector, x_store, y)
+        _observe(h, state[0], modes, width, sample, rho, mean_h, rho_modes, detector, x_store, scratch)
     return 0, step, -1
 '''
 
@@ -252,7 +310,7 @@ def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random
            "detector": np.empty(ns), "x_cm": np.empty(ns)}
     temperature = mod.T_C * (1.0 - setup.mu)
     status, step, where = advance(h, v, state, mod.ZETA, temperature, setup.dt, ns, setup.steps_per_sample, rng,
-                                  setup.X, setup.noise == "gaussian", setup.conserve, np.empty((12, n)),
+                                  setup.X, setup.noise == "gaussian", setup.conserve, np.empty((8, n)),
                                   np.asarray(setup.modes, dtype=np.int64), setup.detector_width,
                                   out["rho"], out["mean_h"], out["modes"], out["detector"], out["x_cm"])
     if status != 0:

@@ -98,3 +98,39 @@ def test_bad_setup_is_named(field, value, fragment):
 def test_traffic_model_is_refused():
     with pytest.raises(ValueError, match="not a granular model"):
         run_noisy("gov_paper", SHORT, 0)
+
+
+def _python_rk4(mod, setup, seed, steps):
+    """Textbook RK4 on (h, v, X_cm, V_cm) with the plain-Python rhs_reference and the same noise stream."""
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))
+    n, dt, zeta, temp = setup.N, setup.dt, mod.ZETA, mod.T_C * (1 - setup.mu)
+    y = np.concatenate([np.full(n, mod.H_C), np.zeros(n), [0.0, mod.U(mod.H_C)]])
+
+    def slope(y, noise):
+        dh, dv = np.empty(n), np.empty(n)
+        drive = mod.rhs_reference(y[:n], y[n:2 * n], noise, dh, dv, zeta, temp)
+        return np.concatenate([dh, dv, [y[-1], zeta * (drive - y[-1])]])
+
+    for _ in range(steps):
+        noise = rng.uniform(-setup.X, setup.X, size=n)  # numba's per-value draws give numpy's vector stream
+        k1 = slope(y, noise)
+        k2 = slope(y + dt / 2 * k1, noise)
+        k3 = slope(y + dt / 2 * k2, noise)
+        k4 = slope(y + dt * k3, noise)
+        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return y
+
+
+@pytest.mark.parametrize("name", ["granular_paper", "granular_atan_exp"])
+def test_compiled_noisy_loop_equals_python_rk4(name):
+    from tests.conftest import load_generated
+
+    mod = load_generated(name)
+    setup = NoisySetup(N=11, X=0.05, t_max=2.0)  # 32 steps
+    out = run_noisy(name, setup, 9)
+    ref = _python_rk4(mod, setup, 9, 32)
+    n = setup.N
+    assert np.max(np.abs(out["h_final"] - ref[:n])) < 1e-12
+    assert np.max(np.abs(out["v_final"] - ref[n:2 * n])) < 1e-12
+    assert abs(out["x_cm"][-1] - ref[-2]) < 1e-12
+    assert abs(out["mean_h"][-1] - ref[:n].mean()) < 1e-13
