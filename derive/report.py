@@ -53,6 +53,20 @@ _DESCRIPTIONS = {
 }
 
 
+def _constants_table(meanings: dict[str, str], values: dict, closed_forms: dict, printed: dict | None) -> list[str]:
+    """Rows of the constants table: name, meaning, 30 digits, closed form, and the printed value for the paper's model."""
+    rows = ["| quantity | meaning | derived (30 digits) | closed form |" + (" paper printed |" if printed else ""),
+            "|---|---|---|---|" + ("---|" if printed else "")]
+    for name, meaning in meanings.items():
+        closed = closed_forms.get(name)
+        row = f"| `{name}` | {meaning} | {_n(values[name], 30)} | {'$' + sp.latex(closed) + '$' if closed is not None else ''} |"
+        if printed is not None:
+            value, note = printed.get(name, ("", ""))
+            row += f" {value + (' (' + note + ')' if note else '')} |"
+        rows.append(row)
+    return [*rows, ""]
+
+
 def render_traffic_report(der: TrafficDerivation) -> str:
     m, c, g = der.model, der.constants, der.generic
     paper = is_paper_traffic_model(m)
@@ -103,17 +117,9 @@ def render_traffic_report(der: TrafficDerivation) -> str:
       "every term is a total derivative (Euler operator).\n")
 
     w("## 4. Kink constants (formulas after eq. M; eqs. asymmetry, alpha, determine)\n")
-    w("| quantity | meaning | derived (30 digits) | closed form |" + (" paper printed |" if paper else ""))
-    w("|---|---|---|---|" + ("---|" if paper else ""))
-    for name in ("H_C", "A_C", "C0", "HIROTA", "UV3", "BETA", "ETA", "RHO23", "RHO32", "RHO41", "THETA_PLUS",
-                 "THETA_MINUS", "GAMMA_PLUS", "GAMMA_MINUS", "GAMMA_STAR", "ALPHA", "AMPLITUDE_FACTOR", "AMPLITUDE"):
-        closed = der.closed_forms.get(name)
-        row = f"| `{name}` | {_DESCRIPTIONS[name]} | {_n(c[name], 30)} | {'$' + sp.latex(closed) + '$' if closed is not None else ''} |"
-        if paper:
-            printed = TRAFFIC_PRINTED.get(name)
-            row += f" {printed[0] + (' (' + printed[1] + ')' if printed[1] else '') if printed else ''} |"
-        w(row)
-    w("")
+    names = ("H_C", "A_C", "C0", "HIROTA", "UV3", "BETA", "ETA", "RHO23", "RHO32", "RHO41", "THETA_PLUS",
+             "THETA_MINUS", "GAMMA_PLUS", "GAMMA_MINUS", "GAMMA_STAR", "ALPHA", "AMPLITUDE_FACTOR", "AMPLITUDE")
+    out += _constants_table({k: _DESCRIPTIONS[k] for k in names}, c, der.closed_forms, TRAFFIC_PRINTED if paper else None)
 
     w("## 5. Selection of gamma for the kink-antikink pair (general)\n")
     w("Once integrated, eq. (steady) reads $R'' - R^3 + R + \\beta (R^2)' = K + \\epsilon M[R]$. At $O(\\epsilon)$ each kink "
@@ -192,16 +198,8 @@ def render_granular_report(der: GranularDerivation) -> str:
         verdict = "critical point" if not cand.failures else "; ".join(cand.failures)
         phi2, u3 = cand.values["phi''"], cand.values["U'''"]
         w(f"| {_n(cand.h, 12)} | {_n(cand.c0, 8)} | {_n(phi2, 8)} | {_n(u3, 8)} | {verdict} |")
-    w("\n| quantity | meaning | derived (30 digits) | closed form |" + (" paper printed |" if paper else ""))
-    w("|---|---|---|---|" + ("---|" if paper else ""))
-    for name, meaning in GRANULAR_CONSTANTS.items():
-        closed = der.closed_forms.get(name)
-        row = f"| `{name}` | {meaning} | {_n(c[name], 30)} | {'$' + sp.latex(closed) + '$' if closed is not None else ''} |"
-        if paper:
-            printed = GRANULAR_PRINTED.get(name)
-            row += f" {printed[0] + (' (' + printed[1] + ')' if printed[1] else '') if printed else ''} |"
-        w(row)
     w("")
+    out += _constants_table(GRANULAR_CONSTANTS, c, der.closed_forms, GRANULAR_PRINTED if paper else None)
 
     w("## 3. The reduced linear equation (4)\n")
     w("In the frame $X = n + c_0 t$ the slow mode obeys $\\partial_t r + \\kappa_3\\partial_X^3 r = -k_2\\partial_X^2 r + "
