@@ -127,9 +127,8 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
 
 
 def _progress(total: int, name: str, enabled: bool | None):
-    if enabled is None:
-        enabled = sys.stderr.isatty()
-    if not enabled:
+    """A tqdm bar when asked for (or, with None, by default) and stderr is a terminal; else None."""
+    if enabled is False or not sys.stderr.isatty():
         return None
     from tqdm import tqdm
 
