@@ -4,7 +4,9 @@ For mu = +1/64 (the paper's Fig. 3), -1/64 and far from the neutral curve (mu = 
 where the paper expects a whitening spectrum) an ensemble of the paper's setup
 (:class:`runtime.noisy.NoisySetup`) is run, and for each observable the exponent alpha of
 P(f) ~ f^-alpha is fitted over the paper's range f = 10..1000 and over its two decades,
-with a bootstrap interval over runs (:mod:`runtime.spectrum`).
+with a bootstrap interval over runs (:mod:`runtime.spectrum`). A fourth ensemble at the
+first mu uses a noise that conserves sum h_n (its particle mean removed), as a cross-check
+of what the ring length's random walk does to rho(t).
 
 The unit of f. The paper samples rho(t) at interval 1 until t = 2^11 and fits f between 10
 and 1000 "in units of 1/(2 pi)"; with 2048 samples the only reading that stays below the
@@ -44,6 +46,7 @@ SHOWN_MODES = (1, 4, 16)
 
 @dataclass(frozen=True)
 class ExponentRow:
+    case: str  # "mu = +0.01562" or "mu = +0.01562, conserving noise"
     mu: float
     observable: str
     estimator: str
@@ -66,7 +69,7 @@ def observables(ens: Ensemble) -> dict[str, np.ndarray]:
 def exponents(ens: Ensemble, n_boot: int = 1000, seed: int = 0) -> tuple[list[ExponentRow], dict[str, Spectrum]]:
     """Fitted exponents of every observable and estimator over FIT_RANGES, and the spectra."""
     rows, spectra = [], {}
-    mu = ens.setup.mu
+    mu, case = ens.setup.mu, case_label(ens.setup)
     for name, series in observables(ens).items():
         estimators = ESTIMATORS if name == "rho" else {"hann": ESTIMATORS["hann"]}
         ranges = list(FIT_RANGES)
@@ -79,8 +82,12 @@ def exponents(ens: Ensemble, n_boot: int = 1000, seed: int = 0) -> tuple[list[Ex
             spectra[f"{name} [{est}]"] = spec
             for fr in ranges:
                 if fr[1] <= spec.f_index[-1]:
-                    rows.append(ExponentRow(mu, name, est, fr, fit_exponent(spec, f_range=fr, n_boot=n_boot, seed=seed)))
+                    rows.append(ExponentRow(case, mu, name, est, fr, fit_exponent(spec, f_range=fr, n_boot=n_boot, seed=seed)))
     return rows, spectra
+
+
+def case_label(setup: NoisySetup) -> str:
+    return f"mu = {setup.mu:+.4g}" + (", conserving noise" if setup.conserve else "")
 
 
 def carrier_index(ens: Ensemble, m: int) -> float:
@@ -126,24 +133,28 @@ def study(model: str | Path, runs: int = 400, seed: int = 0, workers: int | None
     out.mkdir(parents=True, exist_ok=True)
     base = setup or NoisySetup()
     start = time.perf_counter()
-    all_rows, all_spectra, metas = [], {}, {}
-    for mu in mus:
-        ens = run_ensemble(model, replace(base, mu=mu), runs, seed=seed, workers=workers, progress=progress)
-        ens.save(out / f"ensemble_mu{mu:+.6g}.npz")
+    all_rows, all_spectra, metas, variances = [], {}, {}, {}
+    # the paper's noise at each mu, and at the first mu a noise that conserves sum h_n (a cross-check)
+    cases = [replace(base, mu=mu) for mu in mus] + [replace(base, mu=mus[0], conserve=True)]
+    for setup_i in cases:
+        ens = run_ensemble(model, setup_i, runs, seed=seed, workers=workers, progress=progress)
+        ens.save(out / f"ensemble_mu{setup_i.mu:+.6g}{'_conserving' if setup_i.conserve else ''}.npz")
         rows, spectra = exponents(ens, n_boot=n_boot, seed=seed)
         all_rows += rows
-        all_spectra[mu] = spectra
-        metas[mu] = ens.metadata
+        label = case_label(setup_i)
+        all_spectra[label] = spectra
+        metas[label] = ens.metadata
+        variances[label] = float(np.mean(np.var(ens.series["rho"], axis=1)))
     f_theory = np.geomspace(1, base.n_samples // 2, 60)
     theory = {m: theory_curve(mod, replace(base, mu=mus[0]), m, f_theory) for m in SHOWN_MODES}
     figures = _figures(name, all_spectra, theory, out)
     wall = time.perf_counter() - start
-    shares = {mu: _power_share(sp["rho - 1/mean_h [hann]"], sp["rho [hann]"]) for mu, sp in all_spectra.items()}
-    report = _report(mod, all_rows, figures, metas, shares, theory, runs, seed, wall)
+    shares = {case: _power_share(sp["rho - 1/mean_h [hann]"], sp["rho [hann]"]) for case, sp in all_spectra.items()}
+    report = _report(mod, all_rows, figures, metas, shares, variances, theory, runs, seed, wall)
     (out / "report.md").write_text(report, encoding="utf-8")
     (out / "exponents.json").write_text(json.dumps([_row_json(r) for r in all_rows], indent=1), encoding="utf-8")
     meta = {"model": name, "model_sha256": mod.MODEL["sha256"], "runtime_version": __version__, "runs": runs,
-            "seed": seed, "wall_seconds": wall, "ensembles": {f"{mu:+.6g}": m for mu, m in metas.items()}}
+            "seed": seed, "wall_seconds": wall, "ensembles": metas}
     (out / "validation.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
     return out / "report.md"
 
@@ -155,7 +166,7 @@ def _power_share(part: Spectrum, whole: Spectrum, f_range=(10, 1000)) -> float:
 
 
 def _row_json(r: ExponentRow) -> dict:
-    return {"mu": r.mu, "observable": r.observable, "estimator": r.estimator, "f_range": list(r.f_range),
+    return {"case": r.case, "mu": r.mu, "observable": r.observable, "estimator": r.estimator, "f_range": list(r.f_range),
             **{k: v for k, v in asdict(r.fit).items() if k != "f_range"}}
 
 
@@ -167,9 +178,9 @@ def _figures(name: str, spectra: dict[float, dict[str, Spectrum]], theory: dict[
 
     files = {}
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    for mu, style in zip(spectra, ("-", "--", ":"), strict=False):
-        spec = spectra[mu]["rho [paper]"]
-        ax.loglog(spec.f_index, spec.mean_power, style, lw=1, label=f"rho(t), mu = {mu:+.4g}")
+    for case, style in zip(spectra, ("-", "--", ":", "-."), strict=False):
+        spec = spectra[case]["rho [paper]"]
+        ax.loglog(spec.f_index, spec.mean_power, style, lw=1, label=f"rho(t), {case}")
     spec = spectra[next(iter(spectra))]["rho [paper]"]
     f = spec.f_index
     anchor = spec.mean_power[np.searchsorted(f, 10)]
@@ -186,8 +197,8 @@ def _figures(name: str, spectra: dict[float, dict[str, Spectrum]], theory: dict[
     files["fig3"] = _save(fig, out, "fig3.png")
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-    mu0 = next(iter(spectra))
-    for key, spec in spectra[mu0].items():
+    case0 = next(iter(spectra))
+    for key, spec in spectra[case0].items():
         if key.endswith("[hann]"):
             axes[0].loglog(spec.f_index, spec.mean_power / spec.mean_power[9], lw=1, label=key)
     for m, curve in theory.items():
@@ -195,11 +206,11 @@ def _figures(name: str, spectra: dict[float, dict[str, Spectrum]], theory: dict[
                        label=f"theory m = {m}" if m == SHOWN_MODES[0] else None)
     axes[0].set_xlabel("f (cycles per record)")
     axes[0].set_ylabel("P(f) / P(10)")
-    axes[0].set_title(f"observables at mu = {mu0:+.4g} (Hann, linear detrend)")
+    axes[0].set_title(f"observables at {case0} (Hann, linear detrend)")
     axes[0].legend(fontsize=7)
-    for mu in spectra:
-        spec = spectra[mu]["rho - 1/mean_h [hann]"]
-        axes[1].loglog(spec.f_index, spec.mean_power, lw=1, label=f"mu = {mu:+.4g}")
+    for case in spectra:
+        spec = spectra[case]["rho - 1/mean_h [hann]"]
+        axes[1].loglog(spec.f_index, spec.mean_power, lw=1, label=case)
     axes[1].set_xlabel("f (cycles per record)")
     axes[1].set_title("rho - 1/mean_h (ring-length walk removed)")
     axes[1].legend(fontsize=8)
@@ -216,13 +227,13 @@ def _save(fig, out: Path, name: str) -> str:
     return name
 
 
-def _report(mod, rows: list[ExponentRow], figures: dict[str, str], metas: dict, shares: dict,
+def _report(mod, rows: list[ExponentRow], figures: dict[str, str], metas: dict, shares: dict, variances: dict,
             theory: dict[int, TheoryCurve], runs: int, seed: int, wall: float) -> str:
     name = mod.MODEL["name"]
     setup = next(iter(metas.values()))["setup"]
     w = []
     w.append(f"# Section 4 validation: `{name}` (granular family)\n")
-    w.append(f"Runtime {__version__}; model sha256 `{mod.MODEL['sha256'][:16]}...`; {runs} runs per mu, root seed {seed} "
+    w.append(f"Runtime {__version__}; model sha256 `{mod.MODEL['sha256'][:16]}...`; {runs} runs per case, root seed {seed} "
              f"(run i: PCG64(SeedSequence({seed}).spawn({runs})[i])); wall time {wall:.0f} s.\n")
     w.append(f"Setup: N = {setup['N']}, T = T_c (1 - mu), T_c = {mod.T_C:.6f}, zeta = {mod.ZETA:g}, h_n = h_c = {mod.H_C:g} "
              f"and h_n' = 0 at t = 0, RK4 dt = {setup['dt']:g} until t = {setup['t_max']:g}, noise {setup['noise']} with "
@@ -233,9 +244,9 @@ def _report(mod, rows: list[ExponentRow], figures: dict[str, str], metas: dict, 
              "the Nyquist frequency. alpha is fitted to the ensemble-mean periodogram averaged in logarithmic bins "
              "(10 per decade); the interval is a 95 % bootstrap over runs.\n")
     w.append(f"![Fig. 3]({figures['fig3']})\n\n![spectra]({figures['spectra']})\n")
-    w.append("| mu | observable | estimator | f range | alpha | 95 % interval |\n|---|---|---|---|---|---|")
+    w.append("| case | observable | estimator | f range | alpha | 95 % interval |\n|---|---|---|---|---|---|")
     for r in rows:
-        w.append(f"| {r.mu:+.4g} | {r.observable} | {r.estimator} | {r.f_range[0]}-{r.f_range[1]} | {r.fit.alpha:.3f} | "
+        w.append(f"| {r.case} | {r.observable} | {r.estimator} | {r.f_range[0]}-{r.f_range[1]} | {r.fit.alpha:.3f} | "
                  f"[{r.fit.ci_low:.3f}, {r.fit.ci_high:.3f}] |")
     w.append("\n## The linear relaxation theory (eqs. form, h(u)) with the derived scales\n")
     w.append("(form) evaluated numerically (:mod:`runtime.relaxation_theory`) for density mode m with the scales of eq. (4) "
@@ -254,19 +265,27 @@ def _report(mod, rows: list[ExponentRow], figures: dict[str, str], metas: dict, 
     paper_rows = [r for r in main if r.observable == "rho" and r.estimator == "paper"]
     w.append("\n## Verdict\n")
     for r in paper_rows:
-        w.append(f"- The paper's observable and estimator at mu = {r.mu:+.4g}: alpha = {r.fit.alpha:.3f} "
+        w.append(f"- The paper's observable and estimator, {r.case}: alpha = {r.fit.alpha:.3f} "
                  f"[{r.fit.ci_low:.3f}, {r.fit.ci_high:.3f}] over f = 10..1000 (the paper: 4/3).")
     w.append("- The density modes rho_m peak at their carrier f = m V_cm t_max / L (the lab-frame rotation of the mode, "
              "about 3.9 m here), so a single power law across f = 10..1000 does not describe them; their fits above "
              "4 times the carrier are in the table (ranges starting above 10).")
     if hits:
         w.append("- Intervals over f = 10..1000 that contain 4/3: "
-                 + "; ".join(f"{r.observable} [{r.estimator}] at mu = {r.mu:+.4g}" for r in hits) + ".")
+                 + "; ".join(f"{r.observable} [{r.estimator}], {r.case}" for r in hits) + ".")
     else:
         w.append("- **No observable gives 4/3 over f = 10..1000**: no 95 % interval contains it.")
-    for mu, share in shares.items():
-        w.append(f"- mu = {mu:+.4g}: rho - 1/mean_h carries {100 * share:.2g} % of the power of rho over f = 10..1000 "
+    for case, share in shares.items():
+        if "conserving" in case:
+            continue
+        w.append(f"- {case}: rho - 1/mean_h carries {100 * share:.2g} % of the power of rho over f = 10..1000 "
                  "(Hann): rho(t) is the ring length's random walk (the noise acts on each h_n and does not conserve "
                  "sum h_n, so L(t) = N mean_h diffuses and the mean of 1/h_n follows it).")
+    conserving = [c for c in variances if "conserving" in c]
+    if conserving:
+        plain = conserving[0].replace(", conserving noise", "")
+        w.append(f"- With a noise that conserves sum h_n ({conserving[0]}), the variance of rho(t) within a run is "
+                 f"{variances[plain] / variances[conserving[0]]:.3g} times smaller than with the paper's noise; its "
+                 "exponents are in the table.")
     w.append("")
     return "\n".join(w) + "\n"

@@ -21,14 +21,14 @@ def test_spectrum_study(tmp_path, runslow):
         assert (tmp_path / "val" / fig).stat().st_size > 10_000 and fig in report
     rows = json.loads((tmp_path / "val" / "exponents.json").read_text())
     paper = [r for r in rows if r["observable"] == "rho" and r["estimator"] == "paper" and r["f_range"] == [10, 1000]]
-    assert len(paper) == len(mus)
-    for r in paper:  # the paper's observable and estimator: about f^-2, not f^(-4/3)
+    assert len(paper) == len(mus) + 1  # and the conserving-noise case
+    for r in paper:  # the paper's observable and estimator: about f^-2, not f^(-4/3), with either noise
         assert 1.8 < r["alpha"] < 2.2
         assert not (r["ci_low"] <= 4 / 3 <= r["ci_high"])
     assert "The paper's observable and estimator" in report
-    assert len(list((tmp_path / "val").glob("ensemble_mu*.npz"))) == len(mus)
+    assert len(list((tmp_path / "val").glob("ensemble_mu*.npz"))) == len(mus) + 1
     meta = json.loads((tmp_path / "val" / "validation.json").read_text())
-    assert meta["model"] == "granular_paper" and meta["runs"] == runs and len(meta["ensembles"]) == len(mus)
+    assert meta["model"] == "granular_paper" and meta["runs"] == runs and len(meta["ensembles"]) == len(mus) + 1
 
 
 def test_spectrum_command(tmp_path, capsys):
