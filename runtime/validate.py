@@ -113,6 +113,7 @@ def _save_figure(fig, out: Path, name: str, files: dict) -> None:
 
 @dataclass(frozen=True)
 class Relaxation:
+    eps: float
     n_cars: int
     rate: float  # late exponential decay rate of the co-moving distance to the travelling wave
     theory: float  # alpha gamma* eps^3 / L, eq. (gamma(t)) with tau = eps^3 t and L = eps sqrt(6 gamma*) N
@@ -135,13 +136,13 @@ def relaxation_rates(mod, eps: float, sizes: tuple[int, ...], detune: float = 1.
     for n_cars in sizes:
         target = travelling_wave(mod, eps, n_cars)
         r, v = lattice_state(travelling_wave(mod, eps * detune, n_cars))
-        scale = n_cars / (16 / eps)
+        scale = (n_cars / 64) * (0.25 / eps) ** 3  # the measured relaxation time grows like N / eps^3
         res = simulate(mod, n_cars, eps=eps, t_max=4.0e4 * scale, init="state", state=(r / detune, v / detune**2),
                        steady=Aligner(target), steady_tol=2e-6, snapshot_interval=10.0 * scale)
         sel = (res.distance < 1e-2) & (res.distance > 2e-6)
         rate = -np.polyfit(res.snap_t[sel], np.log(res.distance[sel]), 1)[0] if sel.sum() > 5 else float("nan")
         length = eps * math.sqrt(6 * mod.GAMMA_STAR) * n_cars
-        out.append(Relaxation(n_cars, float(rate), mod.ALPHA * mod.GAMMA_STAR * eps**3 / length, int(sel.sum())))
+        out.append(Relaxation(eps, n_cars, float(rate), mod.ALPHA * mod.GAMMA_STAR * eps**3 / length, int(sel.sum())))
     return out
 
 
@@ -176,9 +177,11 @@ def validate(model, quick: bool = False, out: str | Path | None = None, progress
 
     relax_eps = 0.25
     relaxation = relaxation_rates(mod, relax_eps, (64, 128) if quick else (64, 128, 256))
+    if not quick:  # the eps dependence at eps N = 16 (eps = 1/16 takes minutes more; see the issue note)
+        relaxation += relaxation_rates(mod, 0.125, (128,))
     figures = _figures(mod, rows, out)
     report = _report(mod, rows, (eps_x, waves_x, amp0, amp2, gam0, gam2), figures, quick, time.perf_counter() - start)
-    report += _relaxation_section(relax_eps, relaxation)
+    report += _relaxation_section(mod, relaxation)
     (out / "report.md").write_text(report, encoding="utf-8")
     meta = {"model": name, "model_sha256": mod.MODEL["sha256"], "quick": quick, "runtime_version": __version__,
             "runs": [{"eps": r.eps, "N": r.n_cars} for r in rows]}
@@ -244,19 +247,31 @@ def _figures(mod, rows: list[RunRow], out: Path) -> dict[str, str]:
     return files
 
 
-def _relaxation_section(eps: float, rows: list[Relaxation]) -> str:
+def _relaxation_section(mod, rows: list[Relaxation]) -> str:
     lines = ["## Relaxation toward the steady state (eqs. f-hatten, gamma(t))", "",
-             f"eps = {eps:g}; each ring starts from its travelling wave with 15 % too narrow kinks (see relaxation_rates).", "",
-             "| N | rate | 1/rate | rate x N | theory alpha gamma* eps^3/L | rate / theory |", "|---|---|---|---|---|---|"]
+             "Each ring starts from its travelling wave with 15 % too narrow kinks (see relaxation_rates); the rate is the "
+             "late exponential decay of the co-moving distance to the travelling wave.", "",
+             "| eps | N | rate | 1/rate | rate x N | theory alpha gamma* eps^3/L | rate / theory | rate N / eps^3 |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r.n_cars} | {r.rate:.4e} | {1 / r.rate:.0f} | {r.rate * r.n_cars:.4f} | {r.theory:.4e} | "
-                     f"{r.rate / r.theory:.3f} |")
-    products = [r.rate * r.n_cars for r in rows]
+        lines.append(f"| {r.eps:g} | {r.n_cars} | {r.rate:.4e} | {1 / r.rate:.0f} | {r.rate * r.n_cars:.4f} | {r.theory:.4e} | "
+                     f"{r.rate / r.theory:.3f} | {r.rate * r.n_cars / r.eps**3:.4f} |")
+    first = [r for r in rows if r.eps == rows[0].eps]
+    products = [r.rate * r.n_cars for r in first]
     spread = (max(products) - min(products)) / np.mean(products)
-    lines += ["", f"rate x N varies by {100 * spread:.1f} % over the sizes: the relaxation time grows in proportion to the "
-              "system size, as the paper says. The prefactor of eq. (f-hatten) with tau = eps^3 t differs from the measured "
-              f"rate by the factor in the last column (the paper's slow time is ambiguous, paper-notes item 4).", ""]
-    return "\n".join(lines)
+    lines += ["", f"At eps = {rows[0].eps:g}, rate x N varies by {100 * spread:.1f} % over the sizes: the relaxation time grows "
+              "in proportion to the system size, as the paper says. The prefactor of eq. (f-hatten) with tau = eps^3 t and "
+              "L = eps sqrt(6 gamma*) N (in z units) differs from the measured rate by the factor in the column rate / theory."]
+    scan = [r for r in rows if r.n_cars * r.eps == 16]
+    if len({r.eps for r in scan}) > 1:
+        a, b = scan[0], scan[-1]
+        power = np.log(a.rate / b.rate) / np.log(a.eps / b.eps)
+        lines += [f"At fixed eps N = 16 the rate scales like eps^{power:.2f} between eps = {a.eps:g} and {b.eps:g}: the measured "
+                  f"rate is C eps^3 / N (last column), one power of eps below the eps^2 / N of eq. (f-hatten) read with "
+                  f"tau = eps^3 t, so the ratio to that theory halves with eps (paper-notes item 4: the slow time is not "
+                  f"consistent). For comparison alpha gamma* / eta = {mod.ALPHA * mod.GAMMA_STAR / mod.ETA:.4f} and "
+                  f"alpha gamma* = {mod.ALPHA * mod.GAMMA_STAR:.4f}."]
+    return "\n".join([*lines, ""])
 
 
 def _rel(x: float, y: float) -> str:
