@@ -50,6 +50,10 @@ EPS_COEFF = 4.0
 Z_COEFF = 2.0
 TAU_COEFF = 2.6666666666666665
 
+# True when U~ and phi' share one tanh per site (derive.emit.shared_tanh_forms): the noisy
+# stepper then evaluates site_tanh once per particle and bond_from / force_from from it
+SHARED_TANH = False
+
 # sigma_+ = sum_j DISPERSION[j] theta^j at (zeta, T_c, h_c), theta = q h (exact long-wave coefficients)
 DISPERSION = (complex(0.0, 0.0), complex(0.0, 2.0), complex(0.0, 0.0), complex(0.0, -0.3333333333333333), complex(-0.6666666666666666, 0.0))
 

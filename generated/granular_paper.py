@@ -50,6 +50,10 @@ EPS_COEFF = 1.5
 Z_COEFF = 2.0
 TAU_COEFF = 1.3333333333333333
 
+# True when U~ and phi' share one tanh per site (derive.emit.shared_tanh_forms): the noisy
+# stepper then evaluates site_tanh once per particle and bond_from / force_from from it
+SHARED_TANH = True
+
 # sigma_+ = sum_j DISPERSION[j] theta^j at (zeta, T_c, h_c), theta = q h (exact long-wave coefficients)
 DISPERSION = (complex(0.0, 0.0), complex(0.0, 1.0), complex(0.0, 0.0), complex(0.0, -0.16666666666666666), complex(-0.125, 0.0))
 
@@ -184,6 +188,26 @@ def linear_coefficients(h, T):
     """(c0, D) = (U~'(h), 2 T phi''(h) / zeta): eq. (sigmapm) with a = zeta."""
     t0 = _tanh(h)**2
     return 1.0 - _tanh(h - 2)**2, -2.0*T*(t0 - 1.0)*(3.0*t0 - 1.0)
+
+
+@njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')
+def site_tanh(y):
+    """s = tanh(y/2 - 1): the one tanh per site of the shared-tanh path."""
+    return _tanh((1/2)*y - 1)
+
+
+@njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')
+def bond_from(s, s_next):
+    """U~((y + y_next)/2) from s = site_tanh(y), s_next = site_tanh(y_next) (exact addition formulas)."""
+    t0 = s*s_next
+    return (s + s_next + 0.964027580075816883946413724101*t0 + 0.964027580075816883946413724101)/(t0 + 1.0)
+
+
+@njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')
+def force_from(s):
+    """phi'(y) from s = site_tanh(y) (exact multiple-angle formulas)."""
+    t0 = s**2
+    return -0.141301649706328931372495311722*(s - 1.0)**2*(s + 1.0)**2*(2.0*s + 0.964027580075816883946413724101*t0 + 0.964027580075816883946413724101)/(1.9280551601516337678928274482*s + t0 + 1.0)**3
 
 @njit(cache=True)
 def growth_rate(theta, T, h):

@@ -46,6 +46,7 @@ import math
 
 from numba import njit
 
+import {module} as _model
 from {module} import bond, force
 
 # the generated modules' flags (no reassociation; NaN and infinity keep their meaning)
@@ -53,18 +54,37 @@ FAST = {{"nsz", "arcp", "contract", "afn"}}
 # the sum of U~ over the bonds (the centre-of-mass drive) may be reassociated: it is
 # vectorised that way, still deterministic on a given machine
 SUM = {{"nsz", "arcp", "contract", "afn", "reassoc"}}
+# True when the generated module has site_tanh, bond_from and force_from (derive.emit.shared_tanh_forms:
+# U~ and phi' through one tanh per site); modules without them, or older ones, use bond and force
+SHARED_TANH = getattr(_model, "SHARED_TANH", False)
 
+if SHARED_TANH:
+    from {module} import bond_from, force_from, site_tanh
 
-@njit(cache=True, fastmath=FAST, error_model="numpy")
-def evaluate(y, ub, f):
-    """ub[i] = U~((y_i + y_(i+1))/2) at the bonds and f[i] = phi'(y_i) at the sites: the one pass
-    per stage that evaluates the model (two tanh per particle for the paper's functions)."""
-    n = y.shape[0]
-    for i in range(n - 1):
-        ub[i] = bond(0.5 * (y[i] + y[i + 1]))
-        f[i] = force(y[i])
-    ub[n - 1] = bond(0.5 * (y[n - 1] + y[0]))
-    f[n - 1] = force(y[n - 1])
+    @njit(cache=True, fastmath=FAST, error_model="numpy")
+    def evaluate(y, s, ub, f):
+        """ub[i] = U~((y_i + y_(i+1))/2) at the bonds and f[i] = phi'(y_i) at the sites from one
+        tanh per particle, s_i = site_tanh(y_i): the one pass per stage that evaluates the model.
+        Two loops: a single one would carry s_(i+1) from one iteration to the next and not vectorise."""
+        n = y.shape[0]
+        for i in range(n):
+            s[i] = site_tanh(y[i])
+        for i in range(n - 1):
+            ub[i] = bond_from(s[i], s[i + 1])
+            f[i] = force_from(s[i])
+        ub[n - 1] = bond_from(s[n - 1], s[0])
+        f[n - 1] = force_from(s[n - 1])
+else:
+    @njit(cache=True, fastmath=FAST, error_model="numpy")
+    def evaluate(y, s, ub, f):
+        """ub[i] = U~((y_i + y_(i+1))/2) at the bonds and f[i] = phi'(y_i) at the sites (s unused):
+        the one pass per stage that evaluates the model (two tanh per particle for tanh models)."""
+        n = y.shape[0]
+        for i in range(n - 1):
+            ub[i] = bond(0.5 * (y[i] + y[i + 1]))
+            f[i] = force(y[i])
+        ub[n - 1] = bond(0.5 * (y[n - 1] + y[0]))
+        f[n - 1] = force(y[n - 1])
 
 
 @njit(cache=True, fastmath=SUM, error_model="numpy")
@@ -178,12 +198,13 @@ def advance(h, v, state, zeta, T, dt, n_samples, steps_per_sample, rng, amplitud
             work, modes, width, rho, mean_h, rho_modes, detector, x_store):
     """RK4 with noise for n_samples * steps_per_sample steps in place; returns (status, step, particle).
 
-    state = [X_cm, V_cm] (updated in place); work is a (8, N) scratch array; modes must be
+    state = [X_cm, V_cm] (updated in place); work is a (9, N) scratch array; modes must be
     ascending positive integers. status: 0 ok, 1 a non-finite value, 2 a headway <= 0. The
     noise of a step is drawn once and used in all four stages. h, v finite on entry.
     """
     n = h.shape[0]
-    y, ub, f, k1, k2, k3, noise, scratch = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
+    y, ub, f, k1, k2, k3, noise, scratch, s = (work[0], work[1], work[2], work[3], work[4], work[5], work[6],
+                                                work[7], work[8])
     half, sixth = 0.5 * dt, dt / 6.0
     for i in range(n):
         y[i] = h[i]
@@ -194,16 +215,16 @@ def advance(h, v, state, zeta, T, dt, n_samples, steps_per_sample, rng, amplitud
             if amplitude != 0.0:
                 _draw(rng, noise, amplitude, gaussian, conserve)
             xc, vc = state[0], state[1]
-            evaluate(y, ub, f)
+            evaluate(y, s, ub, f)
             a1 = zeta * (mean(ub) - vc)
             _stage_pass(h, v, ub, f, noise, v, 0.0, k1, half, y, zeta, T)
-            evaluate(y, ub, f)
+            evaluate(y, s, ub, f)
             a2 = zeta * (mean(ub) - (vc + half * a1))
             _stage_pass(h, v, ub, f, noise, k1, half, k2, half, y, zeta, T)
-            evaluate(y, ub, f)
+            evaluate(y, s, ub, f)
             a3 = zeta * (mean(ub) - (vc + half * a2))
             _stage_pass(h, v, ub, f, noise, k2, half, k3, dt, y, zeta, T)
-            evaluate(y, ub, f)
+            evaluate(y, s, ub, f)
             a4 = zeta * (mean(ub) - (vc + dt * a3))
             state[0] = xc + sixth * (vc + 2.0 * (vc + half * a1 + vc + half * a2) + vc + dt * a3)
             state[1] = vc + sixth * (a1 + 2.0 * (a2 + a3) + a4)
@@ -310,7 +331,7 @@ def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random
            "detector": np.empty(ns), "x_cm": np.empty(ns)}
     temperature = mod.T_C * (1.0 - setup.mu)
     status, step, where = advance(h, v, state, mod.ZETA, temperature, setup.dt, ns, setup.steps_per_sample, rng,
-                                  setup.X, setup.noise == "gaussian", setup.conserve, np.empty((8, n)),
+                                  setup.X, setup.noise == "gaussian", setup.conserve, np.empty((9, n)),
                                   np.asarray(setup.modes, dtype=np.int64), setup.detector_width,
                                   out["rho"], out["mean_h"], out["modes"], out["detector"], out["x_cm"])
     if status != 0:

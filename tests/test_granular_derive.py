@@ -122,3 +122,69 @@ def test_generated_linear_kernels(granular_derivations, name):
         assert abs(lam.real + sv["eps"] * k**2 * (1 + k**2)) < 1e-3 * sv["eps"] * k**2 * (1 + k**2)
     with pytest.raises(ValueError, match="mu < 0"):
         mod.scaled_variables(0.01)
+
+
+def _worst_shared_errors(mod, lo, hi, n=2000):
+    """Largest absolute errors of bond_from(site_tanh(a), site_tanh(b)) against U~((a + b)/2) and of
+    force_from(site_tanh(a)) against phi'(a), both in mpmath, for a, b in [lo, hi]."""
+    rng = np.random.default_rng(7)
+    a = rng.uniform(lo, hi, n)
+    b = np.clip(a + rng.uniform(-2, 2, n), lo, hi)
+    bond_err = force_err = 0.0
+    for x, z in zip(a, b, strict=True):
+        s, s_next = mod.site_tanh(x), mod.site_tanh(z)
+        exact_u = mpmath.tanh((mpmath.mpf(x) + z) / 2 - 2) + mpmath.tanh(2)
+        exact_f = -2 * mpmath.tanh(x) * mpmath.sech(x) ** 2
+        bond_err = max(bond_err, float(abs(mod.bond_from(s, s_next) - exact_u)))
+        force_err = max(force_err, float(abs(mod.force_from(s) - exact_f)))
+    return bond_err, force_err
+
+
+def test_shared_tanh_kernels_of_the_paper_model():
+    """U~ = tanh(m - 2) + tanh 2 and phi' = -2 tanh sech^2 through one tanh per site, s = tanh(y/2 - 1).
+    The identities are exact; in double the bond is as good as the direct form, and phi' loses a little
+    only near y = 0 (tanh y from tanh(2X + 2) cancels there, 1 - tanh^2 2 = 0.07 in the denominator)."""
+    mod = load_generated("granular_paper")
+    assert mod.SHARED_TANH
+    bond_err, force_err = _worst_shared_errors(mod, 1.0, 12.0)  # measured 5.1e-16, 8.0e-16
+    assert bond_err <= 1e-15 and force_err <= 1.2e-15
+    bond_err, force_err = _worst_shared_errors(mod, -3.0, 12.0)  # through y = 0 (a collision): 4.5e-16, 5.0e-15
+    assert bond_err <= 1e-15 and force_err <= 1e-14
+    # the same values as the direct kernels, and at h_c exactly U~ = tanh 2
+    y = np.linspace(1.0, 8.0, 101)
+    assert max(abs(mod.bond_from(mod.site_tanh(a), mod.site_tanh(b)) - mod.bond(0.5 * (a + b)))
+               for a, b in zip(y, y[::-1], strict=True)) <= 1e-15
+    assert max(abs(mod.force_from(mod.site_tanh(a)) - mod.force(a)) for a in y) <= 1.5e-15
+    assert mod.bond_from(mod.site_tanh(2.0), mod.site_tanh(2.0)) == mod.bond(2.0) == math.tanh(2.0)
+
+
+def test_models_without_shared_tanh_keep_the_direct_kernels():
+    mod = load_generated("granular_atan_exp")
+    assert mod.SHARED_TANH is False
+    assert not hasattr(mod, "site_tanh") and not hasattr(mod, "bond_from")
+
+
+def test_shared_tanh_forms_detection_and_identities():
+    """shared_tanh_forms on other models: multiples of a common half-slope are shared (and the forms are the
+    direct ones, in mpmath); anything else is refused, so those models keep the direct path."""
+    from derive.emit import shared_tanh_forms
+
+    y, s, s_next = sp.symbols("y s s_next")
+    U, phi = sp.tanh(2 * y - 3) + sp.tanh(3), sp.sech(y / 3) ** 2  # bond slope 2 = 3 * (1/3 * 2)
+    forms = shared_tanh_forms(U, sp.diff(phi, y), y)
+    assert forms["slope"] == sp.Rational(1, 3) and forms["offset"] == sp.Rational(-1, 2)
+    site = sp.lambdify(y, sp.tanh(forms["slope"] * y + forms["offset"]), "mpmath")
+    bond_from = sp.lambdify((s, s_next), forms["bond"], "mpmath")
+    force_from = sp.lambdify(s, forms["force"], "mpmath")
+    u, dphi = sp.lambdify(y, U, "mpmath"), sp.lambdify(y, sp.diff(phi, y), "mpmath")
+    for a, b in ((0.2, 1.9), (1.5, 1.5), (3.0, 0.7)):
+        a, b = mpmath.mpf(a), mpmath.mpf(b)
+        assert abs(bond_from(site(a), site(b)) - u((a + b) / 2)) < mpmath.mpf(10) ** -35
+        assert abs(force_from(site(a)) - dphi(a)) < mpmath.mpf(10) ** -35
+    tanh_phi = sp.diff(sp.sech(y) ** 2, y)
+    assert shared_tanh_forms(sp.tanh(y - 2), sp.diff(sp.exp(-y), y), y) is None  # phi' has no tanh
+    assert shared_tanh_forms(sp.atan(y), tanh_phi, y) is None  # U~ is not a tanh
+    assert shared_tanh_forms(sp.tanh(sp.sqrt(2) * y), tanh_phi, y) is None  # no common rational slope
+    assert shared_tanh_forms(sp.tanh(y**2), tanh_phi, y) is None  # not affine
+    assert shared_tanh_forms(sp.tanh(y - 2) + y, tanh_phi, y) is None  # another function of y
+    assert shared_tanh_forms(sp.tanh(20 * y), tanh_phi, y) is None  # multiple too large

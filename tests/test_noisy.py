@@ -134,3 +134,33 @@ def test_compiled_noisy_loop_equals_python_rk4(name):
     assert np.max(np.abs(out["v_final"] - ref[n:2 * n])) < 1e-12
     assert abs(out["x_cm"][-1] - ref[-2]) < 1e-12
     assert abs(out["mean_h"][-1] - ref[:n].mean()) < 1e-13
+
+
+@pytest.mark.parametrize("name", ["granular_paper", "granular_atan_exp"])
+def test_the_model_pass_of_the_noisy_stepper(name):
+    """The paper's model takes the shared-tanh path (one tanh per particle, derive.emit.shared_tanh_forms), the
+    other the direct one; either way the model pass must compile to SIMD arithmetic with no scalar libm call
+    (for atan/exp, numba's libm calls are scalar: only the paper's path is held to that)."""
+    import re
+    import sys
+
+    from numba import njit
+
+    from runtime.noisy import noisy_stepper
+
+    _, advance = noisy_stepper(name)
+    template = sys.modules[advance.py_func.__module__]
+    assert template.SHARED_TANH == (name == "granular_paper")
+    evaluate = template.evaluate
+    options = {k: v for k, v in evaluate.targetoptions.items() if k not in ("cache", "nopython")}  # cached code has no IR
+    fresh = njit(**options)(evaluate.py_func)
+    y = np.full(64, 2.0) + np.linspace(-0.5, 0.5, 64)
+    s, ub, f = np.empty(64), np.empty(64), np.empty(64)
+    fresh(y, s, ub, f)
+    ref_ub, ref_f = np.empty(64), np.empty(64)
+    evaluate(y, s, ref_ub, ref_f)
+    assert np.array_equal(ub, ref_ub) and np.array_equal(f, ref_f)
+    if name == "granular_paper":
+        body = fresh.inspect_llvm(fresh.signatures[0]).split("\ndefine")[1]  # evaluate itself, not its wrappers
+        assert len(re.findall(r"fdiv [^\n]*<\d+ x double>", body)) >= 3, "tanh, bond and force divisions not vectorised"
+        assert not re.search(r"call [^\n]*double @(?!llvm\.)", body), "a scalar function call is left in the model pass"
