@@ -164,3 +164,17 @@ def test_the_model_pass_of_the_noisy_stepper(name):
         body = fresh.inspect_llvm(fresh.signatures[0]).split("\ndefine")[1]  # evaluate itself, not its wrappers
         assert len(re.findall(r"fdiv [^\n]*<\d+ x double>", body)) >= 3, "tanh, bond and force divisions not vectorised"
         assert not re.search(r"call [^\n]*double @(?!llvm\.)", body), "a scalar function call is left in the model pass"
+
+
+def test_density_modes_equal_the_direct_sums():
+    """rho_m (powers of z_n = exp(2 pi i x_n / L) by repeated squaring in _observe) against numpy's exp, for
+    powers of two and other modes, from the final state of a short noisy run."""
+    setup = replace(SHORT, N=37, t_max=8.0, X=0.05, modes=(1, 3, 4, 5, 12, 32, 45))
+    out = run_noisy("granular_paper", setup, 3)
+    h = out["h_final"]
+    y = np.concatenate([[0.0], np.cumsum(h)[:-1]])
+    x = out["x_cm"][-1] + y - y.mean()
+    length = h.sum()
+    direct = np.array([np.exp(2j * np.pi * m * x / length).sum() for m in setup.modes])
+    assert np.max(np.abs(out["modes"][-1] - direct)) < 1e-12
+    assert out["detector"][-1] == np.count_nonzero(np.mod(x, length) < setup.detector_width) / setup.detector_width
