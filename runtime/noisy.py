@@ -122,7 +122,9 @@ def _stage_pass(h, v, ub, f, noise, k_prev, c_prev, k, c_next, y, zeta, T):
 @njit(fastmath=FAST, error_model="numpy", inline="always")
 def _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, i, ahead, behind):
     """Particle i after the fourth stage: the RK4 update of h_i, v_i (position slopes are the
-    stage velocities) and its next headway into y; False if not finite or h_i <= 0."""
+    stage velocities) and its next headway into y. The finite/positive check is a separate
+    loop (_healthy): folded in here it cost ~0.5 ns per particle-step more (it kept the update
+    loop from vectorising as cleanly)."""
     v2 = v[i] + half * k1[i]
     v3 = v[i] + half * k2[i]
     v4 = v[i] + dt * k3[i]
@@ -132,7 +134,16 @@ def _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, i, ahea
     h[i] = h_new
     v[i] = v_new
     y[i] = h_new
-    return (h_new > 0.0) & (h_new < math.inf) & (abs(v_new) < math.inf)
+
+
+@njit(fastmath=FAST, error_model="numpy", inline="always")
+def _healthy(h, v):
+    """True when every h_i > 0 and every h_i, v_i is finite: a branch-free reduction that vectorises
+    (a NaN compares false; fastmath's nnan is off, so the comparisons keep their meaning)."""
+    ok = True
+    for i in range(h.shape[0]):
+        ok = ok & (h[i] > 0.0) & (h[i] < math.inf) & (abs(v[i]) < math.inf)
+    return ok
 
 
 @njit(cache=True)
@@ -242,12 +253,12 @@ def advance(h, v, state, zeta, T, dt, n_samples, steps_per_sample, rng, amplitud
             a4 = zeta * (mean(ub) - (vc + dt * a3))
             state[0] = xc + sixth * (vc + 2.0 * (vc + half * a1 + vc + half * a2) + vc + dt * a3)
             state[1] = vc + sixth * (a1 + 2.0 * (a2 + a3) + a4)
-            ok = _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, 0, 1, n - 1)
+            _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, 0, 1, n - 1)
             for i in range(1, n - 1):
-                ok = ok & _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, i, i + 1, i - 1)
-            ok = ok & _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, n - 1, 0, n - 2)
+                _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, i, i + 1, i - 1)
+            _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, n - 1, 0, n - 2)
             step += 1
-            if not ok:
+            if not _healthy(h, v):
                 for i in range(n):
                     if not (math.isfinite(h[i]) and math.isfinite(v[i])):
                         return 1, step, i
