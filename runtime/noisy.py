@@ -167,10 +167,13 @@ def _draw(rng, noise, amplitude, gaussian, conserve):
 
 @njit(cache=True)
 def _observe(h, x_cm, modes, width, sample, rho, mean_h, rho_modes, detector, x_store, y, squares):
-    """The observables of one sample. rho_m = sum_n z_n^m with z_n = exp(2 pi i x_n / L): squares holds
-    z^(2^k) (len(squares) of them, 2^(len - 1) <= the largest mode), and z^m is the product over m's set
-    bits, so the paper's modes 1, 2, ..., 32 cost 5 squarings per particle instead of 31 multiplications
-    in one dependent chain (126 ns per particle per sample before, 7.9 of the 45 ns per particle-step)."""
+    """The observables of one sample. rho_m = sum_n z_n^m with z_n = exp(2 pi i x_n / L): row k < len - 1 of
+    squares holds z^(2^k) for every particle (2^(len - 2) <= the largest mode) and the last row is scratch;
+    z^m is the product over m's set bits, in ascending order (so the paper's modes 1, 2, ..., 32 cost 5
+    squarings per particle, and a power of two is the square itself). The work goes in passes over the
+    particles, one per square and one per mode, rather than all modes per particle in turn: the bit loop per
+    particle and mode was branchy and kept anything from vectorising (~5 of the ~36 ns per particle-step
+    went to this function at the paper's sampling interval 1). The sums run in particle order as before."""
     n = h.shape[0]
     inv = 0.0
     total = 0.0
@@ -190,27 +193,41 @@ def _observe(h, x_cm, modes, width, sample, rho, mean_h, rho_modes, detector, x_
         shift += y[i]
     shift = x_cm - shift / n
     count = 0
-    for j in range(modes.shape[0]):
-        rho_modes[sample, j] = 0.0
     for i in range(n):
         x = y[i] + shift
         u = x - length * math.floor(x / length)
         if u < width:
             count += 1
         phase = 2.0 * math.pi * u / length
-        squares[0] = complex(math.cos(phase), math.sin(phase))
-        for k in range(1, squares.shape[0]):
-            squares[k] = squares[k - 1] * squares[k - 1]
-        for j in range(modes.shape[0]):
-            m = modes[j]
-            k = 0
-            power = complex(1.0, 0.0)  # 1 z is z exactly: powers of two are the squares themselves
+        squares[0, i] = complex(math.cos(phase), math.sin(phase))
+    bits = squares.shape[0] - 1
+    for k in range(1, bits):
+        for i in range(n):
+            squares[k, i] = squares[k - 1, i] * squares[k - 1, i]
+    power = squares[bits]
+    for j in range(modes.shape[0]):
+        m = modes[j]
+        k = 0
+        while not (m >> k) & 1:
+            k += 1
+        if m == 1 << k:  # a power of two: the square itself
+            row = squares[k]
+        else:
+            row = power
+            for i in range(n):
+                power[i] = squares[k, i]
+            m >>= k + 1
+            k += 1
             while m > 0:
                 if m & 1:
-                    power *= squares[k]
+                    for i in range(n):
+                        power[i] *= squares[k, i]
                 m >>= 1
                 k += 1
-            rho_modes[sample, j] += power
+        sum_m = complex(0.0, 0.0)
+        for i in range(n):
+            sum_m += row[i]
+        rho_modes[sample, j] = sum_m
     detector[sample] = count / width
 
 
@@ -230,7 +247,7 @@ def advance(h, v, state, zeta, T, dt, n_samples, steps_per_sample, rng, amplitud
     bits = 1  # z^(2^k) for k < bits covers the largest mode
     while modes.shape[0] > 0 and (1 << bits) <= modes[modes.shape[0] - 1]:
         bits += 1
-    squares = np.empty(bits, dtype=np.complex128)
+    squares = np.empty((bits + 1, n), dtype=np.complex128)  # z^(2^k) per particle, and a scratch row
     for i in range(n):
         y[i] = h[i]
         noise[i] = 0.0
