@@ -122,7 +122,9 @@ def _stage_pass(h, v, ub, f, noise, k_prev, c_prev, k, c_next, y, zeta, T):
 @njit(fastmath=FAST, error_model="numpy", inline="always")
 def _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, i, ahead, behind):
     """Particle i after the fourth stage: the RK4 update of h_i, v_i (position slopes are the
-    stage velocities) and its next headway into y; False if not finite or h_i <= 0."""
+    stage velocities) and its next headway into y. The finite/positive check is a separate
+    loop (_healthy): folded in here it cost ~0.5 ns per particle-step more (it kept the update
+    loop from vectorising as cleanly)."""
     v2 = v[i] + half * k1[i]
     v3 = v[i] + half * k2[i]
     v4 = v[i] + dt * k3[i]
@@ -132,7 +134,16 @@ def _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, i, ahea
     h[i] = h_new
     v[i] = v_new
     y[i] = h_new
-    return (h_new > 0.0) & (h_new < math.inf) & (abs(v_new) < math.inf)
+
+
+@njit(fastmath=FAST, error_model="numpy", inline="always")
+def _healthy(h, v):
+    """True when every h_i > 0 and every h_i, v_i is finite: a branch-free reduction that vectorises
+    (a NaN compares false; fastmath's nnan is off, so the comparisons keep their meaning)."""
+    ok = True
+    for i in range(h.shape[0]):
+        ok = ok & (h[i] > 0.0) & (h[i] < math.inf) & (abs(v[i]) < math.inf)
+    return ok
 
 
 @njit(cache=True)
@@ -156,10 +167,13 @@ def _draw(rng, noise, amplitude, gaussian, conserve):
 
 @njit(cache=True)
 def _observe(h, x_cm, modes, width, sample, rho, mean_h, rho_modes, detector, x_store, y, squares):
-    """The observables of one sample. rho_m = sum_n z_n^m with z_n = exp(2 pi i x_n / L): squares holds
-    z^(2^k) (len(squares) of them, 2^(len - 1) <= the largest mode), and z^m is the product over m's set
-    bits, so the paper's modes 1, 2, ..., 32 cost 5 squarings per particle instead of 31 multiplications
-    in one dependent chain (126 ns per particle per sample before, 7.9 of the 45 ns per particle-step)."""
+    """The observables of one sample. rho_m = sum_n z_n^m with z_n = exp(2 pi i x_n / L): row k < len - 1 of
+    squares holds z^(2^k) for every particle (2^(len - 2) <= the largest mode) and the last row is scratch;
+    z^m is the product over m's set bits, in ascending order (so the paper's modes 1, 2, ..., 32 cost 5
+    squarings per particle, and a power of two is the square itself). The work goes in passes over the
+    particles, one per square and one per mode, rather than all modes per particle in turn: the bit loop per
+    particle and mode was branchy and kept anything from vectorising (~5 of the ~36 ns per particle-step
+    went to this function at the paper's sampling interval 1). The sums run in particle order as before."""
     n = h.shape[0]
     inv = 0.0
     total = 0.0
@@ -179,27 +193,41 @@ def _observe(h, x_cm, modes, width, sample, rho, mean_h, rho_modes, detector, x_
         shift += y[i]
     shift = x_cm - shift / n
     count = 0
-    for j in range(modes.shape[0]):
-        rho_modes[sample, j] = 0.0
     for i in range(n):
         x = y[i] + shift
         u = x - length * math.floor(x / length)
         if u < width:
             count += 1
         phase = 2.0 * math.pi * u / length
-        squares[0] = complex(math.cos(phase), math.sin(phase))
-        for k in range(1, squares.shape[0]):
-            squares[k] = squares[k - 1] * squares[k - 1]
-        for j in range(modes.shape[0]):
-            m = modes[j]
-            k = 0
-            power = complex(1.0, 0.0)  # 1 z is z exactly: powers of two are the squares themselves
+        squares[0, i] = complex(math.cos(phase), math.sin(phase))
+    bits = squares.shape[0] - 1
+    for k in range(1, bits):
+        for i in range(n):
+            squares[k, i] = squares[k - 1, i] * squares[k - 1, i]
+    power = squares[bits]
+    for j in range(modes.shape[0]):
+        m = modes[j]
+        k = 0
+        while not (m >> k) & 1:
+            k += 1
+        if m == 1 << k:  # a power of two: the square itself
+            row = squares[k]
+        else:
+            row = power
+            for i in range(n):
+                power[i] = squares[k, i]
+            m >>= k + 1
+            k += 1
             while m > 0:
                 if m & 1:
-                    power *= squares[k]
+                    for i in range(n):
+                        power[i] *= squares[k, i]
                 m >>= 1
                 k += 1
-            rho_modes[sample, j] += power
+        sum_m = complex(0.0, 0.0)
+        for i in range(n):
+            sum_m += row[i]
+        rho_modes[sample, j] = sum_m
     detector[sample] = count / width
 
 
@@ -219,7 +247,7 @@ def advance(h, v, state, zeta, T, dt, n_samples, steps_per_sample, rng, amplitud
     bits = 1  # z^(2^k) for k < bits covers the largest mode
     while modes.shape[0] > 0 and (1 << bits) <= modes[modes.shape[0] - 1]:
         bits += 1
-    squares = np.empty(bits, dtype=np.complex128)
+    squares = np.empty((bits + 1, n), dtype=np.complex128)  # z^(2^k) per particle, and a scratch row
     for i in range(n):
         y[i] = h[i]
         noise[i] = 0.0
@@ -242,12 +270,12 @@ def advance(h, v, state, zeta, T, dt, n_samples, steps_per_sample, rng, amplitud
             a4 = zeta * (mean(ub) - (vc + dt * a3))
             state[0] = xc + sixth * (vc + 2.0 * (vc + half * a1 + vc + half * a2) + vc + dt * a3)
             state[1] = vc + sixth * (a1 + 2.0 * (a2 + a3) + a4)
-            ok = _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, 0, 1, n - 1)
+            _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, 0, 1, n - 1)
             for i in range(1, n - 1):
-                ok = ok & _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, i, i + 1, i - 1)
-            ok = ok & _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, n - 1, 0, n - 2)
+                _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, i, i + 1, i - 1)
+            _finish(h, v, ub, f, noise, k1, k2, k3, y, zeta, T, dt, half, sixth, n - 1, 0, n - 2)
             step += 1
-            if not ok:
+            if not _healthy(h, v):
                 for i in range(n):
                     if not (math.isfinite(h[i]) and math.isfinite(v[i])):
                         return 1, step, i
