@@ -165,6 +165,33 @@ def _draw(rng, noise, amplitude, gaussian, conserve):
             noise[i] -= total
 
 
+@njit(cache=True, inline="always")
+def _cis(s):
+    """exp(2 pi i s) for 0 <= s <= 1 in straight-line arithmetic, so the loop over particles vectorises
+    (numba's math.cos and math.sin are scalar libm calls: ~2 of the ~33 ns per particle-step at the paper's
+    sampling interval 1). 4 s = q + f with q = round(4 s) from the rounding constant 1.5 2^52 (exact, and
+    its low bits are q) and |f| <= 1/2, exact by Sterbenz; the angle a = f pi/2 (|a| <= pi/4, one rounding,
+    as the libm phase 2 pi s had) gets sin and cos from their Taylor series to a^17 and a^16 (truncation
+    < 1e-17 at pi/4), and i^q rotates the result by swaps and sign flips (selects, no branch)."""
+    t = 4.0 * s + 6755399441055744.0  # 1.5 2^52 + q
+    q = np.float64(t).view(np.int64)
+    f = 4.0 * s - (t - 6755399441055744.0)
+    a = f * 1.5707963267948966
+    w = a * a
+    sn = a + a * w * (-1.0 / 6.0 + w * (1.0 / 120.0 + w * (-1.0 / 5040.0 + w * (1.0 / 362880.0 + w * (
+        -1.0 / 39916800.0 + w * (1.0 / 6227020800.0 + w * (-1.0 / 1307674368000.0 + w * (
+            1.0 / 355687428096000.0))))))))
+    cs = 1.0 + w * (-0.5 + w * (1.0 / 24.0 + w * (-1.0 / 720.0 + w * (1.0 / 40320.0 + w * (
+        -1.0 / 3628800.0 + w * (1.0 / 479001600.0 + w * (-1.0 / 87178291200.0 + w * (
+            1.0 / 20922789888000.0))))))))
+    odd = (q & 1) == 1
+    re = sn if odd else cs
+    im = cs if odd else sn
+    re = -re if ((q + 1) & 2) != 0 else re  # quadrants 1 and 2
+    im = -im if (q & 2) != 0 else im  # quadrants 2 and 3
+    return complex(re, im)
+
+
 @njit(cache=True)
 def _observe(h, x_cm, modes, width, sample, rho, mean_h, rho_modes, detector, x_store, y, squares):
     """The observables of one sample. rho_m = sum_n z_n^m with z_n = exp(2 pi i x_n / L): row k < len - 1 of
@@ -198,8 +225,7 @@ def _observe(h, x_cm, modes, width, sample, rho, mean_h, rho_modes, detector, x_
         u = x - length * math.floor(x / length)
         if u < width:
             count += 1
-        phase = 2.0 * math.pi * u / length
-        squares[0, i] = complex(math.cos(phase), math.sin(phase))
+        squares[0, i] = _cis(u / length)
     bits = squares.shape[0] - 1
     for k in range(1, bits):
         for i in range(n):
