@@ -53,6 +53,17 @@ _DESCRIPTIONS = {
 }
 
 
+def _candidates_table(candidates) -> list[str]:
+    """The roots of c0' with the quantities the family's physical rule looked at (their labels are the columns)."""
+    labels = list(candidates[0].values)
+    rows = ["| root h | c0 | " + " | ".join(labels) + " | verdict |", "|---|---|" + "---|" * len(labels) + "---|"]
+    for cand in candidates:
+        verdict = "critical point" if not cand.failures else "; ".join(cand.failures)
+        values = " | ".join(_n(cand.values[k], 8) for k in labels)
+        rows.append(f"| {_n(cand.h, 12)} | {_n(cand.c0, 8)} | {values} | {verdict} |")
+    return rows
+
+
 def _constants_table(meanings: dict[str, str], values: dict, closed_forms: dict, printed: dict | None) -> list[str]:
     """Rows of the constants table: name, meaning, 30 digits, closed form, and the printed value for the paper's model."""
     rows = ["| quantity | meaning | derived (30 digits) | closed form |" + (" paper printed |" if printed else ""),
@@ -95,11 +106,7 @@ def render_traffic_report(der: TrafficDerivation) -> str:
 
     w("## 2. Critical point\n")
     w("Rule: a root of $(UV)''$ qualifies when $c_0 > 0$, $D_h > 0$, $a_n > 0$ and $(UV)''' < 0$; exactly one must.\n")
-    w("| root h | c0 | D_h | (UV)''' | verdict |\n|---|---|---|---|---|")
-    for cand in der.critical.candidates:
-        verdict = "critical point" if not cand.failures else "; ".join(cand.failures)
-        d_h, third = cand.values["D_h"], cand.values["(UV)'''"]
-        w(f"| {_n(cand.h, 12)} | {_n(cand.c0, 8)} | {_n(d_h, 8)} | {_n(third, 8)} | {verdict} |")
+    out += _candidates_table(der.critical.candidates)
     hc_closed = der.closed_forms.get("H_C")
     w(f"\n$h_c = {sp.latex(hc_closed) + ' = ' if hc_closed is not None else ''}{_n(c['H_C'], 30)}$, "
       f"$a_c = a_n(h_c) = {sp.latex(der.closed_forms['A_C']) + ' = ' if 'A_C' in der.closed_forms else ''}{_n(c['A_C'], 30)}$"
@@ -193,11 +200,7 @@ def render_granular_report(der: GranularDerivation) -> str:
 
     w("## 2. Critical point\n")
     w("Rule: a root of $\\tilde U''$ qualifies when $c_0 = \\tilde U' > 0$, $\\varphi'' > 0$ and $\\tilde U''' < 0$; exactly one must.\n")
-    w("| root h | c0 | phi'' | U''' | verdict |\n|---|---|---|---|---|")
-    for cand in der.critical.candidates:
-        verdict = "critical point" if not cand.failures else "; ".join(cand.failures)
-        phi2, u3 = cand.values["phi''"], cand.values["U'''"]
-        w(f"| {_n(cand.h, 12)} | {_n(cand.c0, 8)} | {_n(phi2, 8)} | {_n(u3, 8)} | {verdict} |")
+    out += _candidates_table(der.critical.candidates)
     w("")
     out += _constants_table(GRANULAR_CONSTANTS, c, der.closed_forms, GRANULAR_PRINTED if paper else None)
 

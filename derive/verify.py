@@ -57,6 +57,11 @@ def verify_traffic(der: TrafficDerivation) -> dict[str, dict]:
         _check_nonlinear(der, out)
         _check_kink_solution(der, out)
         _check_solvability(der, out)
+    return _accept(der, out)
+
+
+def _accept(der, out: dict[str, dict]) -> dict[str, dict]:
+    """Store the record on the derivation, or raise VerificationError naming every failed check."""
     failed = {k: v for k, v in out.items() if not v["residual"] <= v["tolerance"]}
     if failed:
         lines = "; ".join(f"{k}: residual {v['residual']:.3g} > {v['tolerance']:.3g}" for k, v in failed.items())
@@ -397,12 +402,7 @@ def verify_granular(der: GranularDerivation) -> dict[str, dict]:
         lattice = _granular_lattice(der)
         _check_lattice_spectrum(lattice, der.generic.dispersion, c["T_C"], h0, out)
         _check_reduced_equation(der, out)
-    failed = {k: v for k, v in out.items() if not v["residual"] <= v["tolerance"]}
-    if failed:
-        lines = "; ".join(f"{k}: residual {v['residual']:.3g} > {v['tolerance']:.3g}" for k, v in failed.items())
-        raise VerificationError(f"{der.model.source}: independent checks failed: {lines}")
-    der.verification = out
-    return out
+    return _accept(der, out)
 
 
 def _check_reduced_equation(der: GranularDerivation, out: dict) -> None:

@@ -35,30 +35,28 @@ def runslow(request) -> bool:
 @pytest.fixture(scope="session")
 def derivations():
     """{model name: verified TrafficDerivation} for every shipped model (derived once)."""
-    from derive.model import load_model
     from derive.traffic import derive_traffic
     from derive.verify import verify_traffic
 
-    out = {}
-    for name in MODELS:
-        der = derive_traffic(load_model(ROOT / "models" / f"{name}.py"))
-        verify_traffic(der)
-        out[name] = der
-    return out
+    return _derive_all(MODELS, derive_traffic, verify_traffic)
 
 
 @pytest.fixture(scope="session")
 def granular_derivations():
     """{model name: verified GranularDerivation} for every shipped granular model."""
     from derive.granular import derive_granular
-    from derive.model import load_model
     from derive.verify import verify_granular
 
+    return _derive_all(GRANULAR_MODELS, derive_granular, verify_granular)
+
+
+def _derive_all(names, derive, verify) -> dict:
+    from derive.model import load_model
+
     out = {}
-    for name in GRANULAR_MODELS:
-        der = derive_granular(load_model(ROOT / "models" / f"{name}.py"))
-        verify_granular(der)
-        out[name] = der
+    for name in names:
+        out[name] = derive(load_model(ROOT / "models" / f"{name}.py"))
+        verify(out[name])
     return out
 
 
