@@ -53,6 +53,13 @@ _DESCRIPTIONS = {
 }
 
 
+def _verification_table(section: str, verification: dict[str, dict]) -> list[str]:
+    """The independent numerical checks: name, residual, tolerance, method."""
+    rows = [f"## {section}. Independent numerical checks (VERIFICATION)\n", "| check | residual | tolerance | method |\n|---|---|---|---|"]
+    rows += [f"| {name} | {rec['residual']:.3g} | {rec['tolerance']:.0e} | {rec['method']} |" for name, rec in verification.items()]
+    return [*rows, ""]
+
+
 def _candidates_table(candidates) -> list[str]:
     """The roots of c0' with the quantities the family's physical rule looked at (their labels are the columns)."""
     labels = list(candidates[0].values)
@@ -161,11 +168,7 @@ def render_traffic_report(der: TrafficDerivation) -> str:
     w(f"- The jam moves backwards at $c_0(1 - \\epsilon^2 \\gamma^*)$ cars per unit time (velocity shift $\\epsilon^2 c_0 \\gamma$, "
       f"paper-notes item 3); at $\\epsilon = 1/4$: {_n(c['C0'] * (1 - c['GAMMA_STAR'] / 16), 12)}.\n")
 
-    w("## 7. Independent numerical checks (VERIFICATION)\n")
-    w("| check | residual | tolerance | method |\n|---|---|---|---|")
-    for name, rec in der.verification.items():
-        w(f"| {name} | {rec['residual']:.3g} | {rec['tolerance']:.0e} | {rec['method']} |")
-    w("")
+    out += _verification_table("7", der.verification)
     return "\n".join(out) + "\n"
 
 
@@ -232,9 +235,5 @@ def render_granular_report(der: GranularDerivation) -> str:
     for name, val in g.checks.items():
         w(f"| {name} | {val} |")
     w("")
-    w("## 4. Independent numerical checks (VERIFICATION)\n")
-    w("| check | residual | tolerance | method |\n|---|---|---|---|")
-    for name, rec in der.verification.items():
-        w(f"| {name} | {rec['residual']:.3g} | {rec['tolerance']:.0e} | {rec['method']} |")
-    w("")
+    out += _verification_table("4", der.verification)
     return "\n".join(out) + "\n"
