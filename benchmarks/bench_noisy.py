@@ -21,8 +21,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from runtime.ensemble import run_ensemble  # noqa: E402
-from runtime.noisy import NoisySetup, run_noisy  # noqa: E402
+from runtime.granular.ensemble import run_ensemble  # noqa: E402
+from runtime.granular.run import NoisySetup, run_noisy  # noqa: E402
 
 MODEL = str(ROOT / "generated" / "granular_paper.py")
 

@@ -23,9 +23,9 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from runtime.initial import paper_profile  # noqa: E402
-from runtime.loader import load_generated  # noqa: E402
-from runtime.simulate import simulate  # noqa: E402
+from runtime.core.loader import load_generated  # noqa: E402
+from runtime.traffic.initial import paper_profile  # noqa: E402
+from runtime.traffic.simulate import simulate  # noqa: E402
 
 EPS = 0.25
 
@@ -48,7 +48,7 @@ def numpy_rhs(mod, a, h):
 
 
 def _compile_times() -> tuple[float, float]:
-    code = ("import time; t = time.perf_counter(); from runtime.simulate import simulate; "
+    code = ("import time; t = time.perf_counter(); from runtime.traffic.simulate import simulate; "
             "simulate('generated/gov_paper.py', 32, eps=0.5, t_max=1.0); print(time.perf_counter() - t)")
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), HN_RUNTIME_CACHE=str(Path(tmp) / "rt"))

@@ -14,13 +14,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .emit import drift_view, render_granular_module, render_traffic_module, write_atomically
+from .codegen.files import write_atomically
+from .codegen.module import drift_view
 from .errors import ModelError, VerificationError
-from .granular import derive_granular
+from .families import family
 from .model import load_model
-from .report import render_granular_report, render_traffic_report
-from .traffic import derive_traffic
-from .verify import verify_granular, verify_traffic
 
 
 @dataclass(frozen=True)
@@ -32,22 +30,13 @@ class Rendered:
 
 
 def render(model_path: str | Path) -> Rendered:
-    """Load, derive and verify a model; return the generated texts (nothing is written)."""
+    """Load, derive and verify a model with its family's implementation; return the texts (nothing is written)."""
     model = load_model(model_path)
-    if model.family == "granular":
-        gder = derive_granular(model)
-        verify_granular(gder)
-        c = gder.constants
-        summary = (f"h_c = {float(c['H_C']):.6f}, T_c = {float(c['T_C']):.6f}, c0 = {float(c['C0']):.6f}, "
-                   f"eps = {float(c['EPS_COEFF']):.6f} sqrt(-mu); {len(gder.verification)} independent checks passed")
-        return Rendered(model.name, render_granular_module(gder), render_granular_report(gder), summary)
-    der = derive_traffic(model)
-    verify_traffic(der)
-    c = der.constants
-    summary = (f"h_c = {float(c['H_C']):.6f}, a_c = {float(c['A_C']):.6f}, c0 = {float(c['C0']):.6f}, "
-               f"beta = {float(c['BETA']):.6f}, gamma* = {float(c['GAMMA_STAR']):.6f}, A = {float(c['AMPLITUDE']):.6f}; "
-               f"{len(der.verification)} independent checks passed")
-    return Rendered(model.name, render_traffic_module(der), render_traffic_report(der), summary)
+    impl = family(model.family).implementation()
+    der = impl.derive(model)
+    verification = impl.verify(der)
+    return Rendered(model.name, impl.render_module(der, verification), impl.render_report(der, verification),
+                    impl.summary(der, verification))
 
 
 def _drift(rendered: Rendered, out_dir: Path) -> list[str]:

@@ -22,6 +22,7 @@ from pathlib import Path
 import sympy as sp
 
 from .errors import ModelError
+from .families import REGISTRY
 
 #: The headway symbol used inside the derivation; a model's own symbol is mapped onto it.
 H = sp.Symbol("h", positive=True)
@@ -58,26 +59,19 @@ def load_model(path: str | Path) -> Model:
     text = raw.decode("utf-8", errors="replace")
     namespace = _execute(src, text)
 
-    has_v, has_phi = "V" in namespace, "phi" in namespace
-    if "U" not in namespace:
-        raise ModelError(src, "U", "not defined: a model must define U(h) and either V (traffic) or phi (granular)")
-    if has_v and has_phi:
-        raise ModelError(src, "V/phi", "both defined: define V for the traffic family or phi for the granular one, not both")
-    if not (has_v or has_phi):
-        raise ModelError(src, "V/phi", "neither defined: define V(h) (traffic family) or phi(h) (granular family)")
-    family = "traffic" if has_v else "granular"
-    names = ("U", "V") if has_v else ("U", "phi")
-
+    family = _family_of(src, namespace)
+    names = family.functions
     headway = _headway_symbol(src, namespace, [namespace[n] for n in names])
     functions = {n: _as_function_of_h(src, n, namespace[n], headway) for n in names}
     parameters: dict[str, sp.Expr] = {}
-    if family == "granular":
-        if "zeta" not in namespace:
-            raise ModelError(src, "zeta", "not defined: the granular family needs the drag coefficient zeta > 0")
-        zeta = _as_constant(src, "zeta", namespace["zeta"])
-        if not zeta > 0:
-            raise ModelError(src, "zeta", f"must be positive, got {zeta}")
-        parameters["zeta"] = zeta
+    for const in family.constants:
+        if const.name not in namespace:
+            raise ModelError(src, const.name, f"not defined: the {family.name} family needs {const.meaning} "
+                                              f"{const.name}{' > 0' if const.positive else ''}")
+        value = _as_constant(src, const.name, namespace[const.name])
+        if const.positive and not value > 0:
+            raise ModelError(src, const.name, f"must be positive, got {value}")
+        parameters[const.name] = value
 
     name = namespace.get("name", path.stem)
     if not isinstance(name, str) or not _NAME_RE.match(name):
@@ -85,7 +79,7 @@ def load_model(path: str | Path) -> Model:
 
     return Model(
         name=name,
-        family=family,
+        family=family.name,
         source=src,
         sha256=hashlib.sha256(raw).hexdigest(),
         text=text,
@@ -96,6 +90,21 @@ def load_model(path: str | Path) -> Model:
         h_c_guess=_real_number(src, "h_c_guess", namespace["h_c_guess"]) if "h_c_guess" in namespace else None,
         description=str(namespace.get("description", "")).strip(),
     )
+
+
+def _family_of(src: str, namespace: dict):
+    """The registered family whose identifying function (V, phi) the file defines; exactly one must."""
+    if "U" not in namespace:
+        markers = " or ".join(f"{f.marker} ({f.name})" for f in REGISTRY.values())
+        raise ModelError(src, "U", f"not defined: a model must define U(h) and either {markers}")
+    found = [f for f in REGISTRY.values() if f.marker in namespace]
+    if len(found) > 1:
+        raise ModelError(src, "/".join(f.marker for f in found),
+                         "both defined: define " + " or ".join(f"{f.marker} for the {f.name} family" for f in found) + ", not both")
+    if not found:
+        raise ModelError(src, "/".join(f.marker for f in REGISTRY.values()), "neither defined: define "
+                         + " or ".join(f"{f.marker}(h) ({f.name} family)" for f in REGISTRY.values()))
+    return found[0]
 
 
 def _execute(src: str, text: str) -> dict:

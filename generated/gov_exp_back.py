@@ -132,13 +132,13 @@ VERIFICATION = {
         'method': 'formula after eq. (M) / eq. (neutral) with numerically differentiated U, V'},
     'AMPLITUDE: from mpmath.diff derivatives': {'residual': 1.468836793969576e-41, 'tolerance': 1e-20,
         'method': 'formula after eq. (M) / eq. (neutral) with numerically differentiated U, V'},
-    'neutral curve at h_c: ring neutral point vs a_n cos^2(pi/N)': {'residual': 9.357642908385406e-14, 'tolerance': 1e-09,
+    'neutral curve at h_c: ring neutral point vs a_n cos^2(pi/N)': {'residual': 3.194376093223934e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'neutral curve at h_c - 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 8.301869777643417e-14, 'tolerance': 1e-09,
+    'neutral curve at h_c - 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 1.0556537707835429e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'neutral curve at h_c + 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 1.5966919449810596e-14, 'tolerance': 1e-09,
+    'neutral curve at h_c + 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 3.010156945456096e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'sigma_+ (eq. sigmapm) vs ring eigenvalues at a = 3/4 a_c': {'residual': 8.298875158184922e-15, 'tolerance': 1e-10,
+    'sigma_+ (eq. sigmapm) vs ring eigenvalues at a = 3/4 a_c': {'residual': 1.806473543880795e-15, 'tolerance': 1e-10,
         'method': 'modes m = 1..6: distance to the nearest eigenvalue of the 64-particle ring matrix'},
     'dispersion k1 at a = 3/4 a_c vs mpmath.taylor of eq. (sigmapm)': {'residual': 0.0, 'tolerance': 1e-13,
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
@@ -150,19 +150,19 @@ VERIFICATION = {
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
     'dispersion k1 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 2.2676511870015445e-13, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k2 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 1.3105329684873766e-12, 'tolerance': 1e-05,
+    'dispersion k2 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 1.3091744085906482e-12, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k3 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 3.0538082411866864e-08, 'tolerance': 1e-05,
+    'dispersion k3 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 3.0539849935010344e-08, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k4 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 2.0160209765986433e-08, 'tolerance': 1e-05,
+    'dispersion k4 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 2.0034306512681347e-08, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
     'dispersion k1 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 1.4601461301668483e-14, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k2 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 1.6377634883745918e-11, 'tolerance': 1e-05,
+    'dispersion k2 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 1.646021622998426e-11, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k3 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 2.7051897282362632e-09, 'tolerance': 1e-05,
+    'dispersion k3 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 2.6936996405936514e-09, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k4 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 4.988873062893165e-07, 'tolerance': 1e-05,
+    'dispersion k4 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 4.97599277584015e-07, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
     'C_mn: residual order of the truncated series (expect 6)': {'residual': 3.787106796747894e-05, 'tolerance': 0.2,
         'method': 'exact lattice N[r]/a on r = delta f(x), delta = s = 1e-6 and 5e-7, 80 digits'},
@@ -200,7 +200,7 @@ VERIFICATION = {
 
 @njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')
 def _tanh(x):
-    """tanh(x) to 3.5 ulp, vectorisable (see derive/emit.py); NaN stays NaN, tanh(+-inf) = +-1."""
+    """tanh(x) to 3.5 ulp, vectorisable (see derive/codegen/tanh.py); NaN stays NaN, tanh(+-inf) = +-1."""
     a = abs(x)
     a = 22.0 if a > 22.0 else a  # a NaN compares false and stays
     t = a * 2.8853900817779268 + 6755399441055744.0  # 1.5 2^52 + k, k = round(2a/ln2)

@@ -134,13 +134,13 @@ VERIFICATION = {
         'method': 'formula after eq. (M) / eq. (neutral) with numerically differentiated U, V'},
     'AMPLITUDE: from mpmath.diff derivatives': {'residual': 0.0, 'tolerance': 1e-20,
         'method': 'formula after eq. (M) / eq. (neutral) with numerically differentiated U, V'},
-    'neutral curve at h_c: ring neutral point vs a_n cos^2(pi/N)': {'residual': 1.3197009362682728e-13, 'tolerance': 1e-09,
+    'neutral curve at h_c: ring neutral point vs a_n cos^2(pi/N)': {'residual': 5.910734843554493e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'neutral curve at h_c - 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 1.3018462331676142e-14, 'tolerance': 1e-09,
+    'neutral curve at h_c - 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 5.2967273212211755e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'neutral curve at h_c + 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 7.642957649542184e-14, 'tolerance': 1e-09,
+    'neutral curve at h_c + 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 1.003451770180593e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'sigma_+ (eq. sigmapm) vs ring eigenvalues at a = 3/4 a_c': {'residual': 5.073158988874318e-15, 'tolerance': 1e-10,
+    'sigma_+ (eq. sigmapm) vs ring eigenvalues at a = 3/4 a_c': {'residual': 6.561760319146948e-15, 'tolerance': 1e-10,
         'method': 'modes m = 1..6: distance to the nearest eigenvalue of the 64-particle ring matrix'},
     'dispersion k1 at a = 3/4 a_c vs mpmath.taylor of eq. (sigmapm)': {'residual': 0.0, 'tolerance': 1e-13,
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
@@ -150,21 +150,21 @@ VERIFICATION = {
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
     'dispersion k4 at a = 3/4 a_c vs mpmath.taylor of eq. (sigmapm)': {'residual': 1.4608871871792746e-16, 'tolerance': 1e-13,
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
-    'dispersion k1 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 9.279657722496173e-13, 'tolerance': 1e-05,
+    'dispersion k1 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 9.285203334680932e-13, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k2 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 4.377180477314497e-12, 'tolerance': 1e-05,
+    'dispersion k2 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 4.3572327576214996e-12, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k3 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 9.600324695086194e-08, 'tolerance': 1e-05,
+    'dispersion k3 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 9.603501871677126e-08, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k4 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 3.433373035260095e-08, 'tolerance': 1e-05,
+    'dispersion k4 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 3.429996676619702e-08, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k1 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 3.974355399077046e-14, 'tolerance': 1e-05,
+    'dispersion k1 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 3.9558700251278506e-14, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k2 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 2.069927685558668e-11, 'tolerance': 1e-05,
+    'dispersion k2 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 2.064714879532349e-11, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k3 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 5.482723186770726e-09, 'tolerance': 1e-05,
+    'dispersion k3 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 5.47594382297738e-09, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k4 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 6.918146581672761e-07, 'tolerance': 1e-05,
+    'dispersion k4 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 6.908838677941541e-07, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
     'C_mn: residual order of the truncated series (expect 6)': {'residual': 1.0198100424005976e-06, 'tolerance': 0.2,
         'method': 'exact lattice N[r]/a on r = delta f(x), delta = s = 1e-6 and 5e-7, 80 digits'},
@@ -202,7 +202,7 @@ VERIFICATION = {
 
 @njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')
 def _tanh(x):
-    """tanh(x) to 3.5 ulp, vectorisable (see derive/emit.py); NaN stays NaN, tanh(+-inf) = +-1."""
+    """tanh(x) to 3.5 ulp, vectorisable (see derive/codegen/tanh.py); NaN stays NaN, tanh(+-inf) = +-1."""
     a = abs(x)
     a = 22.0 if a > 22.0 else a  # a NaN compares false and stays
     t = a * 2.8853900817779268 + 6755399441055744.0  # 1.5 2^52 + k, k = round(2a/ln2)

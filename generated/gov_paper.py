@@ -134,13 +134,13 @@ VERIFICATION = {
         'method': 'formula after eq. (M) / eq. (neutral) with numerically differentiated U, V'},
     'AMPLITUDE: from mpmath.diff derivatives': {'residual': 0.0, 'tolerance': 1e-20,
         'method': 'formula after eq. (M) / eq. (neutral) with numerically differentiated U, V'},
-    'neutral curve at h_c: ring neutral point vs a_n cos^2(pi/N)': {'residual': 7.239766189180945e-14, 'tolerance': 1e-09,
+    'neutral curve at h_c: ring neutral point vs a_n cos^2(pi/N)': {'residual': 1.2632237440784764e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'neutral curve at h_c - 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 6.995939725709872e-15, 'tolerance': 1e-09,
+    'neutral curve at h_c - 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 1.9079835615572377e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'neutral curve at h_c + 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 2.4565272408011396e-14, 'tolerance': 1e-09,
+    'neutral curve at h_c + 0.2: ring neutral point vs a_n cos^2(pi/N)': {'residual': 1.2366191552332267e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'sigma_+ (eq. sigmapm) vs ring eigenvalues at a = 3/4 a_c': {'residual': 8.364473388616132e-15, 'tolerance': 1e-10,
+    'sigma_+ (eq. sigmapm) vs ring eigenvalues at a = 3/4 a_c': {'residual': 8.523036019287572e-15, 'tolerance': 1e-10,
         'method': 'modes m = 1..6: distance to the nearest eigenvalue of the 64-particle ring matrix'},
     'dispersion k1 at a = 3/4 a_c vs mpmath.taylor of eq. (sigmapm)': {'residual': 0.0, 'tolerance': 1e-13,
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
@@ -152,19 +152,19 @@ VERIFICATION = {
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
     'dispersion k1 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 9.379321634886275e-13, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k2 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 1.4056412284135789e-12, 'tolerance': 1e-05,
+    'dispersion k2 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 1.4025967887132396e-12, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k3 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 9.689364317139182e-08, 'tolerance': 1e-05,
+    'dispersion k3 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 9.689518899735905e-08, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k4 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 2.1740102611210965e-07, 'tolerance': 1e-05,
+    'dispersion k4 at a = 3/4 a_c vs 4096-particle ring eigenvalues': {'residual': 2.1726180299002317e-07, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
     'dispersion k1 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 4.065967205394011e-14, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k2 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 4.3649169573963984e-12, 'tolerance': 1e-05,
+    'dispersion k2 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 4.371834896174879e-12, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k3 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 5.567995939315118e-09, 'tolerance': 1e-05,
+    'dispersion k3 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 5.568194030858287e-09, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k4 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 1.1040765988956647e-07, 'tolerance': 1e-05,
+    'dispersion k4 at a = a_c vs 4096-particle ring eigenvalues': {'residual': 1.1060423917366724e-07, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
     'C_mn: residual order of the truncated series (expect 6)': {'residual': 1.002465772552095e-06, 'tolerance': 0.2,
         'method': 'exact lattice N[r]/a on r = delta f(x), delta = s = 1e-6 and 5e-7, 80 digits'},
@@ -202,7 +202,7 @@ VERIFICATION = {
 
 @njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')
 def _tanh(x):
-    """tanh(x) to 3.5 ulp, vectorisable (see derive/emit.py); NaN stays NaN, tanh(+-inf) = +-1."""
+    """tanh(x) to 3.5 ulp, vectorisable (see derive/codegen/tanh.py); NaN stays NaN, tanh(+-inf) = +-1."""
     a = abs(x)
     a = 22.0 if a > 22.0 else a  # a NaN compares false and stays
     t = a * 2.8853900817779268 + 6755399441055744.0  # 1.5 2^52 + k, k = round(2a/ln2)

@@ -50,7 +50,7 @@ EPS_COEFF = 4.0
 Z_COEFF = 2.0
 TAU_COEFF = 2.6666666666666665
 
-# True when U~ and phi' share one tanh per site (derive.emit.shared_tanh_forms): the noisy
+# True when U~ and phi' share one tanh per site (derive.granular.shared_tanh): the noisy
 # stepper then evaluates site_tanh once per particle and bond_from / force_from from it
 SHARED_TANH = False
 
@@ -87,13 +87,13 @@ VERIFICATION = {
         'method': 'numerically differentiated U and phi at h_c'},
     'U3: from mpmath.diff derivatives': {'residual': 0.0, 'tolerance': 1e-20,
         'method': 'numerically differentiated U and phi at h_c'},
-    'neutral curve at h_c: ring neutral point vs T_n cos^2(pi/N)': {'residual': 3.039462635008049e-14, 'tolerance': 1e-09,
+    'neutral curve at h_c: ring neutral point vs T_n cos^2(pi/N)': {'residual': 9.932884428130877e-16, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'neutral curve at h_c - 0.2: ring neutral point vs T_n cos^2(pi/N)': {'residual': 9.63168495794822e-15, 'tolerance': 1e-09,
+    'neutral curve at h_c - 0.2: ring neutral point vs T_n cos^2(pi/N)': {'residual': 1.6488138656826613e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'neutral curve at h_c + 0.2: ring neutral point vs T_n cos^2(pi/N)': {'residual': 1.3131481025923982e-14, 'tolerance': 1e-09,
+    'neutral curve at h_c + 0.2: ring neutral point vs T_n cos^2(pi/N)': {'residual': 1.510120317981258e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'sigma_+ (eq. sigmapm) vs ring eigenvalues at T = 3/4 T_c': {'residual': 2.424725846551602e-15, 'tolerance': 1e-10,
+    'sigma_+ (eq. sigmapm) vs ring eigenvalues at T = 3/4 T_c': {'residual': 4.061613665212754e-15, 'tolerance': 1e-10,
         'method': 'modes m = 1..6: distance to the nearest eigenvalue of the 64-particle ring matrix'},
     'dispersion k1 at T = 3/4 T_c vs mpmath.taylor of eq. (sigmapm)': {'residual': 0.0, 'tolerance': 1e-13,
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
@@ -105,19 +105,19 @@ VERIFICATION = {
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
     'dispersion k1 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 3.89821508406385e-12, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k2 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 9.65927338114625e-12, 'tolerance': 1e-05,
+    'dispersion k2 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 9.666600853108775e-12, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k3 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 3.951099549204251e-07, 'tolerance': 1e-05,
+    'dispersion k3 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 3.951127378609698e-07, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k4 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 5.91044513961417e-07, 'tolerance': 1e-05,
+    'dispersion k4 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 5.91148476279271e-07, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k1 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 2.93348678681582e-13, 'tolerance': 1e-05,
+    'dispersion k1 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 2.932654119547351e-13, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k2 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 1.812609787314214e-11, 'tolerance': 1e-05,
+    'dispersion k2 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 1.812475599073425e-11, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k3 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 2.9790769059956368e-08, 'tolerance': 1e-05,
+    'dispersion k3 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 2.978450361346141e-08, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k4 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 4.765765534292532e-07, 'tolerance': 1e-05,
+    'dispersion k4 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 4.765513307719571e-07, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
     'eq. (4): scaled exact sigma_+ vs -i k^3 - eps k^2 (1 + k^2) at mu = -1e-8': {'residual': 1.1617763807606565e-06, 'tolerance': 0.0001,
         'method': 'exact eq. (sigmapm) in mpmath at theta = b k, k = 1/2, 1, 2; relative error of real and imaginary parts'},
@@ -131,7 +131,7 @@ VERIFICATION = {
 
 @njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')
 def _tanh(x):
-    """tanh(x) to 3.5 ulp, vectorisable (see derive/emit.py); NaN stays NaN, tanh(+-inf) = +-1."""
+    """tanh(x) to 3.5 ulp, vectorisable (see derive/codegen/tanh.py); NaN stays NaN, tanh(+-inf) = +-1."""
     a = abs(x)
     a = 22.0 if a > 22.0 else a  # a NaN compares false and stays
     t = a * 2.8853900817779268 + 6755399441055744.0  # 1.5 2^52 + k, k = round(2a/ln2)

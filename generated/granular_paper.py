@@ -50,7 +50,7 @@ EPS_COEFF = 1.5
 Z_COEFF = 2.0
 TAU_COEFF = 1.3333333333333333
 
-# True when U~ and phi' share one tanh per site (derive.emit.shared_tanh_forms): the noisy
+# True when U~ and phi' share one tanh per site (derive.granular.shared_tanh): the noisy
 # stepper then evaluates site_tanh once per particle and bond_from / force_from from it
 SHARED_TANH = True
 
@@ -87,13 +87,13 @@ VERIFICATION = {
         'method': 'numerically differentiated U and phi at h_c'},
     'U3: from mpmath.diff derivatives': {'residual': 0.0, 'tolerance': 1e-20,
         'method': 'numerically differentiated U and phi at h_c'},
-    'neutral curve at h_c: ring neutral point vs T_n cos^2(pi/N)': {'residual': 1.5892256184910848e-13, 'tolerance': 1e-09,
+    'neutral curve at h_c: ring neutral point vs T_n cos^2(pi/N)': {'residual': 1.446386514776741e-13, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'neutral curve at h_c - 0.2: ring neutral point vs T_n cos^2(pi/N)': {'residual': 6.408309434406056e-15, 'tolerance': 1e-09,
+    'neutral curve at h_c - 0.2: ring neutral point vs T_n cos^2(pi/N)': {'residual': 6.475765323189278e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'neutral curve at h_c + 0.2: ring neutral point vs T_n cos^2(pi/N)': {'residual': 2.7612960078827184e-14, 'tolerance': 1e-09,
+    'neutral curve at h_c + 0.2: ring neutral point vs T_n cos^2(pi/N)': {'residual': 1.3720725505007295e-14, 'tolerance': 1e-09,
         'method': 'brentq on the slowest eigenvalue of the 64-particle ring matrix (numpy.linalg.eigvals)'},
-    'sigma_+ (eq. sigmapm) vs ring eigenvalues at T = 3/4 T_c': {'residual': 1.0469943718160473e-14, 'tolerance': 1e-10,
+    'sigma_+ (eq. sigmapm) vs ring eigenvalues at T = 3/4 T_c': {'residual': 3.865326896042528e-15, 'tolerance': 1e-10,
         'method': 'modes m = 1..6: distance to the nearest eigenvalue of the 64-particle ring matrix'},
     'dispersion k1 at T = 3/4 T_c vs mpmath.taylor of eq. (sigmapm)': {'residual': 0.0, 'tolerance': 1e-13,
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
@@ -105,19 +105,19 @@ VERIFICATION = {
         'method': 'numerical Taylor coefficients at 40 digits, compared in double'},
     'dispersion k1 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 2.986499936241671e-14, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k2 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 9.182377080918513e-12, 'tolerance': 1e-05,
+    'dispersion k2 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 9.185180394055692e-12, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k3 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 6.0720616312792686e-09, 'tolerance': 1e-05,
+    'dispersion k3 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 6.070544400493816e-09, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k4 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 2.582779324855622e-07, 'tolerance': 1e-05,
+    'dispersion k4 at T = 3/4 T_c vs 4096-particle ring eigenvalues': {'residual': 2.5844580886502655e-07, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
     'dispersion k1 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 9.43689570931383e-15, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k2 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 1.130831512952939e-13, 'tolerance': 1e-05,
+    'dispersion k2 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 1.113404391640117e-13, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k3 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 1.9825897035197215e-09, 'tolerance': 1e-05,
+    'dispersion k3 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 1.9841376874829564e-09, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
-    'dispersion k4 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 2.3780153124430825e-09, 'tolerance': 1e-05,
+    'dispersion k4 at T = T_c vs 4096-particle ring eigenvalues': {'residual': 2.4234140250101177e-09, 'tolerance': 1e-05,
         'method': 'lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix'},
     'eq. (4): scaled exact sigma_+ vs -i k^3 - eps k^2 (1 + k^2) at mu = -1e-8': {'residual': 1.8399995975645433e-07, 'tolerance': 0.0001,
         'method': 'exact eq. (sigmapm) in mpmath at theta = b k, k = 1/2, 1, 2; relative error of real and imaginary parts'},
@@ -131,7 +131,7 @@ VERIFICATION = {
 
 @njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')
 def _tanh(x):
-    """tanh(x) to 3.5 ulp, vectorisable (see derive/emit.py); NaN stays NaN, tanh(+-inf) = +-1."""
+    """tanh(x) to 3.5 ulp, vectorisable (see derive/codegen/tanh.py); NaN stays NaN, tanh(+-inf) = +-1."""
     a = abs(x)
     a = 22.0 if a > 22.0 else a  # a NaN compares false and stays
     t = a * 2.8853900817779268 + 6755399441055744.0  # 1.5 2^52 + k, k = round(2a/ln2)

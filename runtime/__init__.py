@@ -1,11 +1,56 @@
 """Simulation and validation of generated models; imports no sympy.
 
-:mod:`runtime.loader` imports generated modules, :mod:`runtime.integrate` compiles the RK4
-loop for them, :mod:`runtime.initial` builds initial profiles, :mod:`runtime.simulate`
-runs the lattice (with checkpoints) and stores results, :mod:`runtime.travelling` solves
-the steady propagating state directly, :mod:`runtime.steady` tests runs against it, and
-:mod:`runtime.validate` holds simulation against theory. The granular family (issue 4)
-is not built yet.
+The public API (imported on first use, so ``python -m runtime`` starts fast):
+
+* :func:`load_generated` (:mod:`runtime.core.loader`): import a generated module;
+* traffic (:mod:`runtime.traffic`): :func:`simulate`, :func:`resume`, :class:`Result`,
+  :class:`SimulationError`, :func:`travelling_wave`, :class:`TravellingWave`;
+* granular (:mod:`runtime.granular`): :class:`NoisySetup`, :func:`run_noisy`,
+  :class:`NoisyRunError`, :func:`run_ensemble`, :class:`Ensemble`;
+* both: :func:`validate` (looks the family up in :mod:`runtime.families`);
+* :func:`ensemble_periodogram`, :func:`fit_exponent` (:mod:`runtime.analysis.spectrum`).
+
+Layout: ``core/`` (shared), ``traffic/`` and ``granular/`` (the same role under the same
+file name: ``stepper``, ``validate``), ``analysis/``.
 """
 
+from __future__ import annotations
+
+from importlib import import_module
+
 __version__ = "0.1.0"
+
+_API = {
+    "load_generated": "runtime.core.loader",
+    "simulate": "runtime.traffic.simulate",
+    "resume": "runtime.traffic.simulate",
+    "Result": "runtime.traffic.simulate",
+    "SimulationError": "runtime.traffic.simulate",
+    "travelling_wave": "runtime.traffic.travelling",
+    "TravellingWave": "runtime.traffic.travelling",
+    "NoisySetup": "runtime.granular.run",
+    "run_noisy": "runtime.granular.run",
+    "NoisyRunError": "runtime.granular.run",
+    "run_ensemble": "runtime.granular.ensemble",
+    "Ensemble": "runtime.granular.ensemble",
+    "ensemble_periodogram": "runtime.analysis.spectrum",
+    "fit_exponent": "runtime.analysis.spectrum",
+}
+
+__all__ = [*_API, "validate"]
+
+
+def validate(model, quick: bool = False, out=None, progress: bool = False, runs: int | None = None,
+             workers: int | None = None):
+    """Validate a generated model (module, path or name) with its family's validator; returns the report path."""
+    from .core.loader import load_generated
+    from .families import family_of
+
+    mod = load_generated(model)
+    return family_of(mod).validate(mod, quick=quick, out=out, progress=progress, runs=runs, workers=workers)
+
+
+def __getattr__(name: str):
+    if name in _API:
+        return getattr(import_module(_API[name]), name)
+    raise AttributeError(f"module 'runtime' has no attribute {name!r}")

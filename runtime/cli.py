@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .simulate import INITS, SimulationError, resume, simulate
+from .traffic.simulate import INITS, SimulationError, resume, simulate
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -100,23 +100,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _validate(args) -> Path:
-    from .loader import load_generated
+    from . import validate
 
-    if load_generated(args.model).MODEL["family"] == "granular":
-        from .granular import study
-
-        runs = args.runs or (24 if args.quick else 400)
-        return study(args.model, runs=runs, workers=args.workers, out=args.out, progress=True,
-                     n_boot=200 if args.quick else 1000)
-    from .validate import validate
-
-    return validate(args.model, quick=args.quick, out=args.out, progress=True)
+    return validate(args.model, quick=args.quick, out=args.out, progress=True, runs=args.runs, workers=args.workers)
 
 
 def _spectrum(args) -> str:
-    from .ensemble import run_ensemble
-    from .granular import exponents
-    from .noisy import NoisySetup
+    from .granular.ensemble import run_ensemble
+    from .granular.run import NoisySetup
+    from .granular.validate import exponents
 
     setup = NoisySetup(N=args.N, mu=args.mu, X=args.X, noise=args.noise, conserve=args.conserve, dt=args.dt,
                        t_max=args.t_max)

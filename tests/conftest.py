@@ -8,7 +8,7 @@ from pathlib import Path
 import mpmath
 import pytest
 
-mpmath.mp.dps = 40  # the precision the derivation carries (derive.traffic.WORKING_DPS)
+mpmath.mp.dps = 40  # the precision the derivation carries (derive.core.precision.WORKING_DPS)
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("gov_paper", "ov_bando", "gov_f0_half", "gov_exp_back")
@@ -33,35 +33,55 @@ def runslow(request) -> bool:
 
 
 @pytest.fixture(scope="session")
-def derivations():
-    """{model name: verified TrafficDerivation} for every shipped model (derived once)."""
-    from derive.traffic import derive_traffic
-    from derive.verify import verify_traffic
-
-    return _derive_all(MODELS, derive_traffic, verify_traffic)
+def _traffic():
+    return _derive_all(MODELS)
 
 
 @pytest.fixture(scope="session")
-def granular_derivations():
-    """{model name: verified GranularDerivation} for every shipped granular model."""
-    from derive.granular import derive_granular
-    from derive.verify import verify_granular
-
-    return _derive_all(GRANULAR_MODELS, derive_granular, verify_granular)
+def _granular():
+    return _derive_all(GRANULAR_MODELS)
 
 
-def _derive_all(names, derive, verify) -> dict:
+@pytest.fixture(scope="session")
+def derivations(_traffic):
+    """{model name: TrafficDerivation} for every shipped traffic model (derived and verified once)."""
+    return _traffic[0]
+
+
+@pytest.fixture(scope="session")
+def verifications(_traffic):
+    """{model name: VERIFICATION record} of the shipped traffic models."""
+    return _traffic[1]
+
+
+@pytest.fixture(scope="session")
+def granular_derivations(_granular):
+    """{model name: GranularDerivation} for every shipped granular model (derived and verified once)."""
+    return _granular[0]
+
+
+@pytest.fixture(scope="session")
+def granular_verifications(_granular):
+    """{model name: VERIFICATION record} of the shipped granular models."""
+    return _granular[1]
+
+
+def _derive_all(names) -> tuple[dict, dict]:
+    """Derive and verify models through their family's implementation (derive.families)."""
+    from derive.families import family
     from derive.model import load_model
 
-    out = {}
+    derived, verified = {}, {}
     for name in names:
-        out[name] = derive(load_model(ROOT / "models" / f"{name}.py"))
-        verify(out[name])
-    return out
+        model = load_model(ROOT / "models" / f"{name}.py")
+        impl = family(model.family).implementation()
+        derived[name] = impl.derive(model)
+        verified[name] = impl.verify(derived[name])
+    return derived, verified
 
 
 def load_generated(name: str):
     """Import generated/NAME.py through the runtime's loader (one canonical module name)."""
-    from runtime.loader import load_generated as load
+    from runtime.core.loader import load_generated as load
 
     return load(ROOT / "generated" / f"{name}.py")

@@ -1,0 +1,129 @@
+"""The linearised ring lattice shared by both families, and the checks run on it.
+
+Both lattices, linearised about a uniform state, read dv_n = A (r_{n+1} - r_n) + B (r_n - r_{n-1})
+- rate v_n (traffic: A = a U'V, B = a U V', rate = a; granular: A = zeta U'/2 + T phi'',
+B = zeta U'/2 - T phi'', rate = zeta). A family describes its lattice by a :class:`Lattice`
+built from mpmath.diff of the model's own functions (never sympy's derivatives), and
+:func:`check_lattice_spectrum` holds the derived linear theory against the ring's
+eigenvalues: the finite-ring neutral point (eq. neutral-con), sigma_+ of eq. (sigmapm), and
+the long-wave coefficients k1..k4 both by mpmath.taylor and by a fit to a long ring.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mpmath
+import numpy as np
+import scipy.sparse as sps
+import sympy as sp
+from scipy.optimize import brentq
+from scipy.sparse.linalg import eigs
+
+from . import linear
+from .checks import record
+
+RING_SIZE = 64
+RING_MODES = 6
+LONG_RING = 4096
+
+
+@dataclass(frozen=True)
+class Lattice:
+    """A family's linearised ring lattice, dv_n = A (r_{n+1} - r_n) + B (r_n - r_{n-1}) - rate v_n."""
+
+    control: str  # the parameter that crosses the neutral curve: "a" or "T"
+    coefficients: Callable  # (p, h) -> (A, B, rate) as floats
+    c0: Callable  # h -> c0 (mpf)
+    neutral: Callable  # h -> p_n(h) (mpf) or None where there is no neutral curve
+    dispersion_values: Callable  # (p, h) -> {linear.a, linear.c0, linear.D: value}
+
+
+def _ring_matrix(lat: Lattice, p: float, h, n: int) -> sps.csc_matrix:
+    """The linearised ring lattice in (r, v) form, 2n x 2n, sparse."""
+    ahead, behind, rate = lat.coefficients(p, h)
+    idx = np.arange(n)
+    rows = np.concatenate([idx, n + idx, n + idx, n + idx, n + idx])
+    cols = np.concatenate([n + idx, (idx + 1) % n, idx, (idx - 1) % n, n + idx])
+    vals = np.concatenate([np.ones(n), np.full(n, ahead), np.full(n, behind - ahead), np.full(n, -behind), np.full(n, -rate)])
+    return sps.csc_matrix((vals, (rows, cols)), shape=(2 * n, 2 * n))
+
+
+def _ring_eigenvalues(lat: Lattice, p: float, h) -> np.ndarray:
+    """All eigenvalues of the RING_SIZE-particle ring (dense numpy.linalg.eigvals)."""
+    return np.linalg.eigvals(_ring_matrix(lat, p, h, RING_SIZE).toarray())
+
+
+def _fit_long_waves(lat: Lattice, p: float, h) -> list[float]:
+    """k1/i, k2, k3/i, k4 fitted to the slowest eigenvalues of a LONG_RING-particle ring.
+
+    The modes theta_m = 2 pi m / LONG_RING (m = 1..6) lie far inside the radius of
+    convergence of the long-wave series (|theta| ~ rate/(4 c0)); each eigenvalue is found by
+    shift-invert (scipy.sparse.linalg.eigs) near i c0 theta_m, c0 by numerical differentiation.
+    """
+    jac = _ring_matrix(lat, p, h, LONG_RING).astype(complex)  # a complex shift needs a complex operator
+    c0 = float(lat.c0(h))
+    th = 2 * np.pi * np.arange(1, 7) / LONG_RING
+    start = np.linspace(1.0, 2.0, 2 * LONG_RING).astype(complex)  # a fixed ARPACK start: reproducible residuals
+    sig = np.array([eigs(jac, k=1, sigma=1j * c0 * t, v0=start, return_eigenvectors=False, tol=0)[0] for t in th])
+    re = np.linalg.lstsq(np.stack([th**2, th**4, th**6], axis=1), sig.real, rcond=None)[0]
+    im = np.linalg.lstsq(np.stack([th, th**3, th**5], axis=1), sig.imag, rcond=None)[0]
+    return [im[0], re[0], im[1], re[1]]
+
+
+def _slow_branch(lat: Lattice, p: float, h) -> tuple[np.ndarray, np.ndarray]:
+    """Phases theta_m and the matrix eigenvalues of the slow branch for modes m = 1..RING_MODES."""
+    eig = _ring_eigenvalues(lat, p, h)
+    c0 = float(lat.c0(h))
+    thetas = 2 * np.pi * np.arange(1, RING_MODES + 1) / RING_SIZE
+    return thetas, np.array([eig[np.argmin(np.abs(eig - 1j * c0 * t))] for t in thetas])
+
+
+def exact_sigma_plus(a, c0, dh, th):
+    """Eq. (sigmapm) evaluated in mpmath (the principal square root is the slow branch)."""
+    return -a / 2 + mpmath.sqrt(a**2 / 4 - a * dh * (1 - mpmath.cos(th)) + 1j * a * c0 * mpmath.sin(th))
+
+
+def check_lattice_spectrum(lat: Lattice, dispersion: list[sp.Expr], p_c, h_c, out: dict) -> None:
+    """Ring eigenvalues against eq. (sigmapm); the finite-ring neutral point against eq. (neutral-con)."""
+    p_name = lat.control
+    for label, h in (("h_c", h_c), ("h_c - 0.2", h_c - mpmath.mpf("0.2")), ("h_c + 0.2", h_c + mpmath.mpf("0.2"))):
+        p_n = lat.neutral(h)
+        if p_n is None:
+            continue
+
+        # eq. (neutral-con) for the longest wave theta_1 = 2 pi / N: p* = p_n cos^2(theta_1 / 2), in both families
+        def growth(p, h=h):
+            _, slow = _slow_branch(lat, p, h)
+            return slow[0].real
+
+        p_star = brentq(growth, 0.8 * float(p_n), 1.2 * float(p_n), xtol=1e-14, rtol=1e-14)
+        expected = float(p_n) * np.cos(np.pi / RING_SIZE) ** 2
+        record(out, f"neutral curve at {label}: ring neutral point vs {p_name}_n cos^2(pi/N)", abs(p_star - expected) / expected,
+                1e-9, f"brentq on the slowest eigenvalue of the {RING_SIZE}-particle ring matrix (numpy.linalg.eigvals)")
+    p_test = float(p_c) * 0.75
+    eig = _ring_eigenvalues(lat, p_test, h_c)
+    at_test = lat.dispersion_values(p_test, h_c)
+    worst = 0.0
+    for m in range(1, RING_MODES + 1):
+        predicted = complex(exact_sigma_plus(at_test[linear.a], at_test[linear.c0], at_test[linear.D], 2 * mpmath.pi * m / RING_SIZE))
+        nearest = eig[np.argmin(np.abs(eig - predicted))]
+        worst = max(worst, abs(nearest - predicted) / abs(predicted))
+    record(out, f"sigma_+ (eq. sigmapm) vs ring eigenvalues at {p_name} = 3/4 {p_name}_c", worst, 1e-10,
+            f"modes m = 1..{RING_MODES}: distance to the nearest eigenvalue of the {RING_SIZE}-particle ring matrix")
+    taylor = mpmath.taylor(lambda th: exact_sigma_plus(mpmath.mpf(at_test[linear.a]), at_test[linear.c0], at_test[linear.D], th), 0, 4)
+    for j in range(1, 5):
+        series = complex(sp.N(dispersion[j].subs(at_test), 30))
+        ref = complex(taylor[j])
+        record(out, f"dispersion k{j} at {p_name} = 3/4 {p_name}_c vs mpmath.taylor of eq. (sigmapm)",
+                abs(series - ref) / abs(ref), 1e-13, "numerical Taylor coefficients at 40 digits, compared in double")
+    for label, p_fit in ((f"{p_name} = 3/4 {p_name}_c", p_test), (f"{p_name} = {p_name}_c", float(p_c))):
+        fitted = _fit_long_waves(lat, p_fit, h_c)
+        values = lat.dispersion_values(p_fit, h_c)
+        for j, fit in enumerate(fitted, start=1):
+            exact = complex(sp.N(dispersion[j].subs(values), 30))
+            exact = exact.imag if j % 2 else exact.real
+            scale = max(abs(exact), float(values[linear.c0] ** 2 / values[linear.a]))  # k2 = c0^2/a - D/2 vanishes at p_c
+            record(out, f"dispersion k{j} at {label} vs {LONG_RING}-particle ring eigenvalues", abs(fit - exact) / scale,
+                    1e-5, "lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix")

@@ -1,0 +1,65 @@
+"""The model families and their registry: every entry point looks a family up here.
+
+A family is a kind of lattice model with its own functions of the headway and its own
+analysis. The registry holds what loading a model file needs (the names that identify the
+family, its model constants) and the package that implements the family, imported only when
+a model of that family is derived. Each family package provides the same five functions:
+
+* ``derive(model) -> derivation`` (raises :class:`~derive.errors.ModelError`),
+* ``verify(derivation) -> dict`` (the VERIFICATION record; raises VerificationError),
+* ``render_module(derivation, verification) -> str`` (``generated/NAME.py``),
+* ``render_report(derivation, verification) -> str`` (``generated/NAME.md``),
+* ``summary(derivation, verification) -> str`` (one line for the command line).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import import_module
+from types import ModuleType
+
+
+@dataclass(frozen=True)
+class ModelConstant:
+    """A number a family's model file must define besides its functions (e.g. the drag zeta)."""
+
+    name: str
+    meaning: str
+    positive: bool = True
+
+
+@dataclass(frozen=True)
+class Family:
+    """One model family: what identifies its model files and which package derives them."""
+
+    name: str
+    functions: tuple[str, ...]  # the functions of h a model defines; the last one identifies the family
+    constants: tuple[ModelConstant, ...]
+    package: str
+    equation: str  # the lattice equation, for messages and docs
+
+    @property
+    def marker(self) -> str:
+        """The function whose presence in a model file selects this family (V or phi)."""
+        return self.functions[-1]
+
+    def implementation(self) -> ModuleType:
+        """The family's package (derive, verify, render_module, render_report, summary)."""
+        return import_module(self.package)
+
+
+REGISTRY: dict[str, Family] = {
+    "traffic": Family("traffic", ("U", "V"), (), "derive.traffic",
+                      "x_n'' = a [U(x_{n+1} - x_n) V(x_n - x_{n-1}) - x_n'] (eq. rOV)"),
+    "granular": Family("granular", ("U", "phi"), (ModelConstant("zeta", "the drag coefficient zeta"),), "derive.granular",
+                       "h_n'' = zeta [U~(m_n) - U~(m_{n-1}) - h_n'] + T [phi'(h_{n+1}) + phi'(h_{n-1}) - 2 phi'(h_n)] + f_n "
+                       "(eq. 1d_powder)"),
+}
+
+
+def family(name: str) -> Family:
+    """The registered family of that name."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise KeyError(f"unknown model family {name!r}; known: {', '.join(REGISTRY)}") from None

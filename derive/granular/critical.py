@@ -1,0 +1,38 @@
+"""The granular family's critical-point rule (section 4): c0 = U~', h_c a root of U~''.
+
+A root qualifies when c0 = U~' > 0, phi'' > 0 (so that T_n = U~'^2/phi'' > 0) and
+U~''' < 0 (c0 has its maximum there: the inflection of a sigmoidal optimal velocity).
+Near h_c, U~ must increase and phi must be convex.
+"""
+
+from __future__ import annotations
+
+import mpmath
+import sympy as sp
+
+from ..core.critical import Candidate, CriticalRule, check_near, third_derivative_failures, value_at
+from ..model import H, Model
+
+
+def _judge(model: Model, h0: mpmath.mpf) -> Candidate:
+    U, phi = model.functions["U"], model.functions["phi"]
+    c0 = value_at(sp.diff(U, H), h0)
+    phi2 = value_at(sp.diff(phi, H, 2), h0)
+    third = value_at(sp.diff(U, H, 3), h0)
+    failures = []
+    if not c0 > 0:
+        failures.append(f"c0 = U' = {mpmath.nstr(c0, 6)} is not > 0 (U must increase)")
+    if not phi2 > 0:
+        failures.append(f"phi'' = {mpmath.nstr(phi2, 6)} is not > 0 (no positive neutral temperature T_n = U'^2/phi'')")
+    failures += third_derivative_failures(third, "U'''")
+    return Candidate(h0, c0, {"phi''": phi2, "U'''": third}, tuple(failures))
+
+
+def _check_near(model: Model, h0: mpmath.mpf) -> None:
+    check_near(model, h0, [
+        ("U", sp.diff(model.functions["U"], H), lambda x: not x > 0, "not increasing", "U'"),
+        ("phi", sp.diff(model.functions["phi"], H, 2), lambda x: not x > 0, "not convex", "phi''"),
+    ])
+
+
+RULE = CriticalRule("U", "U''", lambda m: m.functions["U"], _judge, _check_near)

@@ -1,0 +1,83 @@
+"""Code generation for the granular family: a verified derivation becomes ``generated/NAME.py``.
+
+The constants, SHARED_TANH and the model's kernels (U~, phi, phi', bond, force and, when the
+model allows, the one-tanh-per-site forms of :mod:`derive.granular.shared_tanh`), then the
+kernels common to every granular model, kept in ``kernels.py.in`` beside this file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import sympy as sp
+
+from ..codegen.module import (
+    constants_30_block,
+    constants_block,
+    dispersion_block,
+    header,
+    model_block,
+    verification_block,
+)
+from ..codegen.printer import INLINE_FAST, NJIT, kernel
+from ..codegen.tanh import tanh_source
+from ..model import H
+from .derivation import GRANULAR_CONSTANTS, GranularDerivation
+from .paper import is_paper_model
+from .shared_tanh import check_shared_forms, prefer_tanh, shared_tanh_forms
+
+KERNELS = (Path(__file__).parent / "kernels.py.in").read_text(encoding="utf-8")
+
+
+def render_module(der: GranularDerivation, verification: dict[str, dict]) -> str:
+    """The text of ``generated/NAME.py`` for a verified granular derivation."""
+    m = der.model
+    y, h, t = sp.Symbol("y"), sp.Symbol("h"), sp.Symbol("T")
+    U, phi = der.U.subs(H, y), der.phi.subs(H, y)
+    zeta = sp.nsimplify(der.zeta)
+    njit = NJIT
+    functions = {"U": der.U, "phi": der.phi}
+    lines = header(m, "granular", [
+        "h_n'' = zeta [U((h_{n+1} + h_n)/2) - U((h_n + h_{n-1})/2) - h_n']",
+        "        + T [phi'(h_{n+1}) + phi'(h_{n-1}) - 2 phi'(h_n)] + f_n(t)   (eq. 1d_powder, paper-notes item 7):",
+    ], functions)
+    lines += model_block(m, "granular", functions, is_paper_model(m), "eq. (4.1) with zeta = 2")
+    lines += constants_block(GRANULAR_CONSTANTS, der.constants)
+    forms = shared_tanh_forms(U, sp.diff(phi, y), y)
+    if forms is not None:
+        check_shared_forms(forms, U, sp.diff(phi, y), y)
+    lines += ["# True when U~ and phi' share one tanh per site (derive.granular.shared_tanh): the noisy",
+              "# stepper then evaluates site_tanh once per particle and bond_from / force_from from it",
+              f"SHARED_TANH = {forms is not None}", ""]
+    lines += dispersion_block(der.dispersion, "(zeta, T_c, h_c)")
+    lines += constants_30_block(GRANULAR_CONSTANTS, der.constants)
+    lines.append("")
+    lines += verification_block(verification)
+    body = "\n".join(lines) + "\n"
+    u1 = sp.diff(der.U, H).subs(H, h)
+    phi2 = sp.diff(der.phi, H, 2).subs(H, h)
+    funcs = [
+        kernel("U", [y], [prefer_tanh(U)], "Optimal velocity U~ of eq. (1d_powder).", njit),
+        kernel("phi", [y], [prefer_tanh(phi)], "Soft-core potential phi.", njit),
+        kernel("dphi", [y], [sp.diff(phi, y)], "phi'(y) as sympy writes it (for rhs_reference).", njit),
+        kernel("force", [y], [prefer_tanh(sp.diff(phi, y))], "phi'(y), the site term of the collision force.", INLINE_FAST),
+        kernel("bond", [y], [prefer_tanh(U)], "U~(y) at a bond midpoint, inlined into rhs.", INLINE_FAST),
+        kernel("neutral_curve", [h], [prefer_tanh(u1**2 / phi2)], "T_n(h) = U~'(h)^2 / phi''(h) (section 4).", njit),
+        kernel("linear_coefficients", [h, t], [prefer_tanh(u1), prefer_tanh(2 * t * phi2 / zeta)],
+                "(c0, D) = (U~'(h), 2 T phi''(h) / zeta): eq. (sigmapm) with a = zeta.", njit),
+    ]
+    if forms is not None:
+        s, s_next = sp.Symbol("s"), sp.Symbol("s_next")
+        arg = forms["slope"] * y + forms["offset"]
+        funcs += [
+            kernel("site_tanh", [y], [sp.tanh(arg)], f"s = tanh({arg}): the one tanh per site of the shared-tanh path.",
+                    INLINE_FAST),
+            kernel("bond_from", [s, s_next], [forms["bond"]],
+                    "U~((y + y_next)/2) from s = site_tanh(y), s_next = site_tanh(y_next) (exact addition formulas).",
+                    INLINE_FAST),
+            kernel("force_from", [s], [forms["force"]], "phi'(y) from s = site_tanh(y) (exact multiple-angle formulas).",
+                    INLINE_FAST),
+        ]
+    body += tanh_source() + "\n\n" + "\n\n".join(funcs)
+    body += "\n" + KERNELS
+    return body

@@ -1,0 +1,48 @@
+"""The traffic family's critical-point rule (section 3.2): c0 = (UV)', h_c a root of (UV)''.
+
+A root qualifies when c0 > 0 (jams travel backwards against the flow, the KdV/MKdV
+reduction needs a drift), D_h = U'V - UV' > 0 and a_n > 0 (a neutral curve exists there),
+and (UV)''' < 0 (the cubic term of eq. steady has the sign of the kink-forming MKdV, with
+real plateaus r = +-eps A). Near h_c, U must increase and V must not (section 2).
+"""
+
+from __future__ import annotations
+
+import mpmath
+import sympy as sp
+
+from ..core.critical import Candidate, CriticalRule, check_near, third_derivative_failures, value_at
+from ..model import H, Model
+
+
+def _judge(model: Model, h0: mpmath.mpf) -> Candidate:
+    U, V = model.functions["U"], model.functions["V"]
+    uv = U * V
+    c0 = value_at(sp.diff(uv, H), h0)
+    hirota = value_at(sp.diff(U, H) * V - U * sp.diff(V, H), h0)
+    third = value_at(sp.diff(uv, H, 3), h0)
+    a_n = 2 * c0**2 / hirota if hirota != 0 else mpmath.inf
+    failures = []
+    du, dv = value_at(sp.diff(U, H), h0), value_at(sp.diff(V, H), h0)
+    if not du > 0:
+        failures.append(f"U is not increasing (U' = {mpmath.nstr(du, 6)})")
+    if dv > 0:
+        failures.append(f"V is increasing (V' = {mpmath.nstr(dv, 6)})")
+    if not c0 > 0:
+        failures.append(f"c0 = (UV)' = {mpmath.nstr(c0, 6)} is not > 0")
+    if not hirota > 0:
+        failures.append(f"D_h = U'V - UV' = {mpmath.nstr(hirota, 6)} is not > 0")
+    elif not a_n > 0:
+        failures.append(f"a_n = {mpmath.nstr(a_n, 6)} is not > 0")
+    failures += third_derivative_failures(third, "(UV)'''")
+    return Candidate(h0, c0, {"D_h": hirota, "(UV)'''": third}, tuple(failures))
+
+
+def _check_near(model: Model, h0: mpmath.mpf) -> None:
+    check_near(model, h0, [
+        ("U", sp.diff(model.functions["U"], H), lambda x: not x > 0, "not increasing", "U'"),
+        ("V", sp.diff(model.functions["V"], H), lambda x: x > 0, "increasing", "V'"),
+    ])
+
+
+RULE = CriticalRule("U*V", "(UV)''", lambda m: m.functions["U"] * m.functions["V"], _judge, _check_near)

@@ -1,0 +1,218 @@
+"""The traffic family end to end: generic results of section 3 evaluated for one model.
+
+The generic derivation (linear, nonlinear, kink) is model independent and done once per
+process; a model contributes only the values of U^(k), V^(k) at its critical point.
+Numbers are carried in mpmath at WORKING_DPS digits (:mod:`derive.core.precision`) and emitted to 30.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import mpmath
+import sympy as sp
+
+from ..core import linear
+from ..core.cache import cached
+from ..core.critical import CriticalPoint, find_critical_point
+from ..core.precision import WORKING_DPS
+from ..core.symbols import (
+    derivative_table,
+    evaluate,
+    hirota_derivative,
+    numeric_derivatives,
+    product_derivative,
+    snap_zero,
+    tidy,
+)
+from ..model import H, Model
+from . import kink, nonlinear
+from .critical import RULE
+
+
+@dataclass(frozen=True)
+class GenericTraffic:
+    """Section 3 for abstract U, V: the formulas every model shares."""
+
+    dispersion: list[sp.Expr]  # k_j(a, c0, D) of sigma_+ = sum k_j theta^j
+    nonlinear: nonlinear.NonlinearExpansion
+    kink: dict[str, sp.Expr]  # beta, eta, rho.., c0, A^2/gamma in U_k, V_k
+    plus: kink.Solvability
+    minus: kink.Solvability
+    gamma_star: sp.Expr  # from the shared-constant elimination, in gamma+-, theta+-
+    checks: dict[str, sp.Expr]  # symbolic identities that must be 0
+
+
+_HERE = Path(__file__).parent
+#: The modules the generic result depends on (its disk-cache key).
+_GENERIC_SOURCES = (_HERE.parent / "core" / "symbols.py", _HERE.parent / "core" / "linear.py",
+                    _HERE / "nonlinear.py", _HERE / "kink.py", _HERE / "derivation.py")
+
+
+@lru_cache(maxsize=1)
+def generic_traffic() -> GenericTraffic:
+    """The model-independent derivation, from the disk cache (:mod:`derive.core.cache`) when it is there."""
+    return cached("generic-traffic", _GENERIC_SOURCES, GenericTraffic, _derive_generic_traffic)
+
+
+def _derive_generic_traffic() -> GenericTraffic:
+    """Carry out the model-independent derivation and its symbolic identities."""
+    disp = linear.dispersion_coefficients()
+    expansion = nonlinear.expand_nonlinear()
+    plus, minus = kink.solvability(kink.theta_p), kink.solvability(kink.theta_m)
+    gamma_star = kink.selected_gamma(plus, minus)
+
+    checks: dict[str, sp.Expr] = {}
+    for j, r in enumerate(linear.paper_dispersion_residuals(disp)):
+        checks[f"dispersion q^{j} vs eq. (dispersion)"] = r
+    for key, c in nonlinear.paper_coefficients().items():
+        checks[f"C{key[0]}{key[1]} vs paper"] = sp.simplify(expansion.coefficients[key] - c)
+    for key, rem in nonlinear.paper_remainders().items():
+        checks[f"remainder r^{key[0]} d^{key[1]} vs paper"] = sp.expand(expansion.remainders.get(key, 0) - rem)
+    extra = set(expansion.remainders) - set(nonlinear.paper_remainders())
+    checks["no other non-power terms up to order 5"] = sp.Integer(len(extra))
+    checks["every P_mn a total derivative"] = sp.Integer(
+        sum(not nonlinear.is_total_derivative(p) for p in expansion.terms.values())
+    )
+    th = sp.Symbol("theta", nonzero=True, real=True)
+    kink_profile, zero_mode = sp.tanh(th * kink.z), sp.sech(th * kink.z) ** (1 / th**2)
+    checks["tanh(theta z) solves eq. (steady) when eq. (asymmetry) holds"] = sp.simplify(
+        kink.steady_residual(kink_profile, kink.asymmetry_beta(th)))
+    checks["sech(theta z)^(1/theta^2) is the adjoint zero mode (eq. phi0)"] = sp.simplify(
+        kink.adjoint_residual(zero_mode, kink_profile, kink.asymmetry_beta(th)) / zero_mode)
+    for side, name in ((plus, "+"), (minus, "-")):
+        checks[f"gamma{name}: solvability = eq. (determine)"] = sp.simplify(
+            side.gamma_single - kink.paper_determine(side.theta)
+        )
+    weighted = kink.weighted_gamma(plus.gamma_single, minus.gamma_single, kink.theta_p, kink.theta_m)
+    checks["gamma* = weighted mean formula"] = sp.simplify(gamma_star - weighted)
+    special = kink.paper_special_case()
+    for th, name in ((kink.theta_p, "+"), (kink.theta_m, "-")):
+        checks[f"paper f0: gamma{name} = eq. (selection)"] = kink.rationalise(
+            kink.paper_determine(th).subs(special) - kink.paper_selection(th)
+        )
+    alpha_p, gamma_p = kink.paper_result()
+    checks["paper f0: gamma* = eq. (result)"] = kink.rationalise(gamma_star.subs(special) - gamma_p)
+    checks["paper f0: alpha = eq. (result)"] = kink.rationalise(
+        kink.relaxation_prefactor(kink.theta_p, kink.theta_m).subs(special) - alpha_p
+    )
+    return GenericTraffic(disp, expansion, kink.kink_coefficients(),
+                          plus, minus, gamma_star, checks)
+
+
+@dataclass(frozen=True)
+class TrafficDerivation:
+    """Everything derived for one traffic model (the input of its verify, emit and report)."""
+
+    model: Model
+    critical: CriticalPoint
+    derivatives: dict[sp.Symbol, mpmath.mpf]  # U_k, V_k at h_c
+    constants: dict[str, mpmath.mpf]
+    c_mn: dict[tuple[int, int], mpmath.mpf]
+    remainders: dict[tuple[int, int], sp.Expr]  # numeric coefficients times monomials
+    dispersion: list[mpmath.mpc]  # k_j at (a_c, h_c)
+    closed_forms: dict[str, sp.Expr]
+    generic: GenericTraffic
+
+    @property
+    def U(self) -> sp.Expr:
+        return self.model.functions["U"]
+
+    @property
+    def V(self) -> sp.Expr:
+        return self.model.functions["V"]
+
+
+def _sech_moment(p, n: int):
+    """I_n = sqrt(pi) Gamma(p/2 + n) / Gamma(p/2 + n + 1/2), p = 1/theta^2 (eq. alpha)."""
+    return mpmath.sqrt(mpmath.pi) * mpmath.gamma(p / 2 + n) / mpmath.gamma(p / 2 + n + mpmath.mpf(1) / 2)
+
+
+def derive_traffic(model: Model) -> TrafficDerivation:
+    """Derive all section-3 quantities for a traffic model (raises ModelError on bad models)."""
+    with mpmath.workdps(WORKING_DPS):
+        critical = find_critical_point(model, RULE)  # first: a bad model fails before the slow generic part
+        generic = generic_traffic()
+        table = derivative_table(model.functions)
+        values = numeric_derivatives(table, critical.h_c)
+
+        k = {name: evaluate(expr, values) for name, expr in generic.kink.items()}
+        c0_val = k["c0"]
+        hirota = evaluate(hirota_derivative(0), values)
+        a_c = 2 * c0_val**2 / hirota
+        root = mpmath.sqrt(k["beta"] ** 2 + 2)
+        t_plus, t_minus = (k["beta"] + root) / 2, (k["beta"] - root) / 2
+        sym_values = {kink.beta: k["beta"], kink.eta: k["eta"], kink.rho23: k["rho23"],
+                      kink.rho32: k["rho32"], kink.rho41: k["rho41"]}
+        g_plus = evaluate(generic.plus.gamma_single, {**sym_values, kink.theta_p: t_plus})
+        g_minus = evaluate(generic.minus.gamma_single, {**sym_values, kink.theta_m: t_minus})
+        g_star = evaluate(generic.gamma_star, {**sym_values, kink.theta_p: t_plus, kink.theta_m: t_minus})
+        alpha = evaluate(kink.relaxation_prefactor(kink.theta_p, kink.theta_m),
+                         {kink.eta: k["eta"], kink.theta_p: t_plus, kink.theta_m: t_minus})
+        constants = {
+            "H_C": critical.h_c,
+            "A_C": a_c,
+            "C0": c0_val,
+            "HIROTA": hirota,
+            "UV3": evaluate(product_derivative(3), values),
+            "UV4": evaluate(product_derivative(4), values),
+            "BETA": k["beta"],
+            "ETA": k["eta"],
+            "RHO23": k["rho23"],
+            "RHO32": k["rho32"],
+            "RHO41": k["rho41"],
+            "THETA_PLUS": t_plus,
+            "THETA_MINUS": t_minus,
+            "GAMMA_PLUS": g_plus,
+            "GAMMA_MINUS": g_minus,
+            "GAMMA_STAR": g_star,
+            "ALPHA": alpha,
+            "AMPLITUDE_FACTOR": k["amplitude_squared_over_gamma"],
+            "AMPLITUDE": mpmath.sqrt(g_star * k["amplitude_squared_over_gamma"]),
+        }
+        for n in range(3):
+            constants[f"I{n}_PLUS"] = _sech_moment(1 / t_plus**2, n)
+            constants[f"I{n}_MINUS"] = _sech_moment(1 / t_minus**2, n)
+
+        expansion = generic.nonlinear
+        c_mn = {key: evaluate(c, values) for key, c in expansion.coefficients.items()}
+        remainders = {key: _numeric_polynomial(rem, values) for key, rem in expansion.remainders.items()}
+        disp_values = {linear.a: a_c, linear.c0: c0_val, linear.D: hirota}
+        dispersion = [mpmath.mpc(evaluate(kj, disp_values)) if kj.free_symbols else mpmath.mpc(complex(kj))
+                      for kj in generic.dispersion]
+
+        scale = max(abs(v) for v in values.values())
+        constants = {k: snap_zero(v, scale) for k, v in constants.items()}
+        c_mn = {k: snap_zero(v, scale) for k, v in c_mn.items()}
+        dispersion = [snap_zero(v, scale) for v in dispersion]
+        return TrafficDerivation(model, critical, values, constants, c_mn, remainders, dispersion,
+                                 _closed_forms(model, critical, table, generic), generic)
+
+
+def _numeric_polynomial(poly: sp.Expr, values) -> sp.Expr:
+    """A remainder polynomial in r, r', ... with its generic coefficients evaluated (30 digits)."""
+    out = 0
+    for monom, coeff in sp.Poly(poly, *nonlinear.d).terms():
+        mono = sp.Mul(*(nonlinear.d[i] ** p for i, p in enumerate(monom)))
+        out += sp.Float(mpmath.nstr(evaluate(coeff, values), 30), 30) * mono
+    return out
+
+
+def _closed_forms(model: Model, critical: CriticalPoint, table, generic: GenericTraffic) -> dict[str, sp.Expr]:
+    """Exact h_c, a_c, c0, beta and 6 c0/|(UV)'''| when h_c has a short closed form."""
+    hc = critical.closed_form
+    if hc is None or sp.count_ops(hc) > 12:
+        return {"H_C": hc} if hc is not None else {}
+    exact = {sym: expr.subs(H, hc) for sym, expr in table.items() if int(str(sym)[1:]) <= 4}
+    out = {"H_C": hc}
+    c0_exact = tidy(product_derivative(1).subs(exact))
+    d_exact = tidy(hirota_derivative(0).subs(exact))
+    out["A_C"] = tidy(2 * c0_exact**2 / d_exact)
+    out["C0"] = c0_exact
+    out["BETA"] = tidy(generic.kink["beta"].subs(exact))
+    out["AMPLITUDE_FACTOR"] = tidy(generic.kink["amplitude_squared_over_gamma"].subs(exact))
+    for name in ("RHO23", "RHO32", "RHO41", "ETA"):
+        out[name] = tidy(generic.kink[name.lower()].subs(exact))
+    return out

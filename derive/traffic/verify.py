@@ -1,0 +1,224 @@
+"""Independent numerical checks of a traffic derivation: its VERIFICATION record.
+
+None of these reuses the symbolic algebra it checks:
+
+* model derivatives by mpmath's numerical differentiation of U and V themselves (not
+  sympy's derivatives), then c0, D_h, a_c, beta, eta, rho_ij and A recomputed from them;
+* the neutral curve and the dispersion coefficients from the eigenvalues of the linearised
+  ring lattice (a 2N x 2N matrix, numpy), fitted in the phase theta = 2 pi m / N;
+* the C_mn from the exact lattice N[r] on a smooth profile, at two scales: the series
+  truncated at order 5 must leave a residual of order 6;
+* theta_pm and Phi0 as residuals of eq. (steady) and of the adjoint equation, by mpmath
+  differentiation; I_n by mpmath quadrature against the Gamma form;
+* gamma_pm and gamma* by direct quadrature of the solvability integrals (Phi0, M[R0]) and
+  (Phi0, 1), then solving the two-kink system numerically.
+
+Each entry records the residual, the tolerance and the method. A residual above its
+tolerance raises :class:`VerificationError`, and nothing is written.
+"""
+
+from __future__ import annotations
+
+import mpmath
+import sympy as sp
+
+from ..core.checks import accept, record, rel
+from ..core.lattice import Lattice, check_lattice_spectrum
+from ..core.precision import WORKING_DPS
+from ..model import H
+from .derivation import TrafficDerivation
+
+
+def verify_traffic(der: TrafficDerivation) -> dict[str, dict]:
+    """Run every check; return the VERIFICATION record or raise VerificationError."""
+    out: dict[str, dict] = {}
+    with mpmath.workdps(WORKING_DPS):
+        _check_critical(der, out)
+        _check_kink_constants(der, out)
+        check_lattice_spectrum(_traffic_lattice(der), der.generic.dispersion, der.constants["A_C"], der.constants["H_C"], out)
+        _check_nonlinear(der, out)
+        _check_kink_solution(der, out)
+        _check_solvability(der, out)
+    return accept(der, out)
+
+
+_LAST_MODEL: list = [None, None]  # [model, (U, V)]: holding the model keeps the cache entry unambiguous
+
+
+def _model_functions(der: TrafficDerivation):
+    """U and V as mpmath functions, lambdified once per model (every check uses them)."""
+    if _LAST_MODEL[0] is not der.model:
+        _LAST_MODEL[:] = [der.model, (sp.lambdify(H, der.U, "mpmath"), sp.lambdify(H, der.V, "mpmath"))]
+    return _LAST_MODEL[1]
+
+
+def _check_critical(der: TrafficDerivation, out: dict) -> None:
+    c = der.constants
+    record(out, "H_C: |(UV)''(h_c)| by mpmath.diff", der.critical.residual, 1e-25,
+            "numerical second derivative of U*V at h_c")
+    hc = der.critical.closed_form
+    if hc is not None:
+        record(out, "H_C: closed form vs numeric root", rel(mpmath.mpf(str(sp.N(hc, WORKING_DPS))), c["H_C"]),
+                1e-30, "closed form evaluated to 40 digits against the bracketed root")
+
+
+def _check_kink_constants(der: TrafficDerivation, out: dict) -> None:
+    """Recompute the constants from mpmath.diff derivatives of U and V (no sympy algebra)."""
+    c = der.constants
+    u, v = _model_functions(der)
+    h0 = c["H_C"]
+    du = [mpmath.diff(u, h0, k) for k in range(5)]
+    dv = [mpmath.diff(v, h0, k) for k in range(5)]
+
+    def uv(n):
+        return sum(mpmath.binomial(n, k) * du[k] * dv[n - k] for k in range(n + 1))
+
+    def dh(n):
+        return sum(mpmath.binomial(n, k) * (du[k + 1] * dv[n - k] - du[k] * dv[n - k + 1]) for k in range(n + 1))
+
+    c0, abs3 = uv(1), -uv(3)
+    expected = {
+        "C0": c0,
+        "A_C": 2 * uv(1) ** 2 / dh(0),
+        "BETA": 3 * dh(1) / (2 * mpmath.sqrt(c0 * abs3)),
+        "ETA": c0 / (mpmath.sqrt(6) * dh(0)),
+        "RHO23": 3 * mpmath.sqrt(6) * du[1] * dv[1] / mpmath.sqrt(c0 * abs3),
+        "RHO32": mpmath.sqrt(mpmath.mpf(3) / 2) * dh(2) / abs3,
+        "RHO41": mpmath.sqrt(3 * c0) * uv(4) / (2 * mpmath.sqrt(2 * abs3**3)),
+        "AMPLITUDE": mpmath.sqrt(6 * c["GAMMA_STAR"] * c0 / abs3),
+    }
+    for name, value in expected.items():
+        dev = abs(c[name] - value) if abs(value) < 1e-20 else rel(c[name], value)
+        record(out, f"{name}: from mpmath.diff derivatives", dev, 1e-20,
+                "formula after eq. (M) / eq. (neutral) with numerically differentiated U, V")
+
+
+def _traffic_lattice(der: TrafficDerivation) -> Lattice:
+    from ..core import linear
+
+    u, v = _model_functions(der)
+
+    def c0(h):
+        return mpmath.diff(lambda x: u(x) * v(x), h)
+
+    def hirota(h):
+        return mpmath.diff(u, h) * v(h) - u(h) * mpmath.diff(v, h)
+
+    def neutral(h):
+        c, d = c0(h), hirota(h)
+        return 2 * c**2 / d if c > 0 and d > 0 else None
+
+    return Lattice(
+        "a",
+        lambda a, h: (a * float(mpmath.diff(u, h) * v(h)), a * float(u(h) * mpmath.diff(v, h)), a),
+        c0, neutral,
+        lambda a, h: {linear.a: a, linear.c0: c0(h), linear.D: hirota(h)},
+    )
+
+
+def _check_nonlinear(der: TrafficDerivation, out: dict) -> None:
+    """Exact lattice N[r]/a on r = delta f(x) against the series; the residual must be O(6)."""
+    from .nonlinear import d, s
+
+    u, v = _model_functions(der)
+    h0 = der.constants["H_C"]
+    u1, v0, u0, v1 = mpmath.diff(u, h0), v(h0), u(h0), mpmath.diff(v, h0)
+    values = der.derivatives
+    series_terms = der.generic.nonlinear.terms
+
+    def profile(x):
+        return mpmath.sin(x) + mpmath.cos(2 * x) / 2 + mpmath.sin(3 * x + 1) / 3
+
+    x0 = mpmath.mpf("0.3")
+    derivs = [mpmath.diff(profile, x0, k) for k in range(len(d))]
+
+    def residual(scale):
+        delta = spacing = scale
+        r = lambda x: delta * profile(x)  # noqa: E731
+        rp, rc, rm = r(x0 + spacing), r(x0), r(x0 - spacing)
+        exact = (u(h0 + rp) * v(h0 + rc) - u(h0 + rc) * v(h0 + rm) - u1 * v0 * (rp - rc) - u0 * v1 * (rc - rm))
+        approx = 0
+        for (_, n), p in series_terms.items():
+            subs = {d[k]: delta * derivs[k] for k in range(len(d))}
+            coeff_poly = sp.lambdify(sorted(p.free_symbols, key=str), p, "mpmath")
+            args = [values[sym] if sym in values else subs[sym] for sym in sorted(p.free_symbols, key=str)]
+            approx += spacing**n * coeff_poly(*args)
+        return abs(exact - approx), abs(exact)
+
+    with mpmath.workdps(80):
+        r1, n1 = residual(mpmath.mpf(10) ** -6)
+        r2, _ = residual(mpmath.mpf(10) ** -6 / 2)
+        order = mpmath.log(r1 / r2, 2)
+    record(out, "C_mn: residual order of the truncated series (expect 6)", abs(order - 6), 0.2,
+            "exact lattice N[r]/a on r = delta f(x), delta = s = 1e-6 and 5e-7, 80 digits")
+    # at h_c, C21 = 0 makes N[r] O(scale^4), so the O(scale^6) residual is O(scale^2) = 1e-12 of it
+    record(out, "C_mn: relative residual at delta = s = 1e-6", r1 / n1, 1e-10,
+            "series through m + n = 5 against the exact lattice expression")
+    del s
+
+
+def _check_kink_solution(der: TrafficDerivation, out: dict) -> None:
+    c = der.constants
+    beta = c["BETA"]
+    for name, th in (("THETA_PLUS", c["THETA_PLUS"]), ("THETA_MINUS", c["THETA_MINUS"])):
+        def R(x, th=th):
+            return mpmath.tanh(th * x)
+
+        def Phi(x, th=th):
+            return mpmath.sech(th * x) ** (1 / th**2)
+
+        worst_r = worst_p = mpmath.mpf(0)
+        for x in (mpmath.mpf("-1.3"), mpmath.mpf("0.4"), mpmath.mpf("2.1")):
+            r0, r1, r2 = R(x), mpmath.diff(R, x), mpmath.diff(R, x, 2)
+            worst_r = max(worst_r, abs(r2 - r0**3 + r0 + 2 * beta * r0 * r1))
+            p0, p1, p2 = Phi(x), mpmath.diff(Phi, x), mpmath.diff(Phi, x, 2)
+            worst_p = max(worst_p, abs(p2 + p0 - 3 * r0**2 * p0 - 2 * beta * r0 * p1))
+        record(out, f"{name}: residual of eq. (steady) for tanh(theta z)", worst_r, 1e-25,
+                "R'' - R^3 + R + beta (R^2)' at three points, mpmath.diff")
+        record(out, f"{name}: adjoint zero mode Phi0 residual", worst_p, 1e-25,
+                "Phi'' + Phi - 3 R^2 Phi - 2 beta R Phi' at three points, mpmath.diff")
+        sign = "PLUS" if name == "THETA_PLUS" else "MINUS"
+        for n in range(3):
+            quad = mpmath.quad(lambda x, n=n, th=th: mpmath.sech(x) ** (1 / th**2 + 2 * n), [-mpmath.inf, 0, mpmath.inf])
+            record(out, f"I{n}_{sign}: quadrature vs Gamma form", rel(c[f"I{n}_{sign}"], quad), 1e-25,
+                    "mpmath.quad of sech^(1/theta^2 + 2n)")
+
+
+def _solvability_integrals(th, c):
+    """(Phi0, M0), (Phi0, M1) and (Phi0, 1) for tanh(th z), by quadrature with numeric derivatives."""
+    def R(x):
+        return mpmath.tanh(th * x)
+
+    def Phi(x):
+        return mpmath.sech(th * x) ** (1 / th**2)
+
+    def m0(x):
+        r0, r1, r3 = R(x), mpmath.diff(R, x), mpmath.diff(R, x, 3)
+        return (c["RHO23"] * r1**2 - c["RHO32"] * 3 * r0**2 * r1 - c["RHO41"] * r0**4 - (4 * r1 + r3) / (4 * c["ETA"]))
+
+    def m1(x):
+        return 2 * mpmath.diff(R, x) / (4 * c["ETA"])
+
+    span = [-mpmath.inf, -2, 0, 2, mpmath.inf]
+    with mpmath.workdps(25):
+        a = mpmath.quad(lambda x: Phi(x) * m0(x), span)
+        b = mpmath.quad(lambda x: Phi(x) * m1(x), span)
+        n = mpmath.quad(Phi, span)
+    return a, b, n
+
+
+def _check_solvability(der: TrafficDerivation, out: dict) -> None:
+    c = der.constants
+    a_p, b_p, n_p = _solvability_integrals(c["THETA_PLUS"], c)
+    a_m, b_m, n_m = _solvability_integrals(c["THETA_MINUS"], c)
+    record(out, "GAMMA_PLUS: -(Phi0,M1)/(Phi0,M0) by quadrature", rel(c["GAMMA_PLUS"], -b_p / a_p), 1e-15,
+            "mpmath.quad of the solvability integrals with mpmath.diff derivatives")
+    record(out, "GAMMA_MINUS: -(Phi0,M1)/(Phi0,M0) by quadrature", rel(c["GAMMA_MINUS"], -b_m / a_m), 1e-15,
+            "mpmath.quad of the solvability integrals with mpmath.diff derivatives")
+    # two kinks, one integration constant: k n_pm + a_pm + b_pm / gamma = 0
+    k, inv_g = mpmath.lu_solve(mpmath.matrix([[n_p, b_p], [n_m, b_m]]), mpmath.matrix([-a_p, -a_m]))
+    record(out, "GAMMA_STAR: two-kink solvability system by quadrature", rel(c["GAMMA_STAR"], 1 / inv_g), 1e-15,
+            "shared integration constant eliminated numerically (mpmath.lu_solve)")
+    del k
+
+

@@ -1,0 +1,58 @@
+"""Compiling per-model code that numba can cache: templates rendered once per generated module.
+
+numba cannot cache a function that takes another jitted function as an argument, nor a
+closure (numba issues 2065, 2956, 6251). So, as JiTCODE does, a stepping scheme is kept as a
+template file (``*.py.in`` beside the family's stepper) and, for each generated module,
+rendered once into a small module in a cache folder that imports that model's kernels as
+globals; numba then caches it like any other function. The file name carries a hash of both
+the generated module and the template, so a regenerated model or a changed scheme gets new
+code, and compile time does not depend on N.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+from types import ModuleType
+
+from .loader import load_generated, module_name
+
+#: Status codes the compiled loops return (status, step, site).
+STATUS_OK, STATUS_NONFINITE, STATUS_COLLISION = 0, 1, 2
+
+
+def cache_dir() -> Path:
+    """Where rendered steppers live: HN_RUNTIME_CACHE, or ~/.cache/hn-runtime."""
+    setting = os.environ.get("HN_RUNTIME_CACHE")
+    if setting:
+        return Path(setting)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hn-runtime"
+
+
+def render_template(template: str, mod: ModuleType) -> str:
+    """The template with the generated module's file and import names filled in."""
+    source_path = Path(mod.__file__)
+    return template.format(generated=source_path.name, module=module_name(source_path))
+
+
+def compiled_template(template: str, mod: ModuleType, prefix: str) -> ModuleType:
+    """Write ``template`` (formatted with the generated module's file and import names) once
+    to the cache folder and import it; the name hashes the generated file and the template."""
+    source_path = Path(mod.__file__)
+    digest = hashlib.sha256(source_path.read_bytes() + template.encode()).hexdigest()[:16]
+    name = f"{prefix}_{source_path.stem}_{digest}"
+    if name in sys.modules:
+        return sys.modules[name]
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.py"
+    if not path.exists():
+        text = render_template(template, mod)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.")
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    return load_generated(path, name=name)

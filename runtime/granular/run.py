@@ -1,0 +1,130 @@
+"""One noisy run of the granular family (eq. 1d_powder): its setup and the compiled RK4 loop that runs it.
+
+How the noise enters. f_n(t) is a fresh random number per particle per time step, held
+constant during the step: the four RK4 stages of a step see the same f_n (the forcing is
+piecewise constant, which RK4 then integrates like any other smooth-in-the-step term). This
+is what the paper's "uniform random number between -X and X for f_n(t)" with the classical
+Runge-Kutta method amounts to. Its intensity as a white noise is therefore
+Gamma = Var(f) dt (<int f dt int f dt> over a step = Var(f) dt^2): X^2 dt / 3 for the uniform
+noise, and the Gaussian option draws N(0, X^2/3), the same variance. At fixed X the
+intensity scales with dt (halving dt halves Gamma): the paper's dt = 1/16 is part of the
+setup. ``conserve=True`` removes the mean of f over the particles at each step (a noise
+that conserves sum h_n, the ring length), an experiment beside the paper's setup.
+
+The random numbers come from a numpy Generator (PCG64) passed into the compiled loop (numba
+draws the same stream as numpy's own methods); one Generator per run, from
+``SeedSequence.spawn``, so a run does not depend on which worker ran it.
+
+Observables, sampled every ``steps_per_sample`` steps (the paper: interval 1):
+* ``rho``: the paper's rho(t) = (1/N) sum_n 1/h_n, exactly as printed (paper-notes item 10);
+* ``mean_h``: (1/N) sum h_n = L(t)/N (the ring length is not conserved by this noise);
+* ``modes``: rho_m(t) = sum_n exp(2 pi i m x_n / L(t)) for the requested m, i.e. k = 2 pi m / L;
+* ``detector``: the number of particles in a window [0, w) fixed on the ring, divided by w;
+* ``x_cm``: the centre of mass.
+Positions are x_n = X_cm + y_n with y_0 = 0, y_{n+1} = y_n + h_n and the mean of y removed;
+the centre of mass moves as V_cm' = zeta (mean_n U~(m_n) - V_cm), X_cm' = V_cm (the sum over
+particles of x_n'' = zeta [U~((h_n + h_{n-1})/2) - x_n'] + T [phi'(h_n) - phi'(h_{n-1})], the
+model of eq. (powder) whose differences give eq. (1d_powder)), integrated with the same
+RK4 stages.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
+from .stepper import noisy_stepper
+
+NOISE_KINDS = ("uniform", "gaussian")
+
+
+class NoisyRunError(RuntimeError):
+    """A noisy run met a collision or a non-finite value (the message names time and particle)."""
+
+
+@dataclass(frozen=True)
+class NoisySetup:
+    """One noisy run of eq. (1d_powder): the paper's section-4 setup by default (N = 256,
+    mu = 1/64, X = 9/1024, uniform noise, dt = 1/16, t_max = 2^11, sampled at interval 1)."""
+
+    N: int = 256
+    mu: float = 1 / 64
+    X: float = 9 / 1024
+    noise: str = "uniform"
+    conserve: bool = False
+    dt: float = 1 / 16
+    t_max: float = 2.0**11
+    sample_interval: float = 1.0
+    modes: tuple[int, ...] = (1, 2, 4, 8, 16, 32)
+    detector_width: float = 8.0
+
+    def check(self, model: str) -> None:
+        """Raise ValueError naming the parameter when the setup is unusable."""
+        def bad(name, why):
+            raise ValueError(f"{model}: {name} = {getattr(self, name)!r}: {why}")
+
+        if not (isinstance(self.N, int | np.integer) and self.N >= 3):
+            bad("N", "need an integer >= 3 particles")
+        if not (np.isfinite(self.mu) and self.mu < 1):
+            bad("mu", "need T = T_c (1 - mu) > 0, i.e. a finite mu < 1")
+        if not (np.isfinite(self.X) and self.X >= 0):
+            bad("X", "the noise amplitude must be finite and >= 0")
+        if self.noise not in NOISE_KINDS:
+            bad("noise", f"expected one of {NOISE_KINDS}")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            bad("dt", "the time step must be > 0")
+        steps = self.sample_interval / self.dt
+        if not (self.sample_interval > 0 and abs(steps - round(steps)) < 1e-9 and round(steps) >= 1):
+            bad("sample_interval", f"must be a positive multiple of dt = {self.dt}")
+        if not (np.isfinite(self.t_max) and self.t_max >= self.sample_interval):
+            bad("t_max", "need at least one sample interval")
+        if any(int(m) != m or m < 1 for m in self.modes) or list(self.modes) != sorted(set(self.modes)):
+            bad("modes", "need distinct ascending positive integers")
+        if not (self.detector_width > 0):
+            bad("detector_width", "must be > 0")
+
+    @property
+    def steps_per_sample(self) -> int:
+        return round(self.sample_interval / self.dt)
+
+    @property
+    def n_samples(self) -> int:
+        return int(np.floor(self.t_max / self.sample_interval + 1e-9))
+
+    @property
+    def noise_intensity(self) -> float:
+        """Gamma = Var(f) dt: the white-noise intensity of the piecewise-constant forcing."""
+        return self.X**2 / 3 * self.dt
+
+
+def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random.SeedSequence | int) -> dict[str, np.ndarray]:
+    """One run from the uniform state h_n = h_c, h_n' = 0 (the paper's start); returns the sampled observables.
+
+    The centre of mass starts at X_cm = 0 moving at V_cm = U~(h_c), the uniform flow's speed.
+    """
+    mod, advance = noisy_stepper(model)
+    setup.check(mod.MODEL["name"])
+    seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    rng = np.random.Generator(np.random.PCG64(seq))
+    n, ns = setup.N, setup.n_samples
+    h = np.full(n, mod.H_C)
+    v = np.zeros(n)
+    state = np.array([0.0, mod.U(mod.H_C)])
+    out = {"rho": np.empty(ns), "mean_h": np.empty(ns), "modes": np.empty((ns, len(setup.modes)), dtype=complex),
+           "detector": np.empty(ns), "x_cm": np.empty(ns)}
+    temperature = mod.T_C * (1.0 - setup.mu)
+    status, step, where = advance(h, v, state, mod.ZETA, temperature, setup.dt, ns, setup.steps_per_sample, rng,
+                                  setup.X, setup.noise == "gaussian", setup.conserve, np.empty((9, n)),
+                                  np.asarray(setup.modes, dtype=np.int64), setup.detector_width,
+                                  out["rho"], out["mean_h"], out["modes"], out["detector"], out["x_cm"])
+    if status != 0:
+        what = {STATUS_NONFINITE: "a non-finite value", STATUS_COLLISION: "a collision (headway <= 0)"}[status]
+        raise NoisyRunError(f"{mod.MODEL['name']}: {what} at t = {step * setup.dt:g} (step {step}), particle {where}, "
+                            f"value h = {h[where] if where >= 0 else float('nan')!r}")
+    out["t"] = setup.sample_interval * np.arange(1, ns + 1)
+    out["h_final"], out["v_final"] = h, v
+    return out

@@ -1,0 +1,339 @@
+"""Theory against simulation for a generated traffic model (section 3.3 of the paper, and more).
+
+For each (eps, N) of the paper's Figs. 1 and 2 (N eps = 16, a = a_c (1 - eps^2), h = h_c):
+
+* the exact travelling wave of the ring (Newton, :mod:`runtime.traffic.travelling`): the fully
+  relaxed steady state, its extremes, amplitude and speed;
+* a time-stepped run (RK4, dt = 2^-4) from the paper's initial profile, stopped by the
+  steady-state test of :mod:`runtime.traffic.steady` or the time limit; it reports whether it
+  converged and its final distance to the travelling wave;
+* theory: A, the coexistence curve, c0 (1 - eps^2 gamma*), the profile R(z).
+
+It also extrapolates the travelling waves to eps -> 0 (eps N = 32, so that the kinks do not
+interact) to hold the lattice against A and gamma*, and writes a Markdown report with
+Fig. 1 (neutral and coexistence curves with the simulated extremes), Fig. 2 (rescaled
+profiles on R(z), only z+ and z- fitted) and a space-time picture.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import curve_fit
+
+from .. import __version__
+from ..core.loader import load_generated
+from .simulate import Result, simulate
+from .steady import Aligner
+from .travelling import TravellingWave, extrapolate, travelling_wave
+
+FIG_RUNS = ((0.5, 32), (0.25, 64), (0.125, 128), (0.0625, 256))
+PAPER_AMPLITUDE_EPS16 = 1.14273  # the paper's simulated amplitude at eps = 1/16 (section 3.3)
+
+
+@dataclass
+class RunRow:
+    eps: float
+    n_cars: int
+    wave: TravellingWave
+    results: list[Result]  # time-stepped runs; the last is the one plotted and timed
+    v_sim: float | None
+
+    @property
+    def result(self) -> Result | None:
+        return self.results[-1] if self.results else None
+
+
+#: Time limits: relaxation grows like eps^-4 (about 660, 1.1e4, 1.7e5 at eps = 1/4, 1/8, 1/16).
+QUICK_T_MAX = 1.0e4
+FULL_T_MAX = 2.0e5
+CONTINUATION_T_MAX = 2.0e6  # eps = 1/16 from the converged eps = 1/8 state: steady by about 1.3e6
+
+
+def _velocity(result: Result, n_cars: int, guess: float) -> float | None:
+    """Jam speed from the co-moving shifts of the last two snapshots (whole laps restored)."""
+    if len(result.shift) < 2:
+        return None
+    dt = result.snap_t[-1] - result.snap_t[-2]
+    ds = (result.shift[-1] - result.shift[-2]) % n_cars
+    laps = round((guess * dt - ds) / n_cars)
+    return float((ds + laps * n_cars) / dt)
+
+
+def _extremes(result: Result, window: float = 100.0) -> tuple[float, float]:
+    """max h and min h over the last `window` time units: every car passes every phase of a
+    travelling profile, so these are its extremes even when the peak is sharp (eps = 1/2)."""
+    k = max(1, int(np.searchsorted(result.t, result.t[-1] - window)))
+    return float(result.h_max[k - 1:].max()), float(result.h_min[k - 1:].min())
+
+
+def _profile_fit(mod, eps: float, r: np.ndarray) -> tuple[np.ndarray, float, float, float]:
+    """Fit z+ and z- of R(z) (eq. zero-pbc) to r_n / (eps A), z = eps sqrt(6 gamma*) n.
+
+    R(z) is not periodic, so the ring is first rolled to put the kink (steepest rise) at
+    car N/4. Returns (rolled r, z+, z-, RMS deviation).
+    """
+    n_cars = len(r)
+    rise = int(np.argmax(np.roll(r, -1) - r))
+    r = np.roll(r, n_cars // 4 - rise)
+    xi = eps * math.sqrt(6 * mod.GAMMA_STAR)
+    z = xi * np.arange(n_cars, dtype=float)
+    data = r / (eps * mod.AMPLITUDE)
+
+    model = np.vectorize(mod.kink_profile, otypes=[float])  # R(z) of eq. (zero-pbc), as generated
+    (zp, zm), _ = curve_fit(model, z, data, p0=(xi * n_cars / 4, xi * 3 * n_cars / 4))
+    return r, float(zp), float(zm), float(np.sqrt(np.mean((model(z, zp, zm) - data) ** 2)))
+
+
+def _run_file(out: Path, eps: float, n_cars: int, init: str | None = None) -> Path:
+    """Where a validation run of (eps, N) is saved (read back by the continuation at the next eps)."""
+    return out / f"run_eps{eps:g}_N{n_cars}{'_' + init if init else ''}.npz"
+
+
+def _final_profile(row: RunRow) -> np.ndarray:
+    """The last simulated state, or the travelling wave at the cars when there is no run."""
+    if row.result is not None:
+        return row.result.r
+    return row.wave.f[:: len(row.wave.x) // row.n_cars]
+
+
+def _save_figure(fig, out: Path, name: str, files: dict) -> None:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(out / f"{name}.png", dpi=120)
+    plt.close(fig)
+    files[name.split("_")[0]] = f"{name}.png"
+
+
+@dataclass(frozen=True)
+class Relaxation:
+    eps: float
+    n_cars: int
+    rate: float  # late exponential decay rate of the co-moving distance to the travelling wave
+    theory: float  # alpha gamma* eps^3 / L, eq. (gamma(t)) with tau = eps^3 t and L = eps sqrt(6 gamma*) N
+    points: int
+
+
+def relaxation_rates(mod, eps: float, sizes: tuple[int, ...], detune: float = 1.15) -> list[Relaxation]:
+    """Relaxation of gamma toward gamma* (eqs. f-hatten, gamma(t)) on rings of several sizes.
+
+    Each ring starts from its own travelling wave with the width of eps * detune and the
+    amplitude of eps (gamma off its selected value, one kink pair, so no other jams can
+    form), and the late decay rate of the co-moving distance is fitted where
+    2e-6 < distance < 1e-2 (RK4 at dt = 2^-4 leaves a floor near 2e-7). Theory: rate
+    alpha gamma* eps^3 / L, L = eps sqrt(6 gamma*) N, with the slow time tau = eps^3 t
+    (the paper's slow time is ambiguous: paper-notes item 4).
+    """
+    from .travelling import lattice_state
+
+    out = []
+    for n_cars in sizes:
+        target = travelling_wave(mod, eps, n_cars)
+        r, v = lattice_state(travelling_wave(mod, eps * detune, n_cars))
+        scale = (n_cars / 64) * (0.25 / eps) ** 3  # the measured relaxation time grows like N / eps^3
+        res = simulate(mod, n_cars, eps=eps, t_max=4.0e4 * scale, init="state", state=(r / detune, v / detune**2),
+                       steady=Aligner(target), steady_tol=2e-6, snapshot_interval=10.0 * scale)
+        sel = (res.distance < 1e-2) & (res.distance > 2e-6)
+        rate = -np.polyfit(res.snap_t[sel], np.log(res.distance[sel]), 1)[0] if sel.sum() > 5 else float("nan")
+        length = eps * math.sqrt(6 * mod.GAMMA_STAR) * n_cars
+        out.append(Relaxation(eps, n_cars, float(rate), mod.ALPHA * mod.GAMMA_STAR * eps**3 / length, int(sel.sum())))
+    return out
+
+
+def validate(model, quick: bool = False, out: str | Path | None = None, progress: bool = False,
+             runs: int | None = None, workers: int | None = None) -> Path:
+    """Run the validation of a generated traffic module and write DIR/report.md, figures, results.
+
+    runs and workers belong to the granular family's ensembles; a traffic validation refuses them."""
+    if runs is not None or workers is not None:
+        raise ValueError("runs and workers apply to granular models (noisy ensembles); a traffic validation has neither")
+    mod = load_generated(model)
+    name = mod.MODEL["name"]
+    out = Path(out or Path("validation") / name)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    runs = FIG_RUNS[:2] if quick else FIG_RUNS
+    rows: list[RunRow] = []
+    for eps, n_cars in runs:
+        wave = travelling_wave(mod, eps, n_cars)
+        steady = Aligner(wave)
+        common = {"eps": eps, "steady": steady, "progress": progress}
+        t_first = QUICK_T_MAX if quick else FULL_T_MAX
+        results = [simulate(mod, n_cars, t_max=t_first, init="paper", snapshot_interval=max(100.0, t_first / 2000), **common)]
+        if eps < 0.125 and rows and rows[-1].result is not None and rows[-1].result.metadata["converged"]:
+            # the paper's profile does not relax at eps = 1/16; continue from the converged eps = 1/8 state
+            previous = _run_file(out, rows[-1].eps, rows[-1].n_cars)
+            results.append(simulate(mod, n_cars, t_max=CONTINUATION_T_MAX, init="continue", init_file=previous,
+                                    snapshot_interval=CONTINUATION_T_MAX / 2000, **common))
+        for k, res in enumerate(results):  # the last run of a ring is its main file; earlier ones are named by init
+            res.save(_run_file(out, eps, n_cars, None if k == len(results) - 1 else res.metadata["parameters"]["init"]))
+        rows.append(RunRow(eps, n_cars, wave, results, _velocity(results[-1], n_cars, wave.v)))
+
+    eps_x = np.array([1 / 4, 1 / 8, 1 / 16] if quick else [1 / 4, 1 / 8, 1 / 16, 1 / 32])
+    waves_x = [travelling_wave(mod, e, int(32 / e)) for e in eps_x]
+    amp0, amp2 = extrapolate(eps_x, np.array([w.amplitude for w in waves_x]))
+    gam0, gam2 = extrapolate(eps_x, np.array([w.gamma(mod.C0) for w in waves_x]))
+
+    relax_eps = 0.25
+    relaxation = relaxation_rates(mod, relax_eps, (64, 128) if quick else (64, 128, 256))
+    if not quick:  # the eps dependence at eps N = 16 (eps = 1/16 takes minutes more; see the issue note)
+        relaxation += relaxation_rates(mod, 0.125, (128,))
+    figures = _figures(mod, rows, out)
+    report = _report(mod, rows, (eps_x, waves_x, amp0, amp2, gam0, gam2), figures, quick, time.perf_counter() - start)
+    report += _relaxation_section(mod, relaxation)
+    (out / "report.md").write_text(report, encoding="utf-8")
+    meta = {"model": name, "model_sha256": mod.MODEL["sha256"], "quick": quick, "runtime_version": __version__,
+            "runs": [{"eps": r.eps, "N": r.n_cars} for r in rows]}
+    (out / "validation.json").write_text(json.dumps(meta, indent=2), encoding="utf-8")
+    return out / "report.md"
+
+
+def _figures(mod, rows: list[RunRow], out: Path) -> dict[str, str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = {}
+    span = 1.25 * max(row.eps for row in rows) * max(mod.AMPLITUDE, abs(rows[0].wave.f).max() / rows[0].eps)
+    hs = np.linspace(mod.H_C - span, mod.H_C + span, 400)
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    ax.plot(hs, [mod.neutral_curve(x) for x in hs], "k--", label="neutral curve $a_n(h)$")
+    ax.plot(hs, [mod.coexistence_curve(x) for x in hs], "k-", label="coexistence curve (theory)")
+    for row in rows:
+        a = mod.A_C * (1 - row.eps**2)
+        w = row.wave
+        ax.plot([mod.H_C + w.f.max(), mod.H_C + w.f.min()], [a, a], "o", mfc="none", color="C0",
+                label="travelling wave (Newton)" if row is rows[0] else None)
+        if row.result is not None:
+            ax.plot(list(_extremes(row.result)), [a, a], "x", color="C3",
+                    label="RK4 simulation" if row is rows[0] else None)
+    ax.set_xlabel("headway $h$")
+    ax.set_ylabel("drag $a$")
+    ax.set_xlim(hs[0], hs[-1])
+    ax.set_ylim(mod.A_C * (1 - 1.3 * max(row.eps for row in rows) ** 2), mod.A_C * 1.08)
+    ax.legend(fontsize=8)
+    ax.set_title(f"{mod.MODEL['name']}: Fig. 1")
+    _save_figure(fig, out, "fig1_coexistence", files)
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    zz = None
+    for row in rows:
+        r, zp, zm, _ = _profile_fit(mod, row.eps, _final_profile(row))
+        z = row.eps * math.sqrt(6 * mod.GAMMA_STAR) * np.arange(row.n_cars)
+        ax.plot(z - zp, r / (row.eps * mod.AMPLITUDE), ".", ms=3, label=f"N = {row.n_cars}, eps = {row.eps:g}")
+        zz = (z - zp, zm - zp)
+    if zz is not None:
+        z = np.linspace(zz[0].min(), zz[0].max(), 600)
+        ax.plot(z, [mod.kink_profile(x, 0.0, zz[1]) for x in z], "k-", lw=1, label="R(z) theory")
+    ax.set_xlabel("$z - z_+$")
+    ax.set_ylabel(r"$r_n / (\epsilon A)$")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{mod.MODEL['name']}: Fig. 2 (rescaled profiles)")
+    _save_figure(fig, out, "fig2_profiles", files)
+
+    row = next((r for r in rows if r.result is not None and len(r.result.snapshots) > 3), None)
+    if row is not None:
+        fig, ax = plt.subplots(figsize=(6, 4.2))
+        res = row.result
+        mesh = ax.pcolormesh(np.arange(row.n_cars), res.snap_t, mod.H_C + res.snapshots, shading="auto", cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label="headway")
+        ax.set_xlabel("car n")
+        ax.set_ylabel("t")
+        every = res.snap_t[1] - res.snap_t[0]
+        ax.set_title(f"space-time, eps = {row.eps:g}, N = {row.n_cars} (snapshots every {every:g})")
+        _save_figure(fig, out, "spacetime", files)
+    return files
+
+
+def _relaxation_section(mod, rows: list[Relaxation]) -> str:
+    lines = ["## Relaxation toward the steady state (eqs. f-hatten, gamma(t))", "",
+             "Each ring starts from its travelling wave with 15 % too narrow kinks (see relaxation_rates); the rate is the "
+             "late exponential decay of the co-moving distance to the travelling wave.", "",
+             "| eps | N | rate | 1/rate | rate x N | theory alpha gamma* eps^3/L | rate / theory | rate N / eps^3 |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r.eps:g} | {r.n_cars} | {r.rate:.4e} | {1 / r.rate:.0f} | {r.rate * r.n_cars:.4f} | {r.theory:.4e} | "
+                     f"{r.rate / r.theory:.3f} | {r.rate * r.n_cars / r.eps**3:.4f} |")
+    first = [r for r in rows if r.eps == rows[0].eps]
+    products = [r.rate * r.n_cars for r in first]
+    spread = (max(products) - min(products)) / np.mean(products)
+    lines += ["", f"At eps = {rows[0].eps:g}, rate x N varies by {100 * spread:.1f} % over the sizes: the relaxation time grows "
+              "in proportion to the system size, as the paper says. The prefactor of eq. (f-hatten) with tau = eps^3 t and "
+              "L = eps sqrt(6 gamma*) N (in z units) differs from the measured rate by the factor in the column rate / theory."]
+    scan = [r for r in rows if r.n_cars * r.eps == 16]
+    if len({r.eps for r in scan}) > 1:
+        a, b = scan[0], scan[-1]
+        power = np.log(a.rate / b.rate) / np.log(a.eps / b.eps)
+        lines += [f"At fixed eps N = 16 the rate scales like eps^{power:.2f} between eps = {a.eps:g} and {b.eps:g}: the measured "
+                  f"rate is C eps^3 / N (last column), one power of eps below the eps^2 / N of eq. (f-hatten) read with "
+                  f"tau = eps^3 t, so the ratio to that theory halves with eps (paper-notes item 4: the slow time is not "
+                  f"consistent). For comparison alpha gamma* / eta = {mod.ALPHA * mod.GAMMA_STAR / mod.ETA:.4f} and "
+                  f"alpha gamma* = {mod.ALPHA * mod.GAMMA_STAR:.4f}."]
+    return "\n".join([*lines, ""])
+
+
+def _rel(x: float, y: float) -> str:
+    return f"{(x - y) / y:+.2e}"
+
+
+def _report(mod, rows, extrap, figures, quick, wall) -> str:
+    eps_x, waves_x, amp0, amp2, gam0, gam2 = extrap
+    A, g = mod.AMPLITUDE, mod.GAMMA_STAR
+    lines = [f"# Validation: `{mod.MODEL['name']}` ({'quick' if quick else 'full'})", "",
+             f"Model sha256 `{mod.MODEL['sha256'][:16]}...`, runtime {__version__}, {wall:.0f} s wall. "
+             f"a = a_c (1 - eps^2), h = h_c = {mod.H_C:.6f}, RK4 dt = 2^-4.", "",
+             "## Amplitude and extremes (Fig. 1)", "",
+             "RK4 extremes are taken over the last 100 time units (each car passes every phase of the wave).", "",
+             "| eps | N | source | h_max | h_min | (h_max - h_min)/(2 eps) | vs A | dev/eps^2 | (h_max - h_c)/eps | (h_c - h_min)/eps |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        w = row.wave
+        sources = [("travelling wave", mod.H_C + w.f.max(), mod.H_C + w.f.min())]
+        for res in row.results:
+            meta = res.metadata
+            state = "steady" if meta["converged"] else f"NOT steady (distance {res.distance[-1]:.1e})"
+            sources.append((f"RK4 from {meta['parameters']['init']}, t = {res.t[-1]:.0f}, {state}", *_extremes(res)))
+        for label, hmax, hmin in sources:
+            amp = (hmax - hmin) / (2 * row.eps)
+            lines.append(f"| {row.eps:g} | {row.n_cars} | {label} | {hmax:.6f} | {hmin:.6f} | {amp:.6f} | {_rel(amp, A)} | "
+                         f"{(amp - A) / A / row.eps**2:+.3f} | {(hmax - mod.H_C) / row.eps:.5f} | {(mod.H_C - hmin) / row.eps:.5f} |")
+    theta_min = min(abs(mod.THETA_PLUS), abs(mod.THETA_MINUS))
+    overlap = math.exp(-0.5 * rows[0].eps * rows[0].n_cars * math.sqrt(6 * g) * theta_min)
+    lines += ["", f"Theory: A = {A:.6f}. On the paper's rings (eps N = {rows[0].eps * rows[0].n_cars:g}) the kink and the "
+              f"antikink still interact, by about exp(-eps N sqrt(6 gamma*) min|theta| / 2) = {overlap:.1e}, which is not "
+              "small against eps^2 at the smaller eps, so dev/eps^2 drifts along this column; on rings with eps N = 32 "
+              "(the extrapolation below) the deviation is cleanly c2 eps^2."]
+    r16 = next((r for r in rows if r.eps == 0.0625), None)
+    if r16 is not None and mod.MODEL.get("is_paper_model"):
+        amp16 = r16.wave.amplitude
+        lines += ["", f"The paper reports A = {PAPER_AMPLITUDE_EPS16} from its simulation at eps = 1/16, N = 256 (0.53 % above "
+                  f"theory). The fully relaxed state (the exact travelling wave of the same ring) has A = {amp16:.6f} "
+                  f"({_rel(amp16, A)} from theory; the paper's value is {_rel(PAPER_AMPLITUDE_EPS16, amp16)} above it): the paper's "
+                  "number does not reproduce as a steady-state value; it is consistent with a run that had not relaxed "
+                  "(the relaxation time at eps = 1/16 is about 1.7e5, and from the paper's profile the run oscillates)."]
+    lines += ["", "## Extrapolation of the lattice to eps -> 0 (travelling waves, eps N = 32)", "",
+              "| eps | N | amplitude | (amplitude/A - 1)/eps^2 | gamma = (c0 - v)/(c0 eps^2) |", "|---|---|---|---|---|"]
+    for e, w in zip(eps_x, waves_x, strict=True):
+        lines.append(f"| {e:g} | {w.n_cars} | {w.amplitude:.7f} | {(w.amplitude / A - 1) / e**2:.4f} | {w.gamma(mod.C0):.7f} |")
+    lines += ["", f"Fit c0 + c2 eps^2 + c4 eps^4: A -> {amp0:.7f} (theory {A:.7f}, {_rel(amp0, A)}), "
+              f"gamma -> {gam0:.7f} (theory gamma* {g:.7f}, {_rel(gam0, g)}).", "",
+              f"The O(eps^2) coefficients are c2 = {amp2:.4f} for A (c2/A = {amp2 / A:.4f}) and {gam2:.4f} for gamma.", "",
+              "## Jam velocity (co-moving frame)", "",
+              "| eps | N | theory c0 (1 - eps^2 gamma*) | travelling wave | RK4 |", "|---|---|---|---|---|"]
+    for row in rows:
+        theory = mod.jam_velocity(row.eps)
+        sim = f"{row.v_sim:.6f} ({_rel(row.v_sim, theory)})" if row.v_sim is not None else "-"
+        lines.append(f"| {row.eps:g} | {row.n_cars} | {theory:.6f} | {row.wave.v:.6f} ({_rel(row.wave.v, theory)}) | {sim} |")
+    lines += ["", "## Profiles (Fig. 2)", "", "| eps | N | z+ | z- | z- - z+ | RMS of r/(eps A) - R(z) |", "|---|---|---|---|---|---|"]
+    for row in rows:
+        _, zp, zm, rms = _profile_fit(mod, row.eps, _final_profile(row))
+        lines.append(f"| {row.eps:g} | {row.n_cars} | {zp:.3f} | {zm:.3f} | {zm - zp:.3f} | {rms:.4f} |")
+    lines += ["", *(f"![{k}]({v})" for k, v in figures.items()), ""]
+    return "\n".join(lines) + "\n"

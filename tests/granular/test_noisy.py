@@ -1,0 +1,180 @@
+"""Noisy RK4 and ensembles of the granular family: noise intensity, conservation, reproducibility, errors."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from runtime.analysis.spectrum import ensemble_periodogram, fit_exponent
+from runtime.granular.ensemble import Ensemble, EnsembleError, run_ensemble
+from runtime.granular.run import NoisyRunError, NoisySetup, run_noisy
+
+SHORT = NoisySetup(t_max=64.0)
+
+
+def test_without_noise_the_uniform_state_stays_uniform():
+    out = run_noisy("granular_paper", replace(SHORT, X=0.0), 1)
+    assert np.all(out["h_final"] == 2.0) and np.all(out["v_final"] == 0.0)
+    assert np.all(out["rho"] == 0.5) and np.all(out["mean_h"] == 2.0)
+    # the centre of mass drifts at U~(h_c) = tanh 2 exactly
+    assert abs(out["x_cm"][-1] - 64.0 * math.tanh(2.0)) < 1e-9
+
+
+def test_conserving_noise_keeps_the_ring_length():
+    out = run_noisy("granular_paper", replace(SHORT, conserve=True, X=0.05), 2)
+    assert np.max(np.abs(out["mean_h"] - 2.0)) < 1e-12
+    assert np.std(out["rho"]) > 0  # the density still fluctuates
+
+
+@pytest.mark.parametrize("kind", ["uniform", "gaussian"])
+def test_ring_length_diffuses_with_the_stated_intensity(kind):
+    """S = sum h_n obeys S'' = -zeta S' + F with <F F> = N Gamma delta, Gamma = X^2 dt / 3 (noise held over a
+    step): increments over tau have variance (N Gamma / zeta^2) (tau - (1 - e^{-zeta tau}) / zeta). 16 runs x 255
+    increments: the variance is estimated to about 2 %, so a 10 % band can only fail if the intensity is wrong."""
+    setup = NoisySetup(noise=kind, t_max=2048.0, mu=-1.0)
+    tau, zeta = 8, 2.0
+    increments = []
+    for seed in range(16):
+        s = run_noisy("granular_paper", setup, seed)["mean_h"] * setup.N
+        increments.append(np.diff(s[tau - 1::tau])[1:])
+    measured = np.var(np.concatenate(increments))
+    expected = setup.N * setup.noise_intensity / zeta**2 * (tau - (1 - math.exp(-zeta * tau)) / zeta)
+    assert abs(measured / expected - 1) < 0.1
+
+
+def test_same_seed_same_run_other_seed_other_run():
+    a, b, c = (run_noisy("granular_paper", SHORT, s) for s in (5, 5, 6))
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert not np.array_equal(a["rho"], c["rho"])
+
+
+def test_ensemble_does_not_depend_on_the_number_of_workers(tmp_path):
+    one = run_ensemble("granular_paper", SHORT, 5, seed=11, workers=1)
+    two = run_ensemble("granular_paper", SHORT, 5, seed=11, workers=2)
+    assert all(np.array_equal(one.series[k], two.series[k]) for k in one.series)
+    # run i is the run of SeedSequence(seed).spawn(runs)[i], whatever the split
+    alone = run_noisy("granular_paper", SHORT, np.random.SeedSequence(11).spawn(5)[3])
+    assert np.array_equal(one.series["rho"][3], alone["rho"])
+    path = one.save(tmp_path / "ens.npz")
+    back = Ensemble.load(path)
+    assert back.metadata["seed"] == 11 and back.metadata["model"] == "granular_paper"
+    assert back.metadata["model_sha256"] and back.metadata["runtime_version"]
+    assert back.setup == SHORT
+    assert np.array_equal(back.series["modes"], one.series["modes"])
+    (tmp_path / "bad.npz").write_bytes(b"not an npz")
+    with pytest.raises(EnsembleError, match="not a readable ensemble"):
+        Ensemble.load(tmp_path / "bad.npz")
+
+
+def test_paper_setup_spectrum_of_rho_is_f_minus_two():
+    """The paper's observable and estimator, 16 runs of the full setup: the independent check found a slope near
+    -2 over f = 10..1000; the random walk of the ring length gives f^-2 exactly (and a boxcar periodogram cannot
+    be steeper than f^-2). Band 1.8..2.2: the bootstrap interval is about +-0.05 at 16 runs; 4/3 is far outside."""
+    ens = run_ensemble("granular_paper", NoisySetup(), 16, seed=2026)
+    spec = ensemble_periodogram(ens.series["rho"], window="boxcar", detrend=False)
+    fit = fit_exponent(spec, f_range=(10, 1000), n_boot=200)
+    assert 1.8 < fit.alpha < 2.2
+    assert fit.ci_low > 4 / 3 + 0.3
+
+
+def test_collision_is_reported_with_time_and_particle():
+    with pytest.raises(NoisyRunError, match=r"collision \(headway <= 0\) at t = .*particle \d+"):
+        run_noisy("granular_paper", replace(SHORT, X=200.0), 1)
+
+
+@pytest.mark.parametrize(("field", "value", "fragment"), [
+    ("N", 2, "N = 2"), ("dt", 0.0, "dt = 0.0"), ("noise", "cauchy", "noise = 'cauchy'"), ("mu", 1.5, "mu = 1.5"),
+    ("sample_interval", 0.1, "multiple of dt"), ("modes", (4, 2), "ascending"), ("X", -1.0, "X = -1.0"),
+])
+def test_bad_setup_is_named(field, value, fragment):
+    with pytest.raises(ValueError, match="granular_paper") as err:
+        run_noisy("granular_paper", replace(SHORT, **{field: value}), 0)
+    assert fragment in str(err.value)
+
+
+def test_traffic_model_is_refused():
+    with pytest.raises(ValueError, match="not a granular model"):
+        run_noisy("gov_paper", SHORT, 0)
+
+
+def _python_rk4(mod, setup, seed, steps):
+    """Textbook RK4 on (h, v, X_cm, V_cm) with the plain-Python rhs_reference and the same noise stream."""
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))
+    n, dt, zeta, temp = setup.N, setup.dt, mod.ZETA, mod.T_C * (1 - setup.mu)
+    y = np.concatenate([np.full(n, mod.H_C), np.zeros(n), [0.0, mod.U(mod.H_C)]])
+
+    def slope(y, noise):
+        dh, dv = np.empty(n), np.empty(n)
+        drive = mod.rhs_reference(y[:n], y[n:2 * n], noise, dh, dv, zeta, temp)
+        return np.concatenate([dh, dv, [y[-1], zeta * (drive - y[-1])]])
+
+    for _ in range(steps):
+        noise = rng.uniform(-setup.X, setup.X, size=n)  # numba's per-value draws give numpy's vector stream
+        k1 = slope(y, noise)
+        k2 = slope(y + dt / 2 * k1, noise)
+        k3 = slope(y + dt / 2 * k2, noise)
+        k4 = slope(y + dt * k3, noise)
+        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return y
+
+
+@pytest.mark.parametrize("name", ["granular_paper", "granular_atan_exp"])
+def test_compiled_noisy_loop_equals_python_rk4(name):
+    from tests.conftest import load_generated
+
+    mod = load_generated(name)
+    setup = NoisySetup(N=11, X=0.05, t_max=2.0)  # 32 steps
+    out = run_noisy(name, setup, 9)
+    ref = _python_rk4(mod, setup, 9, 32)
+    n = setup.N
+    assert np.max(np.abs(out["h_final"] - ref[:n])) < 1e-12
+    assert np.max(np.abs(out["v_final"] - ref[n:2 * n])) < 1e-12
+    assert abs(out["x_cm"][-1] - ref[-2]) < 1e-12
+    assert abs(out["mean_h"][-1] - ref[:n].mean()) < 1e-13
+
+
+@pytest.mark.parametrize("name", ["granular_paper", "granular_atan_exp"])
+def test_the_model_pass_of_the_noisy_stepper(name):
+    """The paper's model takes the shared-tanh path (one tanh per particle, derive.granular.shared_tanh), the
+    other the direct one; either way the model pass must compile to SIMD arithmetic with no scalar libm call
+    (for atan/exp, numba's libm calls are scalar: only the paper's path is held to that)."""
+    import re
+    import sys
+
+    from numba import njit
+
+    from runtime.granular.stepper import noisy_stepper
+
+    _, advance = noisy_stepper(name)
+    template = sys.modules[advance.py_func.__module__]
+    assert template.SHARED_TANH == (name == "granular_paper")
+    evaluate = template.evaluate
+    options = {k: v for k, v in evaluate.targetoptions.items() if k not in ("cache", "nopython")}  # cached code has no IR
+    fresh = njit(**options)(evaluate.py_func)
+    y = np.full(64, 2.0) + np.linspace(-0.5, 0.5, 64)
+    s, ub, f = np.empty(64), np.empty(64), np.empty(64)
+    fresh(y, s, ub, f)
+    ref_ub, ref_f = np.empty(64), np.empty(64)
+    evaluate(y, s, ref_ub, ref_f)
+    assert np.array_equal(ub, ref_ub) and np.array_equal(f, ref_f)
+    if name == "granular_paper":
+        body = fresh.inspect_llvm(fresh.signatures[0]).split("\ndefine")[1]  # evaluate itself, not its wrappers
+        assert len(re.findall(r"fdiv [^\n]*<\d+ x double>", body)) >= 3, "tanh, bond and force divisions not vectorised"
+        assert not re.search(r"call [^\n]*double @(?!llvm\.)", body), "a scalar function call is left in the model pass"
+
+
+def test_density_modes_equal_the_direct_sums():
+    """rho_m (powers of z_n = exp(2 pi i x_n / L) by repeated squaring in _observe) against numpy's exp, for
+    powers of two and other modes, from the final state of a short noisy run."""
+    setup = replace(SHORT, N=37, t_max=8.0, X=0.05, modes=(1, 3, 4, 5, 12, 32, 45))
+    out = run_noisy("granular_paper", setup, 3)
+    h = out["h_final"]
+    y = np.concatenate([[0.0], np.cumsum(h)[:-1]])
+    x = out["x_cm"][-1] + y - y.mean()
+    length = h.sum()
+    direct = np.array([np.exp(2j * np.pi * m * x / length).sum() for m in setup.modes])
+    assert np.max(np.abs(out["modes"][-1] - direct)) < 1e-12
+    assert out["detector"][-1] == np.count_nonzero(np.mod(x, length) < setup.detector_width) / setup.detector_width
