@@ -8,4 +8,13 @@ linear theory, critical point, ring-lattice checks), checks every constant indep
 (:mod:`derive.codegen` and the family's ``emit`` and ``report``).
 """
 
+import os
+
+# The derivation's linear algebra is on small matrices (128 x 128 ring eigenvalues), where a
+# threaded BLAS is slower (30x on a busy 2-core machine) and its results vary in the last
+# bits from run to run; one thread makes VERIFICATION reproducible. Set before numpy loads;
+# a value the user exported wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 __version__ = "0.1.0"

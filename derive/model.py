@@ -1,34 +1,59 @@
 """Loading a user's model file into a :class:`Model` (sympy expressions of the headway).
 
 A model file is the user's own Python code and is executed as such (it is trusted, like a
-script the user runs). The family follows from the names it defines:
+script the user runs). The family follows from the names it defines (:mod:`derive.families`):
 
 * traffic: ``U`` and ``V`` of the headway ``h`` (eq. rOV); ``V = 1`` is the OV model;
 * granular: ``U`` (the U~ of eq. 1d_powder), ``phi`` and ``zeta``.
 
-Optional names: ``name`` (module name of the output; default the file's stem),
-``h_c_bracket`` (a pair bracketing the critical point), ``h_c_guess`` (a starting point),
-``h_range`` (the interval scanned for critical points; default (0.05, 20)) and
-``description``.
+A function may be a sympy expression of h or a Python function of one argument (called
+with the symbol h). Optional names: ``name`` (module name of the output; default the file's
+stem), ``h_c_bracket`` (a pair bracketing the critical point), ``h_c_guess`` (a starting
+point), ``h_range`` (the interval scanned for critical points; default: the model's own
+scale, see :mod:`derive.core.critical`) and ``description``.
+
+Decimals. A decimal in a model means that decimal. Every float literal of the file is read,
+before the file runs, as the exact Rational of the digits typed (``0.13`` -> 13/100,
+``5.0`` -> 5, ``1e-3`` -> 1/1000), so sympy's arithmetic on it stays exact
+(``0.13*(h - 5.0) - 1.57`` is 13 h/100 - 111/50, not a sum of rounded doubles). A float made
+while the file runs (``3/5``, ``np.float64``) becomes a sympy Float inside an expression;
+each is replaced by the Rational with the smaller denominator of (a) the decimal of the
+float's shortest repr (0.6 -> 3/5) and (b) the fraction with denominator at most 10^6 that
+rounds to the same double (1/3 -> 1/3, where the repr 0.3333333333333333 would give
+3333333333333333/10^16). Floats of more than double precision (``Float("0.13", 30)``) use
+their own digits. Every conversion is listed in the derivation report, so a model written
+with ``0.6`` and one with ``Rational(3, 5)`` give the same generated constants.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import re
+import types
 from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 
 import sympy as sp
 
 from .errors import ModelError
-from .families import REGISTRY
+from .families import REGISTRY, Family
 
 #: The headway symbol used inside the derivation; a model's own symbol is mapped onto it.
 H = sp.Symbol("h", positive=True)
 
-DEFAULT_H_RANGE = (0.05, 20.0)
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_MAX_DENOMINATOR = 10**6
+
+
+@dataclass(frozen=True)
+class Conversion:
+    """One decimal literal of a model replaced by its exact rational (see the module docstring)."""
+
+    where: str  # the model name it occurs in: "U", "zeta", ...
+    literal: str  # as the float prints
+    value: sp.Rational
 
 
 @dataclass(frozen=True)
@@ -36,16 +61,17 @@ class Model:
     """A model as the derivation sees it: sympy expressions in :data:`H` plus settings."""
 
     name: str
-    family: str  # "traffic" or "granular"
+    family: str  # a key of derive.families.REGISTRY
     source: str  # the path as given by the user
     sha256: str  # of the file's bytes
     text: str
     functions: dict[str, sp.Expr]  # "U", "V" (traffic) or "U", "phi" (granular)
-    parameters: dict[str, sp.Expr] = field(default_factory=dict)  # e.g. zeta
-    h_range: tuple[float, float] = DEFAULT_H_RANGE
+    constants: dict[str, sp.Expr] = field(default_factory=dict)  # model constants such as zeta
+    h_range: tuple[float, float] | None = None  # None: scan on the model's own scale
     h_c_bracket: tuple[float, float] | None = None
     h_c_guess: float | None = None
     description: str = ""
+    conversions: tuple[Conversion, ...] = ()
 
 
 def load_model(path: str | Path) -> Model:
@@ -55,44 +81,85 @@ def load_model(path: str | Path) -> Model:
     try:
         raw = path.read_bytes()
     except OSError as exc:
-        raise ModelError(src, None, f"cannot read the model file ({exc.strerror})") from None
+        raise ModelError(src, None, f"cannot read the model file ({exc.strerror or exc})") from None
+    if path.suffix != ".py":
+        raise ModelError(src, None, "a model file is a Python file ending in .py")
     text = raw.decode("utf-8", errors="replace")
-    namespace = _execute(src, text)
+    conversions: list[Conversion] = []
+    namespace = _execute(src, text, conversions)
 
     family = _family_of(src, namespace)
-    names = family.functions
-    headway = _headway_symbol(src, namespace, [namespace[n] for n in names])
-    functions = {n: _as_function_of_h(src, n, namespace[n], headway) for n in names}
-    parameters: dict[str, sp.Expr] = {}
+    headway = _headway_symbol(src, namespace, family)
+    functions = {}
+    for fname in family.functions:
+        expr = _as_function_of_h(src, fname, namespace[fname], headway)
+        functions[fname] = _exact_decimals(expr, fname, conversions)
+    constants: dict[str, sp.Expr] = {}
     for const in family.constants:
         if const.name not in namespace:
             raise ModelError(src, const.name, f"not defined: the {family.name} family needs {const.meaning} "
-                                              f"{const.name}{' > 0' if const.positive else ''}")
-        value = _as_constant(src, const.name, namespace[const.name])
+                                              f"{const.name}{' > 0' if const.positive else ''}: add {const.name} = ... to the file")
+        value = _exact_decimals(_as_constant(src, const.name, namespace[const.name], const.meaning), const.name, conversions)
         if const.positive and not value > 0:
             raise ModelError(src, const.name, f"must be positive, got {value}")
-        parameters[const.name] = value
-
-    name = namespace.get("name", path.stem)
-    if not isinstance(name, str) or not _NAME_RE.match(name):
-        raise ModelError(src, "name", f"must be a Python identifier (it names the generated module), got {name!r}")
+        constants[const.name] = value
 
     return Model(
-        name=name,
+        name=_model_name(src, path, namespace),
         family=family.name,
         source=src,
         sha256=hashlib.sha256(raw).hexdigest(),
         text=text,
         functions=functions,
-        parameters=parameters,
-        h_range=_interval(src, "h_range", namespace.get("h_range", DEFAULT_H_RANGE)),
+        constants=constants,
+        h_range=_interval(src, "h_range", namespace["h_range"]) if "h_range" in namespace else None,
         h_c_bracket=_interval(src, "h_c_bracket", namespace["h_c_bracket"]) if "h_c_bracket" in namespace else None,
         h_c_guess=_real_number(src, "h_c_guess", namespace["h_c_guess"]) if "h_c_guess" in namespace else None,
         description=str(namespace.get("description", "")).strip(),
+        conversions=tuple(conversions),
     )
 
 
-def _family_of(src: str, namespace: dict):
+def exact_rational(x: sp.Float) -> sp.Rational:
+    """The exact rational a Float stands for (the rule of the module docstring)."""
+    if x._prec > 53:  # more digits than a double: the user's own decimal digits
+        return sp.Rational(str(x))
+    value = float(x)
+    decimal = Fraction(repr(value))
+    small = Fraction(value).limit_denominator(_MAX_DENOMINATOR)
+    best = small if float(small) == value and small.denominator < decimal.denominator else decimal
+    return sp.Rational(best.numerator, best.denominator)
+
+
+def _exact_decimals(expr: sp.Expr, where: str, conversions: list[Conversion]) -> sp.Expr:
+    """expr with every Float replaced by :func:`exact_rational`, each replacement recorded."""
+    floats = sorted(expr.atoms(sp.Float), key=lambda f: (float(f), f._prec))
+    if not floats:
+        return expr
+    mapping = {f: exact_rational(f) for f in floats}
+    conversions += [Conversion(where, _float_text(f), r) for f, r in mapping.items()]
+    return expr.xreplace(mapping)
+
+
+def _float_text(x: sp.Float) -> str:
+    return repr(float(x)) if x._prec <= 53 else str(x)
+
+
+def _model_name(src: str, path: Path, namespace: dict) -> str:
+    if "name" in namespace:
+        name = namespace["name"]
+        if not isinstance(name, str) or not _NAME_RE.match(name):
+            raise ModelError(src, "name", f"must be a Python identifier (it names the generated module), got {name!r}")
+        return name
+    if not _NAME_RE.match(path.stem):
+        suggestion = re.sub(r"\W", "_", path.stem)
+        suggestion = suggestion if _NAME_RE.match(suggestion) else f"model_{suggestion}"
+        raise ModelError(src, "name", f"the file name {path.stem!r} is not a Python identifier, and it would name the "
+                                      f"generated module: add name = \"{suggestion}\" to the file (or rename it)")
+    return path.stem
+
+
+def _family_of(src: str, namespace: dict) -> Family:
     """The registered family whose identifying function (V, phi) the file defines; exactly one must."""
     if "U" not in namespace:
         markers = " or ".join(f"{f.marker} ({f.name})" for f in REGISTRY.values())
@@ -107,25 +174,68 @@ def _family_of(src: str, namespace: dict):
     return found[0]
 
 
-def _execute(src: str, text: str) -> dict:
+_NUMERIC_HINT = ("numpy and math functions cannot take the sympy symbol h: use sympy's functions instead "
+                 "(from sympy import tanh, exp, sqrt, ...; not np.tanh or math.tanh)")
+
+
+def _numeric_library_error(exc: Exception) -> bool:
+    """True for the errors numpy ufuncs and math functions raise on a sympy symbol."""
+    text = str(exc)
+    return isinstance(exc, TypeError | AttributeError) and (
+        "ufunc" in text or "Cannot convert expression to float" in text or "has no callable" in text)
+
+
+class _ExactDecimals(ast.NodeTransformer):
+    """Float literals become calls __decimal__("digits as typed"), recorded in order."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+        self.literals: list[str] = []
+
+    def visit_Constant(self, node: ast.Constant):
+        if type(node.value) is not float:
+            return node
+        typed = ast.get_source_segment(self.text, node) or repr(node.value)
+        self.literals.append(typed)
+        call = ast.Call(ast.Name("__decimal__", ast.Load()), [ast.Constant(typed)], [])
+        return ast.copy_location(call, node)
+
+
+def _decimal(typed: str) -> sp.Rational:
+    return sp.Rational(typed.replace("_", ""))
+
+
+def _execute(src: str, text: str, conversions: list[Conversion]) -> dict:
     try:
-        code = compile(text, src, "exec")
+        tree = ast.parse(text, src)
     except SyntaxError as exc:
         raise ModelError(src, None, f"syntax error on line {exc.lineno}: {exc.msg}") from None
-    namespace: dict = {"__name__": "__model__", "__file__": src}
+    except ValueError as exc:  # e.g. null bytes
+        raise ModelError(src, None, f"not a readable Python file ({exc})") from None
+    decimals = _ExactDecimals(text)
+    code = compile(ast.fix_missing_locations(decimals.visit(tree)), src, "exec")
+    conversions += [Conversion("the file", typed, _decimal(typed)) for typed in dict.fromkeys(decimals.literals)
+                    if _decimal(typed) != int(_decimal(typed)) or "." in typed or "e" in typed.lower()]
+    namespace: dict = {"__name__": "__model__", "__file__": src, "__decimal__": _decimal}
     try:
         exec(code, namespace)
+    except SystemExit as exc:
+        raise ModelError(src, None, f"the model file called exit ({exc.code!r}) while it was executed: a model file "
+                                    "should only define its functions and settings") from None
     except NameError as exc:
         raise ModelError(src, None, f"undefined name while executing the model: {exc}") from None
     except Exception as exc:
+        if _numeric_library_error(exc):
+            raise ModelError(src, None, _NUMERIC_HINT) from None
         raise ModelError(src, None, f"executing the model raised {type(exc).__name__}: {exc}") from None
     return namespace
 
 
-def _headway_symbol(src: str, namespace: dict, exprs: list) -> sp.Symbol | None:
+def _headway_symbol(src: str, namespace: dict, family: Family) -> sp.Symbol | None:
     """The model's headway symbol: its ``h`` if it defines one, else the single free symbol."""
     if isinstance(namespace.get("h"), sp.Symbol):
         return namespace["h"]
+    exprs = [namespace[n] for n in family.functions]
     free = set().union(*(sp.sympify(e).free_symbols for e in exprs if isinstance(e, sp.Basic | int | float)))
     if len(free) > 1:
         names = ", ".join(sorted(map(str, free)))
@@ -133,11 +243,33 @@ def _headway_symbol(src: str, namespace: dict, exprs: list) -> sp.Symbol | None:
     return free.pop() if free else None
 
 
+def _sympy_object_hint(name: str, value) -> str | None:
+    """A hint when a model name is bound to one of sympy's own functions (e.g. by `from sympy import *`)."""
+    if isinstance(value, sp.FunctionClass) or (isinstance(value, type) and issubclass(value, sp.Basic)):
+        return (f"is sympy's {getattr(value, '__name__', value)} (from `from sympy import *`?), not a number or "
+                f"expression of the model: define {name} = ... in the file")
+    return None
+
+
 def _as_function_of_h(src: str, fname: str, value, headway: sp.Symbol | None) -> sp.Expr:
+    hint = _sympy_object_hint(fname, value)
+    if hint:
+        raise ModelError(src, fname, hint)
+    if isinstance(value, types.FunctionType | types.LambdaType):  # a Python function of the headway
+        try:
+            value = value(headway if headway is not None else H)
+        except Exception as exc:
+            if _numeric_library_error(exc):
+                raise ModelError(src, fname, _NUMERIC_HINT) from None
+            raise ModelError(src, fname, f"calling it with the symbol h raised {type(exc).__name__}: {exc}") from None
+    if type(value).__module__ == "numpy" and not hasattr(value, "is_real"):
+        raise ModelError(src, fname, f"is a numpy {type(value).__name__}, not a sympy expression: {_NUMERIC_HINT}")
     try:
         expr = sp.sympify(value, strict=True)
     except (sp.SympifyError, TypeError):
         raise ModelError(src, fname, f"must be a sympy expression of h, got {type(value).__name__}") from None
+    if not isinstance(expr, sp.Expr):
+        raise ModelError(src, fname, f"must be a sympy expression of h, got {type(expr).__name__} {expr}")
     if headway is not None:
         expr = expr.subs(headway, H)
     extra = expr.free_symbols - {H}
@@ -146,16 +278,22 @@ def _as_function_of_h(src: str, fname: str, value, headway: sp.Symbol | None) ->
         raise ModelError(src, fname, f"depends on {names}: it may depend on the headway h only")
     if expr.has(sp.I) or any(not a.is_real for a in expr.atoms(sp.Number)):
         raise ModelError(src, fname, "has complex constants: U, V and phi must be real functions of h")
+    for bad in (sp.zoo, sp.oo, -sp.oo, sp.nan):
+        if expr.has(bad):
+            raise ModelError(src, fname, f"contains {bad}: the function must be finite")
     return expr
 
 
-def _as_constant(src: str, pname: str, value) -> sp.Expr:
+def _as_constant(src: str, pname: str, value, meaning: str = "") -> sp.Expr:
+    hint = _sympy_object_hint(pname, value)
+    if hint:
+        raise ModelError(src, pname, hint.replace("not a number or expression of the model", f"not a number ({meaning})"))
     try:
         expr = sp.sympify(value, strict=True)
     except (sp.SympifyError, TypeError):
         raise ModelError(src, pname, f"must be a number, got {type(value).__name__}") from None
-    if expr.free_symbols or not expr.is_real:
-        raise ModelError(src, pname, f"must be a real constant, got {expr}")
+    if not isinstance(expr, sp.Expr) or expr.free_symbols or not expr.is_real or not expr.is_finite:
+        raise ModelError(src, pname, f"must be a real, finite constant, got {expr}")
     return expr
 
 

@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
-import mpmath
-import pytest
+# one BLAS thread, as derive sets for itself (its small eigenproblems are faster and reproducible); before numpy loads
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+from pathlib import Path  # noqa: E402
+
+import mpmath  # noqa: E402
+import pytest  # noqa: E402
 
 mpmath.mp.dps = 40  # the precision the derivation carries (derive.core.precision.WORKING_DPS)
+
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("gov_paper", "ov_bando", "gov_f0_half", "gov_exp_back")

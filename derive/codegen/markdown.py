@@ -41,3 +41,20 @@ def constants_table(meanings: dict[str, str], values: dict, closed_forms: dict, 
             row += f" {value + (' (' + note + ')' if note else '')} |"
         rows.append(row)
     return [*rows, ""]
+
+
+def input_notes(model, critical) -> list[str]:
+    """How the model file was read: decimals made exact, and where the functions are not smooth."""
+    lines = []
+    if model.conversions:
+        items = ", ".join(f"`{c.literal}` -> ${sp.latex(c.value)}$ ({c.where})" for c in model.conversions)
+        lines.append(f"Decimal literals, read as the exact rationals they denote (derive.model): {items}.\n")
+    if critical.breakpoints:
+        kinds = {"kink": "not differentiable", "jump": "discontinuous", "smooth": "a branch boundary, smooth"}
+        items = "; ".join(f"h = {n(b.h, 12)} ({b.function}: {kinds[b.kind]})" for b in critical.breakpoints)
+        lo, hi = critical.piece
+        piece = ", ".join(f"${name} = {sp.latex(expr)}$" for name, expr in critical.functions.items())
+        lines.append(f"Points where the model's functions are not smooth: {items}. The critical point lies inside the smooth "
+                     f"piece {n(lo, 8)} < h < {n(hi, 8)}, where {piece}; the derivation (local at h_c) uses it, and the "
+                     "generated kernels evaluate the whole functions, clipping included.\n")
+    return lines

@@ -46,8 +46,8 @@ def header(m, family: str, equation: list[str], functions: dict[str, sp.Expr]) -
         *equation,
         *[f"    {name}(h) = {expr}" for name, expr in functions.items()],
     ]
-    if m.parameters:
-        lines.append("    " + ", ".join(f"{k} = {v}" for k, v in m.parameters.items()))
+    if m.constants:
+        lines.append("    " + ", ".join(f"{k} = {v}" for k, v in m.constants.items()))
     if m.description:
         lines += ["", m.description]
     lines += ["", f"The derivation and its checks are explained in {m.name}.md beside this file.", '"""', "",
@@ -59,7 +59,7 @@ def header(m, family: str, equation: list[str], functions: dict[str, sp.Expr]) -
 
 
 def model_block(m, family: str, functions: dict[str, sp.Expr], is_paper: bool, paper_note: str) -> list[str]:
-    params = ", ".join(f"{k!r}: {as_double(v)}" for k, v in m.parameters.items())
+    params = ", ".join(f"{k!r}: {as_double(v)}" for k, v in m.constants.items())
     funcs = ", ".join(f"{k!r}: {str(v)!r}" for k, v in functions.items())
     return [
         "MODEL = {",

@@ -12,9 +12,19 @@ import mpmath
 from ..errors import VerificationError
 
 
-def record(out: dict, name: str, residual, tolerance: float, method: str) -> None:
-    """Add one check to a VERIFICATION record."""
-    out[name] = {"residual": float(residual), "tolerance": tolerance, "method": method}
+def record(out: dict, name: str, residual, tolerance: float, method: str, floor: float = 0.0) -> None:
+    """Add one check to a VERIFICATION record.
+
+    The residual is kept to 3 significant digits, so that the record is a function of the
+    model and not of the machine's last bits. A check computed in double precision passes its
+    rounding floor (e.g. 1e-12): a residual below it is recorded as the floor with
+    ``bound: True`` (residual <= floor), since digits below the floor vary between BLAS builds.
+    """
+    value = float(residual)
+    entry = {"residual": float(f"{value:.3g}"), "tolerance": tolerance, "method": method}
+    if value < floor:
+        entry = {**entry, "residual": floor, "bound": True}
+    out[name] = entry
 
 
 def rel(x, y):

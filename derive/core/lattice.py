@@ -6,7 +6,8 @@ B = zeta U'/2 - T phi'', rate = zeta). A family describes its lattice by a :clas
 built from mpmath.diff of the model's own functions (never sympy's derivatives), and
 :func:`check_lattice_spectrum` holds the derived linear theory against the ring's
 eigenvalues: the finite-ring neutral point (eq. neutral-con), sigma_+ of eq. (sigmapm), and
-the long-wave coefficients k1..k4 both by mpmath.taylor and by a fit to a long ring.
+the long-wave coefficients k1..k4 by mpmath.taylor both of eq. (sigmapm) and of the ring matrix's
+eigenvalue on a Fourier mode (Bloch), at the working precision for any model.
 """
 
 from __future__ import annotations
@@ -19,14 +20,14 @@ import numpy as np
 import scipy.sparse as sps
 import sympy as sp
 from scipy.optimize import brentq
-from scipy.sparse.linalg import eigs
 
 from . import linear
 from .checks import record
 
+#: Below this relative residual a double-precision lattice check is at its rounding floor (see checks.record).
+DOUBLE_FLOOR = 1e-12
 RING_SIZE = 64
 RING_MODES = 6
-LONG_RING = 4096
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,7 @@ class Lattice:
     """A family's linearised ring lattice, dv_n = A (r_{n+1} - r_n) + B (r_n - r_{n-1}) - rate v_n."""
 
     control: str  # the parameter that crosses the neutral curve: "a" or "T"
-    coefficients: Callable  # (p, h) -> (A, B, rate) as floats
+    coefficients: Callable  # (p, h) -> (A, B, rate), mpmath numbers
     c0: Callable  # h -> c0 (mpf)
     neutral: Callable  # h -> p_n(h) (mpf) or None where there is no neutral curve
     dispersion_values: Callable  # (p, h) -> {linear.a, linear.c0, linear.D: value}
@@ -42,7 +43,7 @@ class Lattice:
 
 def _ring_matrix(lat: Lattice, p: float, h, n: int) -> sps.csc_matrix:
     """The linearised ring lattice in (r, v) form, 2n x 2n, sparse."""
-    ahead, behind, rate = lat.coefficients(p, h)
+    ahead, behind, rate = (float(x) for x in lat.coefficients(p, h))
     idx = np.arange(n)
     rows = np.concatenate([idx, n + idx, n + idx, n + idx, n + idx])
     cols = np.concatenate([n + idx, (idx + 1) % n, idx, (idx - 1) % n, n + idx])
@@ -55,21 +56,16 @@ def _ring_eigenvalues(lat: Lattice, p: float, h) -> np.ndarray:
     return np.linalg.eigvals(_ring_matrix(lat, p, h, RING_SIZE).toarray())
 
 
-def _fit_long_waves(lat: Lattice, p: float, h) -> list[float]:
-    """k1/i, k2, k3/i, k4 fitted to the slowest eigenvalues of a LONG_RING-particle ring.
+def bloch_growth_rate(lat: Lattice, p, h, theta):
+    """The slow eigenvalue of the ring matrix restricted to the Fourier mode exp(i theta n), in mpmath.
 
-    The modes theta_m = 2 pi m / LONG_RING (m = 1..6) lie far inside the radius of
-    convergence of the long-wave series (|theta| ~ rate/(4 c0)); each eigenvalue is found by
-    shift-invert (scipy.sparse.linalg.eigs) near i c0 theta_m, c0 by numerical differentiation.
-    """
-    jac = _ring_matrix(lat, p, h, LONG_RING).astype(complex)  # a complex shift needs a complex operator
-    c0 = float(lat.c0(h))
-    th = 2 * np.pi * np.arange(1, 7) / LONG_RING
-    start = np.linspace(1.0, 2.0, 2 * LONG_RING).astype(complex)  # a fixed ARPACK start: reproducible residuals
-    sig = np.array([eigs(jac, k=1, sigma=1j * c0 * t, v0=start, return_eigenvectors=False, tol=0)[0] for t in th])
-    re = np.linalg.lstsq(np.stack([th**2, th**4, th**6], axis=1), sig.real, rcond=None)[0]
-    im = np.linalg.lstsq(np.stack([th, th**3, th**5], axis=1), sig.imag, rcond=None)[0]
-    return [im[0], re[0], im[1], re[1]]
+    Applied to r_n = R e^{i theta n}, v_n = W e^{i theta n}, the ring matrix of :func:`_ring_matrix`
+    acts on (R, W) as the 2 x 2 block [[0, 1], [A (e^{i theta} - 1) + B (1 - e^{-i theta}), -rate]]
+    (Bloch's theorem for the lattice as built from the model's own functions); its eigenvalue
+    that vanishes with theta is the slow branch, at the working precision for any theta."""
+    ahead, behind, rate = lat.coefficients(p, h)
+    force = ahead * (mpmath.expj(theta) - 1) + behind * (1 - mpmath.expj(-theta))
+    return (-rate + mpmath.sqrt(rate**2 + 4 * force)) / 2
 
 
 def _slow_branch(lat: Lattice, p: float, h) -> tuple[np.ndarray, np.ndarray]:
@@ -85,10 +81,13 @@ def exact_sigma_plus(a, c0, dh, th):
     return -a / 2 + mpmath.sqrt(a**2 / 4 - a * dh * (1 - mpmath.cos(th)) + 1j * a * c0 * mpmath.sin(th))
 
 
-def check_lattice_spectrum(lat: Lattice, dispersion: list[sp.Expr], p_c, h_c, out: dict) -> None:
-    """Ring eigenvalues against eq. (sigmapm); the finite-ring neutral point against eq. (neutral-con)."""
+def check_lattice_spectrum(lat: Lattice, dispersion: list[sp.Expr], p_c, h_c, dh, out: dict) -> None:
+    """Ring eigenvalues against eq. (sigmapm); the finite-ring neutral point against eq. (neutral-con).
+
+    The neutral curve is checked at h_c and h_c +- dh (an offset on the model's own headway scale,
+    inside the smooth piece around h_c)."""
     p_name = lat.control
-    for label, h in (("h_c", h_c), ("h_c - 0.2", h_c - mpmath.mpf("0.2")), ("h_c + 0.2", h_c + mpmath.mpf("0.2"))):
+    for label, h in (("h_c", h_c), ("h_c - dh", h_c - dh), ("h_c + dh", h_c + dh)):
         p_n = lat.neutral(h)
         if p_n is None:
             continue
@@ -101,7 +100,8 @@ def check_lattice_spectrum(lat: Lattice, dispersion: list[sp.Expr], p_c, h_c, ou
         p_star = brentq(growth, 0.8 * float(p_n), 1.2 * float(p_n), xtol=1e-14, rtol=1e-14)
         expected = float(p_n) * np.cos(np.pi / RING_SIZE) ** 2
         record(out, f"neutral curve at {label}: ring neutral point vs {p_name}_n cos^2(pi/N)", abs(p_star - expected) / expected,
-                1e-9, f"brentq on the slowest eigenvalue of the {RING_SIZE}-particle ring matrix (numpy.linalg.eigvals)")
+               1e-9, f"brentq on the slowest eigenvalue of the {RING_SIZE}-particle ring matrix (numpy.linalg.eigvals)"
+               + (f"; dh = {mpmath.nstr(dh, 6)}" if label != "h_c" else ""), DOUBLE_FLOOR)
     p_test = float(p_c) * 0.75
     eig = _ring_eigenvalues(lat, p_test, h_c)
     at_test = lat.dispersion_values(p_test, h_c)
@@ -111,19 +111,19 @@ def check_lattice_spectrum(lat: Lattice, dispersion: list[sp.Expr], p_c, h_c, ou
         nearest = eig[np.argmin(np.abs(eig - predicted))]
         worst = max(worst, abs(nearest - predicted) / abs(predicted))
     record(out, f"sigma_+ (eq. sigmapm) vs ring eigenvalues at {p_name} = 3/4 {p_name}_c", worst, 1e-10,
-            f"modes m = 1..{RING_MODES}: distance to the nearest eigenvalue of the {RING_SIZE}-particle ring matrix")
+           f"modes m = 1..{RING_MODES}: distance to the nearest eigenvalue of the {RING_SIZE}-particle ring matrix", DOUBLE_FLOOR)
     taylor = mpmath.taylor(lambda th: exact_sigma_plus(mpmath.mpf(at_test[linear.a]), at_test[linear.c0], at_test[linear.D], th), 0, 4)
     for j in range(1, 5):
         series = complex(sp.N(dispersion[j].subs(at_test), 30))
         ref = complex(taylor[j])
         record(out, f"dispersion k{j} at {p_name} = 3/4 {p_name}_c vs mpmath.taylor of eq. (sigmapm)",
-                abs(series - ref) / abs(ref), 1e-13, "numerical Taylor coefficients at 40 digits, compared in double")
-    for label, p_fit in ((f"{p_name} = 3/4 {p_name}_c", p_test), (f"{p_name} = {p_name}_c", float(p_c))):
-        fitted = _fit_long_waves(lat, p_fit, h_c)
+               abs(series - ref) / abs(ref), 1e-13, "numerical Taylor coefficients at 40 digits, compared in double", 1e-15)
+    for label, p_fit in ((f"{p_name} = 3/4 {p_name}_c", mpmath.mpf(p_test)), (f"{p_name} = {p_name}_c", p_c)):
+        bloch = mpmath.taylor(lambda th, p=p_fit: bloch_growth_rate(lat, p, h_c, th), 0, 4)
         values = lat.dispersion_values(p_fit, h_c)
-        for j, fit in enumerate(fitted, start=1):
-            exact = complex(sp.N(dispersion[j].subs(values), 30))
-            exact = exact.imag if j % 2 else exact.real
-            scale = max(abs(exact), float(values[linear.c0] ** 2 / values[linear.a]))  # k2 = c0^2/a - D/2 vanishes at p_c
-            record(out, f"dispersion k{j} at {label} vs {LONG_RING}-particle ring eigenvalues", abs(fit - exact) / scale,
-                    1e-5, "lstsq fit of 6 shift-invert eigenvalues (scipy.sparse.linalg.eigs) of the ring matrix")
+        scale = abs(values[linear.c0] ** 2 / values[linear.a])  # k2 = c0^2/a - D/2 vanishes at p_c
+        for j in range(1, 5):
+            exact = mpmath.mpc(sp.N(dispersion[j].subs(values), mpmath.mp.dps))
+            record(out, f"dispersion k{j} at {label} vs the ring matrix's Bloch eigenvalue",
+                   abs(bloch[j] - exact) / max(abs(exact), scale), 1e-25,
+                   "mpmath.taylor of the slow eigenvalue of the ring matrix on a Fourier mode (40 digits)")

@@ -10,12 +10,12 @@ from __future__ import annotations
 import mpmath
 import sympy as sp
 
-from ..core.critical import Candidate, CriticalRule, check_near, third_derivative_failures, value_at
-from ..model import H, Model
+from ..core.critical import Candidate, CriticalRule, third_derivative_failures, value_at
+from ..model import H
 
 
-def _judge(model: Model, h0: mpmath.mpf) -> Candidate:
-    U, phi = model.functions["U"], model.functions["phi"]
+def _judge(functions: dict, h0: mpmath.mpf) -> Candidate:
+    U, phi = functions["U"], functions["phi"]
     c0 = value_at(sp.diff(U, H), h0)
     phi2 = value_at(sp.diff(phi, H, 2), h0)
     third = value_at(sp.diff(U, H, 3), h0)
@@ -28,11 +28,11 @@ def _judge(model: Model, h0: mpmath.mpf) -> Candidate:
     return Candidate(h0, c0, {"phi''": phi2, "U'''": third}, tuple(failures))
 
 
-def _check_near(model: Model, h0: mpmath.mpf) -> None:
-    check_near(model, h0, [
-        ("U", sp.diff(model.functions["U"], H), lambda x: not x > 0, "not increasing", "U'"),
-        ("phi", sp.diff(model.functions["phi"], H, 2), lambda x: not x > 0, "not convex", "phi''"),
-    ])
+def _near(functions: dict) -> list:
+    return [
+        ("U", sp.diff(functions["U"], H), lambda x: not x > 0, "not increasing", "U'"),
+        ("phi", sp.diff(functions["phi"], H, 2), lambda x: not x > 0, "not convex", "phi''"),
+    ]
 
 
-RULE = CriticalRule("U", "U''", lambda m: m.functions["U"], _judge, _check_near)
+RULE = CriticalRule("U", "U''", lambda f: f["U"], _judge, _near)

@@ -105,7 +105,7 @@ class GranularDerivation:
 
     @property
     def zeta(self) -> sp.Expr:
-        return self.model.parameters["zeta"]
+        return self.model.constants["zeta"]
 
 
 def derive_granular(model: Model) -> GranularDerivation:
@@ -113,9 +113,9 @@ def derive_granular(model: Model) -> GranularDerivation:
     with mpmath.workdps(WORKING_DPS):
         critical = find_critical_point(model, RULE)
         generic = generic_granular()
-        table = derivative_table(model.functions)
+        table = derivative_table(critical.functions)  # the smooth functions around h_c (its piece, for a non-smooth model)
         values = numeric_derivatives(table, critical.h_c)
-        zeta = mpmath.mpf(sp.N(model.parameters["zeta"], WORKING_DPS + 5))
+        zeta = mpmath.mpf(sp.N(model.constants["zeta"], WORKING_DPS + 5))
         c0, phi2 = values[U_[1]], values[P_[2]]
         at = {linear.a: zeta, linear.c0: c0, linear.nu: 1}
         sc = generic.scaling
@@ -150,4 +150,4 @@ def _closed_forms(model: Model, critical: CriticalPoint, table) -> dict[str, sp.
         return {"H_C": hc} if hc is not None else {}
     c0 = tidy(table[U_[1]].subs(H, hc))
     phi2 = tidy(table[P_[2]].subs(H, hc))
-    return {"H_C": hc, "C0": c0, "PHI2": phi2, "T_C": tidy(c0**2 / phi2), "ZETA": model.parameters["zeta"]}
+    return {"H_C": hc, "C0": c0, "PHI2": phi2, "T_C": tidy(c0**2 / phi2), "ZETA": model.constants["zeta"]}

@@ -21,6 +21,7 @@ from ..codegen.module import (
 )
 from ..codegen.printer import INLINE_FAST, NJIT, kernel
 from ..codegen.tanh import tanh_source
+from ..core.pieces import piecewise_form
 from ..model import H
 from .derivation import GRANULAR_CONSTANTS, GranularDerivation
 from .paper import is_paper_model
@@ -33,7 +34,8 @@ def render_module(der: GranularDerivation, verification: dict[str, dict]) -> str
     """The text of ``generated/NAME.py`` for a verified granular derivation."""
     m = der.model
     y, h, t = sp.Symbol("y"), sp.Symbol("h"), sp.Symbol("T")
-    U, phi = der.U.subs(H, y), der.phi.subs(H, y)
+    u_h, phi_h = piecewise_form(der.U), piecewise_form(der.phi)  # clipping included; derivatives piece by piece
+    U, phi = u_h.subs(H, y), phi_h.subs(H, y)
     zeta = sp.nsimplify(der.zeta)
     njit = NJIT
     functions = {"U": der.U, "phi": der.phi}
@@ -54,8 +56,8 @@ def render_module(der: GranularDerivation, verification: dict[str, dict]) -> str
     lines.append("")
     lines += verification_block(verification)
     body = "\n".join(lines) + "\n"
-    u1 = sp.diff(der.U, H).subs(H, h)
-    phi2 = sp.diff(der.phi, H, 2).subs(H, h)
+    u1 = sp.diff(u_h, H).subs(H, h)
+    phi2 = sp.diff(phi_h, H, 2).subs(H, h)
     funcs = [
         kernel("U", [y], [prefer_tanh(U)], "Optimal velocity U~ of eq. (1d_powder).", njit),
         kernel("phi", [y], [prefer_tanh(phi)], "Soft-core potential phi.", njit),

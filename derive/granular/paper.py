@@ -23,7 +23,7 @@ PRINTED: dict[str, tuple[str, str]] = {
 def is_paper_model(model: Model) -> bool:
     """True when U~, phi and zeta are those of eq. (4.1): tanh(h - 2) + tanh 2, sech^2 h, zeta = 2."""
     fu, fphi = model.functions.get("U"), model.functions.get("phi")
-    if fu is None or fphi is None or model.parameters.get("zeta") != 2:
+    if fu is None or fphi is None or model.constants.get("zeta") != 2:
         return False
     with mpmath.workdps(40):
         return vanishes_identically(fu - sp.tanh(H - 2) - sp.tanh(2)) and vanishes_identically(fphi - sp.sech(H) ** 2)

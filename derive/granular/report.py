@@ -6,7 +6,7 @@ from __future__ import annotations
 import sympy as sp
 
 from ..codegen.files import source_label
-from ..codegen.markdown import candidates_table, constants_table, verification_table
+from ..codegen.markdown import candidates_table, constants_table, input_notes, verification_table
 from ..codegen.markdown import n as _n
 from ..core import linear
 from .derivation import GRANULAR_CONSTANTS, GranularDerivation
@@ -28,6 +28,7 @@ def render_report(der: GranularDerivation, verification: dict[str, dict]) -> str
       "\\tilde U(\\frac{h_n+h_{n-1}}{2}) - \\dot h_n] + T[\\varphi'(h_{n+1}) + \\varphi'(h_{n-1}) - 2\\varphi'(h_n)] + f_n(t)$.\n")
     if m.description:
         w(m.description + "\n")
+    out += input_notes(m, der.critical)
     if paper:
         w("This is the paper's model (eq. 4.1, zeta = 2): the tables show the printed values beside ours.\n")
 

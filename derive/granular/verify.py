@@ -22,7 +22,7 @@ def _granular_lattice(der: GranularDerivation) -> Lattice:
     from ..core import linear
 
     u, phi = sp.lambdify(H, der.U, "mpmath"), sp.lambdify(H, der.phi, "mpmath")
-    zeta = float(der.constants["ZETA"])
+    zeta = der.constants["ZETA"]
 
     def c0(h):
         return mpmath.diff(u, h)
@@ -31,7 +31,7 @@ def _granular_lattice(der: GranularDerivation) -> Lattice:
         return mpmath.diff(phi, h, 2)
 
     def coefficients(t, h):
-        half, stiff = zeta * float(c0(h)) / 2, t * float(phi2(h))
+        half, stiff = zeta * c0(h) / 2, t * phi2(h)
         return half + stiff, half - stiff, zeta
 
     def neutral(h):
@@ -61,7 +61,7 @@ def verify_granular(der: GranularDerivation) -> dict[str, dict]:
             record(out, f"{name}: from mpmath.diff derivatives", rel(c[name], value), 1e-20,
                     "numerically differentiated U and phi at h_c")
         lattice = _granular_lattice(der)
-        check_lattice_spectrum(lattice, der.generic.dispersion, c["T_C"], h0, out)
+        check_lattice_spectrum(lattice, der.generic.dispersion, c["T_C"], h0, der.critical.offset(1 / 3), out)
         _check_reduced_equation(der, out)
     return accept(der, out)
 

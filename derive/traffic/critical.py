@@ -11,12 +11,12 @@ from __future__ import annotations
 import mpmath
 import sympy as sp
 
-from ..core.critical import Candidate, CriticalRule, check_near, third_derivative_failures, value_at
-from ..model import H, Model
+from ..core.critical import Candidate, CriticalRule, third_derivative_failures, value_at
+from ..model import H
 
 
-def _judge(model: Model, h0: mpmath.mpf) -> Candidate:
-    U, V = model.functions["U"], model.functions["V"]
+def _judge(functions: dict, h0: mpmath.mpf) -> Candidate:
+    U, V = functions["U"], functions["V"]
     uv = U * V
     c0 = value_at(sp.diff(uv, H), h0)
     hirota = value_at(sp.diff(U, H) * V - U * sp.diff(V, H), h0)
@@ -38,11 +38,11 @@ def _judge(model: Model, h0: mpmath.mpf) -> Candidate:
     return Candidate(h0, c0, {"D_h": hirota, "(UV)'''": third}, tuple(failures))
 
 
-def _check_near(model: Model, h0: mpmath.mpf) -> None:
-    check_near(model, h0, [
-        ("U", sp.diff(model.functions["U"], H), lambda x: not x > 0, "not increasing", "U'"),
-        ("V", sp.diff(model.functions["V"], H), lambda x: x > 0, "increasing", "V'"),
-    ])
+def _near(functions: dict) -> list:
+    return [
+        ("U", sp.diff(functions["U"], H), lambda x: not x > 0, "not increasing", "U'"),
+        ("V", sp.diff(functions["V"], H), lambda x: x > 0, "increasing", "V'"),
+    ]
 
 
-RULE = CriticalRule("U*V", "(UV)''", lambda m: m.functions["U"] * m.functions["V"], _judge, _check_near)
+RULE = CriticalRule("U*V", "(UV)''", lambda f: f["U"] * f["V"], _judge, _near)

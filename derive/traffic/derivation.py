@@ -135,7 +135,7 @@ def derive_traffic(model: Model) -> TrafficDerivation:
     with mpmath.workdps(WORKING_DPS):
         critical = find_critical_point(model, RULE)  # first: a bad model fails before the slow generic part
         generic = generic_traffic()
-        table = derivative_table(model.functions)
+        table = derivative_table(critical.functions)  # the smooth functions around h_c (its piece, for a non-smooth model)
         values = numeric_derivatives(table, critical.h_c)
 
         k = {name: evaluate(expr, values) for name, expr in generic.kink.items()}

@@ -25,6 +25,7 @@ from ..codegen.module import (
 )
 from ..codegen.printer import INLINE_FAST, NJIT, kernel
 from ..codegen.tanh import tanh_source
+from ..core.pieces import piecewise_form
 from ..model import H
 from .derivation import TrafficDerivation
 from .paper import is_paper_model
@@ -44,10 +45,10 @@ def render_module(der: TrafficDerivation, verification: dict[str, dict]) -> str:
     """The text of ``generated/NAME.py`` for a verified traffic derivation."""
     m = der.model
     y = sp.Symbol("y")
-    U, V = der.U.subs(H, y), der.V.subs(H, y)
-    uv = der.U * der.V
-    c0_h = sp.diff(uv, H)
-    d_h = sp.diff(der.U, H) * der.V - der.U * sp.diff(der.V, H)
+    u_h, v_h = piecewise_form(der.U), piecewise_form(der.V)  # clipping included; derivatives piece by piece
+    U, V = u_h.subs(H, y), v_h.subs(H, y)
+    c0_h = sp.diff(u_h * v_h, H)
+    d_h = sp.diff(u_h, H) * v_h - u_h * sp.diff(v_h, H)
     njit = NJIT
     functions = {"U": der.U, "V": der.V}
     lines = header(m, "traffic", ["x_n'' = a [U(x_{n+1} - x_n) V(x_n - x_{n-1}) - x_n'], in headway form (eq. rOV2):"],

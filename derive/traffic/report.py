@@ -10,7 +10,7 @@ import mpmath
 import sympy as sp
 
 from ..codegen.files import source_label
-from ..codegen.markdown import candidates_table, constants_table, verification_table
+from ..codegen.markdown import candidates_table, constants_table, input_notes, verification_table
 from ..codegen.markdown import n as _n
 from ..core import linear
 from ..core.symbols import U_, V_
@@ -62,6 +62,7 @@ def render_report(der: TrafficDerivation, verification: dict[str, dict]) -> str:
     w(f"$$U(h) = {sp.latex(der.U)}, \\qquad V(h) = {sp.latex(der.V)}$$\n")
     if m.description:
         w(m.description + "\n")
+    out += input_notes(m, der.critical)
     if paper:
         w("This is the paper's model (eq. back, $f_0 = 1/(1+\\tanh 2)$): the tables show the printed values beside ours.\n")
 

@@ -35,7 +35,8 @@ def verify_traffic(der: TrafficDerivation) -> dict[str, dict]:
     with mpmath.workdps(WORKING_DPS):
         _check_critical(der, out)
         _check_kink_constants(der, out)
-        check_lattice_spectrum(_traffic_lattice(der), der.generic.dispersion, der.constants["A_C"], der.constants["H_C"], out)
+        check_lattice_spectrum(_traffic_lattice(der), der.generic.dispersion, der.constants["A_C"], der.constants["H_C"],
+                               der.critical.offset(1 / 3), out)
         _check_nonlinear(der, out)
         _check_kink_solution(der, out)
         _check_solvability(der, out)
@@ -110,7 +111,7 @@ def _traffic_lattice(der: TrafficDerivation) -> Lattice:
 
     return Lattice(
         "a",
-        lambda a, h: (a * float(mpmath.diff(u, h) * v(h)), a * float(u(h) * mpmath.diff(v, h)), a),
+        lambda a, h: (a * mpmath.diff(u, h) * v(h), a * u(h) * mpmath.diff(v, h), mpmath.mpf(a)),
         c0, neutral,
         lambda a, h: {linear.a: a, linear.c0: c0(h), linear.D: hirota(h)},
     )
@@ -132,8 +133,10 @@ def _check_nonlinear(der: TrafficDerivation, out: dict) -> None:
     x0 = mpmath.mpf("0.3")
     derivs = [mpmath.diff(profile, x0, k) for k in range(len(d))]
 
+    width = der.critical.scale  # amplitudes on the model's own headway scale (any units)
+
     def residual(scale):
-        delta = spacing = scale
+        delta, spacing = scale * width, scale
         r = lambda x: delta * profile(x)  # noqa: E731
         rp, rc, rm = r(x0 + spacing), r(x0), r(x0 - spacing)
         exact = (u(h0 + rp) * v(h0 + rc) - u(h0 + rc) * v(h0 + rm) - u1 * v0 * (rp - rc) - u0 * v1 * (rc - rm))
@@ -150,10 +153,11 @@ def _check_nonlinear(der: TrafficDerivation, out: dict) -> None:
         r2, _ = residual(mpmath.mpf(10) ** -6 / 2)
         order = mpmath.log(r1 / r2, 2)
     record(out, "C_mn: residual order of the truncated series (expect 6)", abs(order - 6), 0.2,
-            "exact lattice N[r]/a on r = delta f(x), delta = s = 1e-6 and 5e-7, 80 digits")
+           f"exact lattice N[r]/a on r = delta f(x), delta/w = s = 1e-6 and 5e-7 (w = {mpmath.nstr(width, 6)}, "
+           "the headway scale), 80 digits")
     # at h_c, C21 = 0 makes N[r] O(scale^4), so the O(scale^6) residual is O(scale^2) = 1e-12 of it
-    record(out, "C_mn: relative residual at delta = s = 1e-6", r1 / n1, 1e-10,
-            "series through m + n = 5 against the exact lattice expression")
+    record(out, "C_mn: relative residual at delta/w = s = 1e-6", r1 / n1, 1e-10,
+           "series through m + n = 5 against the exact lattice expression")
     del s
 
 
