@@ -17,9 +17,23 @@ def _centered(r: np.ndarray) -> np.ndarray:
 
 
 def paper_profile(n_cars: int) -> np.ndarray:
-    """r_n = 18.7/N (tanh(n - N/4) - tanh(n - 3N/4) - 1), n = 0..N-1, mean removed."""
+    """The paper's exact profile (section 3.3), for reproducing its runs of its own model:
+    r_n = 18.7/N (tanh(n - N/4) - tanh(n - 3N/4) - 1), n = 0..N-1, mean removed.
+
+    Its numbers are in the paper's units (headway amplitude 18.7/N, kink width one car); for
+    another model use :func:`kink_pair_profile`."""
     n = np.arange(n_cars, dtype=float)
     return _centered(18.7 / n_cars * (np.tanh(n - n_cars / 4) - np.tanh(n - 3 * n_cars / 4) - 1.0))
+
+
+def kink_pair_profile(mod, eps: float, n_cars: int) -> np.ndarray:
+    """A kink and an antikink in the model's own scales: the weakly nonlinear profile of eq.
+    (scaling), r_n = eps A R(z), z = eps sqrt(6 gamma*) n, kink at car N/4 and antikink at 3N/4
+    (the generated ``kink_headway``), mean removed. Its amplitude is eps A and its widths are
+    the model's kink widths, whatever the units of the model, so one pair forms and relaxes."""
+    n = np.arange(n_cars, dtype=float)
+    h = np.array([mod.kink_headway(k, eps, n_cars / 4, 3 * n_cars / 4) for k in n])
+    return _centered(h - mod.H_C)
 
 
 def uniform_profile(n_cars: int, rng: np.random.Generator, amplitude: float = 1e-3) -> np.ndarray:

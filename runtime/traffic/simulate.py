@@ -21,11 +21,11 @@ from .. import __version__
 from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
 from ..core.progress import progress_bar
 from ..core.results import load_npz, save_npz
-from .initial import paper_profile, rescaled_profile, uniform_profile
+from .initial import kink_pair_profile, paper_profile, rescaled_profile, uniform_profile
 from .steady import Aligner
 from .stepper import new_workspace, stepper_for
 
-INITS = ("paper", "uniform", "file", "continue", "travelling", "state")
+INITS = ("paper", "paper-exact", "uniform", "file", "continue", "travelling", "state")
 CHUNK_STEPS = 1 << 14  # steps per compiled call: Python is entered once per ~16k steps
 
 
@@ -104,7 +104,9 @@ def simulate(
     """Integrate eq. (rOV2) for a generated model (a module, a path or a model name).
 
     Give either eps (then a = a_c (1 - eps^2)) or a. h defaults to h_c. init is "paper"
-    (section 3.3), "uniform" (seeded perturbation), "file" (r and v from a result .npz of
+    (a kink pair in the model's own scales, :func:`~runtime.traffic.initial.kink_pair_profile`),
+    "paper-exact" (the paper's profile of section 3.3 in its units, 18.7/N), "uniform" (seeded perturbation),
+    "file" (r and v from a result .npz of
     the same N), "continue" (a result at another eps rescaled to this eps and N) or
     "travelling" (the exact travelling wave of :mod:`runtime.traffic.travelling`) or "state" (the
     arrays (r, v) given as state, mean removed).
@@ -288,6 +290,11 @@ def _run(stepper, problem: dict, state: _State, steady: Aligner | None, checkpoi
 def _initial_state(mod, init: str, n_cars: int, eps, seed, init_file):
     name = mod.MODEL["name"]
     if init == "paper":
+        if eps is None or eps <= 0:
+            raise SimulationError(f"{name}: init 'paper' (a kink pair of amplitude eps A) needs eps > 0, i.e. a below a_c "
+                                  f"= {mod.A_C:.6g}; use --init uniform above the critical point")
+        return kink_pair_profile(mod, eps, n_cars), np.zeros(n_cars), seed
+    if init == "paper-exact":
         return paper_profile(n_cars), np.zeros(n_cars), seed
     if init == "uniform":
         seq = np.random.SeedSequence(seed)

@@ -49,10 +49,12 @@ class RunRow:
         return self.results[-1] if self.results else None
 
 
-#: Time limits: relaxation grows like eps^-4 (about 660, 1.1e4, 1.7e5 at eps = 1/4, 1/8, 1/16).
-QUICK_T_MAX = 1.0e4
-FULL_T_MAX = 2.0e5
-CONTINUATION_T_MAX = 2.0e6  # eps = 1/16 from the converged eps = 1/8 state: steady by about 1.3e6
+#: Time limits, in units of 1/c0 (the time a long wave takes to pass one car), so that a slower model gets a
+#: longer run: relaxation grows like eps^-4 (for the paper's model, c0 = 1.2: about 660, 1.1e4, 1.7e5 time units at
+#: eps = 1/4, 1/8, 1/16). A run stops earlier once it is steady.
+QUICK_T_MAX = 1.2e4
+FULL_T_MAX = 2.4e5
+CONTINUATION_T_MAX = 2.4e6  # eps = 1/16 from the converged eps = 1/8 state: steady by about 1.3e6 for the paper's model
 
 
 def _velocity(result: Result, n_cars: int, guess: float) -> float | None:
@@ -88,6 +90,16 @@ def _profile_fit(mod, eps: float, r: np.ndarray) -> tuple[np.ndarray, float, flo
     model = np.vectorize(mod.kink_profile, otypes=[float])  # R(z) of eq. (zero-pbc), as generated
     (zp, zm), _ = curve_fit(model, z, data, p0=(xi * n_cars / 4, xi * 3 * n_cars / 4))
     return r, float(zp), float(zm), float(np.sqrt(np.mean((model(z, zp, zm) - data) ** 2)))
+
+
+def _unusable_ring(mod, eps: float) -> str | None:
+    """Why the paper's ring at this eps cannot hold the model's jam, or None: the jam's plateau
+    h_c - eps A (eq. order) must be a positive headway."""
+    low = mod.H_C - eps * mod.AMPLITUDE
+    if low <= 0.05 * mod.H_C:
+        return (f"the jam's plateau h_c - eps A = {low:.4g} is not a positive headway (A = {mod.AMPLITUDE:.4g}, "
+                f"h_c = {mod.H_C:.4g}): the weakly nonlinear jam does not exist this far from the critical point")
+    return None
 
 
 def _run_file(out: Path, eps: float, n_cars: int, init: str | None = None) -> Path:
@@ -159,21 +171,31 @@ def validate(model, quick: bool = False, out: str | Path | None = None, progress
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     runs = FIG_RUNS[:2] if quick else FIG_RUNS
+    # the paper's own profile reproduces the paper; any other model starts from a kink pair in its own scales
+    init = "paper-exact" if mod.MODEL.get("is_paper_model") else "paper"
     rows: list[RunRow] = []
+    skipped: list[str] = []
     for eps, n_cars in runs:
+        why = _unusable_ring(mod, eps)
+        if why:
+            skipped.append(f"eps = {eps:g}, N = {n_cars}: {why}")
+            continue
         wave = travelling_wave(mod, eps, n_cars)
         steady = Aligner(wave)
         common = {"eps": eps, "steady": steady, "progress": progress}
-        t_first = QUICK_T_MAX if quick else FULL_T_MAX
-        results = [simulate(mod, n_cars, t_max=t_first, init="paper", snapshot_interval=max(100.0, t_first / 2000), **common)]
+        t_first = (QUICK_T_MAX if quick else FULL_T_MAX) / mod.C0
+        results = [simulate(mod, n_cars, t_max=t_first, init=init, snapshot_interval=max(100.0, t_first / 2000), **common)]
         if eps < 0.125 and rows and rows[-1].result is not None and rows[-1].result.metadata["converged"]:
             # the paper's profile does not relax at eps = 1/16; continue from the converged eps = 1/8 state
             previous = _run_file(out, rows[-1].eps, rows[-1].n_cars)
-            results.append(simulate(mod, n_cars, t_max=CONTINUATION_T_MAX, init="continue", init_file=previous,
-                                    snapshot_interval=CONTINUATION_T_MAX / 2000, **common))
+            t_cont = CONTINUATION_T_MAX / mod.C0
+            results.append(simulate(mod, n_cars, t_max=t_cont, init="continue", init_file=previous,
+                                    snapshot_interval=t_cont / 2000, **common))
         for k, res in enumerate(results):  # the last run of a ring is its main file; earlier ones are named by init
             res.save(_run_file(out, eps, n_cars, None if k == len(results) - 1 else res.metadata["parameters"]["init"]))
         rows.append(RunRow(eps, n_cars, wave, results, _velocity(results[-1], n_cars, wave.v)))
+    if not rows:
+        raise ValueError(f"{name}: no ring of the validation can hold this model's jam: " + "; ".join(skipped))
 
     eps_x = np.array([1 / 4, 1 / 8, 1 / 16] if quick else [1 / 4, 1 / 8, 1 / 16, 1 / 32])
     waves_x = [travelling_wave(mod, e, int(32 / e)) for e in eps_x]
@@ -185,7 +207,8 @@ def validate(model, quick: bool = False, out: str | Path | None = None, progress
     if not quick:  # the eps dependence at eps N = 16 (eps = 1/16 takes minutes more; see the issue note)
         relaxation += relaxation_rates(mod, 0.125, (128,))
     figures = _figures(mod, rows, out)
-    report = _report(mod, rows, (eps_x, waves_x, amp0, amp2, gam0, gam2), figures, quick, time.perf_counter() - start)
+    report = _report(mod, rows, (eps_x, waves_x, amp0, amp2, gam0, gam2), figures, quick, time.perf_counter() - start,
+                     skipped)
     report += _relaxation_section(mod, relaxation)
     (out / "report.md").write_text(report, encoding="utf-8")
     meta = {"model": name, "model_sha256": mod.MODEL["sha256"], "quick": quick, "runtime_version": __version__,
@@ -264,17 +287,21 @@ def _relaxation_section(mod, rows: list[Relaxation]) -> str:
     first = [r for r in rows if r.eps == rows[0].eps]
     products = [r.rate * r.n_cars for r in first]
     spread = (max(products) - min(products)) / np.mean(products)
-    lines += ["", f"At eps = {rows[0].eps:g}, rate x N varies by {100 * spread:.1f} % over the sizes: the relaxation time grows "
-              "in proportion to the system size, as the paper says. The prefactor of eq. (f-hatten) with tau = eps^3 t and "
-              "L = eps sqrt(6 gamma*) N (in z units) differs from the measured rate by the factor in the column rate / theory."]
+    scaling = ("the relaxation time grows in proportion to the system size, as the paper says" if spread < 0.1 else
+               "the relaxation time is not proportional to the system size here")
+    lines += ["", f"At eps = {rows[0].eps:g}, rate x N varies by {100 * spread:.1f} % over the sizes: {scaling}. The prefactor "
+              "of eq. (f-hatten) with tau = eps^3 t and L = eps sqrt(6 gamma*) N (in z units) differs from the measured rate "
+              "by the factor in the column rate / theory."]
     scan = [r for r in rows if r.n_cars * r.eps == 16]
     if len({r.eps for r in scan}) > 1:
         a, b = scan[0], scan[-1]
         power = np.log(a.rate / b.rate) / np.log(a.eps / b.eps)
-        lines += [f"At fixed eps N = 16 the rate scales like eps^{power:.2f} between eps = {a.eps:g} and {b.eps:g}: the measured "
-                  f"rate is C eps^3 / N (last column), one power of eps below the eps^2 / N of eq. (f-hatten) read with "
-                  f"tau = eps^3 t, so the ratio to that theory halves with eps (paper-notes item 4: the slow time is not "
-                  f"consistent). For comparison alpha gamma* / eta = {mod.ALPHA * mod.GAMMA_STAR / mod.ETA:.4f} and "
+        reading = ("the measured rate is C eps^3 / N (last column), one power of eps below the eps^2 / N of eq. (f-hatten) "
+                   "read with tau = eps^3 t, so the ratio to that theory halves with eps (the paper's slow time is not "
+                   "consistent with its eq. M)" if abs(power - 4) < 0.3 else
+                   "compare with eps^3 for eq. (f-hatten) read with tau = eps^3 t at fixed eps N")
+        lines += [f"At fixed eps N = 16 the rate scales like eps^{power:.2f} between eps = {a.eps:g} and {b.eps:g}: {reading}. "
+                  f"For comparison alpha gamma* / eta = {mod.ALPHA * mod.GAMMA_STAR / mod.ETA:.4f} and "
                   f"alpha gamma* = {mod.ALPHA * mod.GAMMA_STAR:.4f}."]
     return "\n".join([*lines, ""])
 
@@ -283,7 +310,7 @@ def _rel(x: float, y: float) -> str:
     return f"{(x - y) / y:+.2e}"
 
 
-def _report(mod, rows, extrap, figures, quick, wall) -> str:
+def _report(mod, rows, extrap, figures, quick, wall, skipped=()) -> str:
     eps_x, waves_x, amp0, amp2, gam0, gam2 = extrap
     A, g = mod.AMPLITUDE, mod.GAMMA_STAR
     lines = [f"# Validation: `{mod.MODEL['name']}` ({'quick' if quick else 'full'})", "",
@@ -306,10 +333,15 @@ def _report(mod, rows, extrap, figures, quick, wall) -> str:
                          f"{(amp - A) / A / row.eps**2:+.3f} | {(hmax - mod.H_C) / row.eps:.5f} | {(mod.H_C - hmin) / row.eps:.5f} |")
     theta_min = min(abs(mod.THETA_PLUS), abs(mod.THETA_MINUS))
     overlap = math.exp(-0.5 * rows[0].eps * rows[0].n_cars * math.sqrt(6 * g) * theta_min)
+    eps_small = min(r.eps for r in rows)
     lines += ["", f"Theory: A = {A:.6f}. On the paper's rings (eps N = {rows[0].eps * rows[0].n_cars:g}) the kink and the "
-              f"antikink still interact, by about exp(-eps N sqrt(6 gamma*) min|theta| / 2) = {overlap:.1e}, which is not "
-              "small against eps^2 at the smaller eps, so dev/eps^2 drifts along this column; on rings with eps N = 32 "
-              "(the extrapolation below) the deviation is cleanly c2 eps^2."]
+              f"antikink interact by about exp(-eps N sqrt(6 gamma*) min|theta| / 2) = {overlap:.1e}, against "
+              f"eps^2 = {eps_small**2:.1e} at the smallest eps here: "
+              + ("not small, so dev/eps^2 drifts along this column; on rings with eps N = 32 (the extrapolation below) "
+                 "the deviation is cleanly c2 eps^2." if overlap > 0.1 * eps_small**2 else
+                 "small, so dev/eps^2 measures the O(eps^2) correction itself.")]
+    if skipped:
+        lines += ["", "Rings not run: " + "; ".join(skipped) + "."]
     r16 = next((r for r in rows if r.eps == 0.0625), None)
     if r16 is not None and mod.MODEL.get("is_paper_model"):
         amp16 = r16.wave.amplitude
