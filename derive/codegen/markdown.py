@@ -58,3 +58,12 @@ def input_notes(model, critical) -> list[str]:
                      f"piece {n(lo, 8)} < h < {n(hi, 8)}, where {piece}; the derivation (local at h_c) uses it, and the "
                      "generated kernels evaluate the whole functions, clipping included.\n")
     return lines
+
+
+def backing_table(verification: dict[str, dict], names) -> list[str]:
+    """Which independent checks back each emitted constant (from each check's ``backs``)."""
+    rows = ["Which check backs each emitted number:\n", "| constant | independent checks |", "|---|---|"]
+    for name in names:
+        checks = [check for check, rec in verification.items() if name in rec.get("backs", ())]
+        rows.append(f"| `{name}` | {'; '.join(checks) if checks else '**none**'} |")
+    return [*rows, ""]

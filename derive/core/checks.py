@@ -7,13 +7,21 @@ above its tolerance (then nothing is written).
 
 from __future__ import annotations
 
+import re
+
 import mpmath
 
 from ..errors import VerificationError
 
+_CONSTANT = re.compile(r"^[A-Z][A-Z0-9_]*$")
 
-def record(out: dict, name: str, residual, tolerance: float, method: str, floor: float = 0.0) -> None:
+
+def record(out: dict, name: str, residual, tolerance: float, method: str, floor: float = 0.0,
+           backs: tuple[str, ...] | None = None) -> None:
     """Add one check to a VERIFICATION record.
+
+    ``backs`` names the emitted constants the check holds against an independent computation;
+    by default the constant the check's name starts with ("BETA: ..."), if any.
 
     The residual is kept to 3 significant digits, so that the record is a function of the
     model and not of the machine's last bits. A check computed in double precision passes its
@@ -21,10 +29,26 @@ def record(out: dict, name: str, residual, tolerance: float, method: str, floor:
     ``bound: True`` (residual <= floor), since digits below the floor vary between BLAS builds.
     """
     value = float(residual)
-    entry = {"residual": float(f"{value:.3g}"), "tolerance": tolerance, "method": method}
+    if backs is None:
+        head = name.split(":")[0]
+        backs = (head,) if _CONSTANT.match(head) else ()
+    entry = {"residual": float(f"{value:.3g}"), "tolerance": tolerance, "method": method, "backs": list(backs)}
     if value < floor:
         entry = {**entry, "residual": floor, "bound": True}
     out[name] = entry
+
+
+def record_identities(out: dict, identities: dict) -> None:
+    """The symbolic identities of a family's generic derivation (each must be exactly 0) as checks:
+    a non-zero one fails verification, so a broken formula is refused, not merely reported."""
+    for name, expr in identities.items():
+        record(out, f"identity: {name}", 0 if expr == 0 else 1, 0, f"decided by sympy: {'0' if expr == 0 else expr}",
+               backs=("generic formulas",))
+
+
+def backing(verification: dict, names) -> dict[str, list[str]]:
+    """For each constant name, the checks of the record that back it."""
+    return {n: [check for check, rec in verification.items() if n in rec.get("backs", ())] for n in names}
 
 
 def rel(x, y):

@@ -35,6 +35,7 @@ class Lattice:
     """A family's linearised ring lattice, dv_n = A (r_{n+1} - r_n) + B (r_n - r_{n-1}) - rate v_n."""
 
     control: str  # the parameter that crosses the neutral curve: "a" or "T"
+    critical: str  # the constant of its critical value: "A_C" or "T_C"
     coefficients: Callable  # (p, h) -> (A, B, rate), mpmath numbers
     c0: Callable  # h -> c0 (mpf)
     neutral: Callable  # h -> p_n(h) (mpf) or None where there is no neutral curve
@@ -101,7 +102,8 @@ def check_lattice_spectrum(lat: Lattice, dispersion: list[sp.Expr], p_c, h_c, dh
         expected = float(p_n) * np.cos(np.pi / RING_SIZE) ** 2
         record(out, f"neutral curve at {label}: ring neutral point vs {p_name}_n cos^2(pi/N)", abs(p_star - expected) / expected,
                1e-9, f"brentq on the slowest eigenvalue of the {RING_SIZE}-particle ring matrix (numpy.linalg.eigvals)"
-               + (f"; dh = {mpmath.nstr(dh, 6)}" if label != "h_c" else ""), DOUBLE_FLOOR)
+               + (f"; dh = {mpmath.nstr(dh, 6)}" if label != "h_c" else ""), DOUBLE_FLOOR,
+               backs=(lat.critical, "neutral_curve"))
     p_test = float(p_c) * 0.75
     eig = _ring_eigenvalues(lat, p_test, h_c)
     at_test = lat.dispersion_values(p_test, h_c)
@@ -111,13 +113,15 @@ def check_lattice_spectrum(lat: Lattice, dispersion: list[sp.Expr], p_c, h_c, dh
         nearest = eig[np.argmin(np.abs(eig - predicted))]
         worst = max(worst, abs(nearest - predicted) / abs(predicted))
     record(out, f"sigma_+ (eq. sigmapm) vs ring eigenvalues at {p_name} = 3/4 {p_name}_c", worst, 1e-10,
-           f"modes m = 1..{RING_MODES}: distance to the nearest eigenvalue of the {RING_SIZE}-particle ring matrix", DOUBLE_FLOOR)
+           f"modes m = 1..{RING_MODES}: distance to the nearest eigenvalue of the {RING_SIZE}-particle ring matrix", DOUBLE_FLOOR,
+           backs=("growth_rate",))
     taylor = mpmath.taylor(lambda th: exact_sigma_plus(mpmath.mpf(at_test[linear.a]), at_test[linear.c0], at_test[linear.D], th), 0, 4)
     for j in range(1, 5):
         series = complex(sp.N(dispersion[j].subs(at_test), 30))
         ref = complex(taylor[j])
         record(out, f"dispersion k{j} at {p_name} = 3/4 {p_name}_c vs mpmath.taylor of eq. (sigmapm)",
-               abs(series - ref) / abs(ref), 1e-13, "numerical Taylor coefficients at 40 digits, compared in double", 1e-15)
+               abs(series - ref) / abs(ref), 1e-13, "numerical Taylor coefficients at 40 digits, compared in double", 1e-15,
+               backs=("DISPERSION",))
     for label, p_fit in ((f"{p_name} = 3/4 {p_name}_c", mpmath.mpf(p_test)), (f"{p_name} = {p_name}_c", p_c)):
         bloch = mpmath.taylor(lambda th, p=p_fit: bloch_growth_rate(lat, p, h_c, th), 0, 4)
         values = lat.dispersion_values(p_fit, h_c)
@@ -126,4 +130,5 @@ def check_lattice_spectrum(lat: Lattice, dispersion: list[sp.Expr], p_c, h_c, dh
             exact = mpmath.mpc(sp.N(dispersion[j].subs(values), mpmath.mp.dps))
             record(out, f"dispersion k{j} at {label} vs the ring matrix's Bloch eigenvalue",
                    abs(bloch[j] - exact) / max(abs(exact), scale), 1e-25,
-                   "mpmath.taylor of the slow eigenvalue of the ring matrix on a Fourier mode (40 digits)")
+                   "mpmath.taylor of the slow eigenvalue of the ring matrix on a Fourier mode (40 digits)",
+                   backs=("DISPERSION",))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import sympy as sp
 
 from ..codegen.files import source_label
-from ..codegen.markdown import candidates_table, constants_table, input_notes, verification_table
+from ..codegen.markdown import backing_table, candidates_table, constants_table, input_notes, verification_table
 from ..codegen.markdown import n as _n
 from ..core import linear
 from .derivation import GRANULAR_CONSTANTS, GranularDerivation
@@ -78,4 +78,5 @@ def render_report(der: GranularDerivation, verification: dict[str, dict]) -> str
         w(f"| {name} | {val} |")
     w("")
     out += verification_table("4", verification)
+    out += backing_table(verification, (*GRANULAR_CONSTANTS, "DISPERSION"))
     return "\n".join(out) + "\n"

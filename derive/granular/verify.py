@@ -11,8 +11,8 @@ from __future__ import annotations
 import mpmath
 import sympy as sp
 
-from ..core.checks import accept, record, rel
-from ..core.lattice import Lattice, check_lattice_spectrum, exact_sigma_plus
+from ..core.checks import accept, record, record_identities, rel
+from ..core.lattice import Lattice, bloch_growth_rate, check_lattice_spectrum, exact_sigma_plus
 from ..core.precision import WORKING_DPS
 from ..model import H
 from .derivation import GranularDerivation
@@ -38,7 +38,7 @@ def _granular_lattice(der: GranularDerivation) -> Lattice:
         c, p = c0(h), phi2(h)
         return c**2 / p if c > 0 and p > 0 else None
 
-    return Lattice("T", coefficients, c0, neutral,
+    return Lattice("T", "T_C", coefficients, c0, neutral,
                     lambda t, h: {linear.a: zeta, linear.c0: c0(h), linear.D: 2 * t * phi2(h) / zeta})
 
 
@@ -60,10 +60,29 @@ def verify_granular(der: GranularDerivation) -> dict[str, dict]:
         for name, value in (("C0", c0), ("PHI2", phi2), ("T_C", c0**2 / phi2), ("U3", mpmath.diff(u, h0, 3))):
             record(out, f"{name}: from mpmath.diff derivatives", rel(c[name], value), 1e-20,
                     "numerically differentiated U and phi at h_c")
+        record(out, "D_C: 2 T_c phi''/zeta from mpmath.diff derivatives", rel(c["D_C"], 2 * (c0**2 / phi2) * phi2 / c["ZETA"]),
+               1e-20, "numerically differentiated U and phi at h_c")
+        record(out, "ZETA: the model's drag", rel(c["ZETA"], mpmath.mpf(sp.N(der.zeta, WORKING_DPS))), 1e-30,
+               "the number the model file defines, read back")
         lattice = _granular_lattice(der)
         check_lattice_spectrum(lattice, der.generic.dispersion, c["T_C"], h0, der.critical.offset(1 / 3), out)
+        _check_kappas(der, lattice, out)
         _check_reduced_equation(der, out)
+        record_identities(out, der.generic.checks)
     return accept(der, out)
+
+
+def _check_kappas(der: GranularDerivation, lattice: Lattice, out: dict) -> None:
+    """KAPPA2..4 against the Taylor coefficients of the ring matrix's Bloch eigenvalue near T_c:
+    k2 = KAPPA2 mu exactly (from T = T_c and T_c (1 - 1/10)), k3 = i KAPPA3, k4 = KAPPA4 at T_c."""
+    c = der.constants
+    at_c = mpmath.taylor(lambda th: bloch_growth_rate(lattice, c["T_C"], c["H_C"], th), 0, 4)
+    mu = mpmath.mpf(1) / 10
+    off = mpmath.taylor(lambda th: bloch_growth_rate(lattice, c["T_C"] * (1 - mu), c["H_C"], th), 0, 2)
+    scale = c["C0"] ** 2 / c["ZETA"]
+    for name, value in (("KAPPA2", (off[2] - at_c[2]).real / mu), ("KAPPA3", at_c[3].imag), ("KAPPA4", at_c[4].real)):
+        record(out, f"{name}: from the ring matrix's Bloch eigenvalue near T_c", abs(c[name] - value) / max(abs(value), scale),
+               1e-25, "mpmath.taylor of the slow eigenvalue on a Fourier mode at T_c and 0.9 T_c (40 digits)")
 
 
 def _check_reduced_equation(der: GranularDerivation, out: dict) -> None:
@@ -88,8 +107,10 @@ def _check_reduced_equation(der: GranularDerivation, out: dict) -> None:
     e1, r1 = worst(mpmath.mpf(10) ** -8)
     e2, _ = worst(mpmath.mpf(10) ** -8 / 4)
     record(out, "eq. (4): scaled exact sigma_+ vs -i k^3 - eps k^2 (1 + k^2) at mu = -1e-8", e1, 1e-4,
-            "exact eq. (sigmapm) in mpmath at theta = b k, k = 1/2, 1, 2; relative error of real and imaginary parts")
+           "exact eq. (sigmapm) in mpmath at theta = b k, k = 1/2, 1, 2; relative error of real and imaginary parts",
+           backs=("EPS_COEFF", "Z_COEFF", "TAU_COEFF"))
     record(out, "eq. (4): the error is O(mu) (order from mu = -1e-8 and -2.5e-9; expect 1)", abs(mpmath.log(e1 / e2, 4) - 1), 0.1,
             "ratio of the relative errors at two mu")
     record(out, "eq. (4): slow-branch residue 1/(sigma_+ - sigma_-) vs 1/zeta (noise factor) at mu = -1e-8", r1, 1e-2,
-            "zeta/(2 sigma_+ + zeta) - 1 at theta = b k: the noise enters the slow mode as f/zeta to O(sqrt(-mu))")
+           "zeta/(2 sigma_+ + zeta) - 1 at theta = b k: the noise enters the slow mode as f/zeta to O(sqrt(-mu))",
+           backs=("scaled_variables",))

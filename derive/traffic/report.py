@@ -10,12 +10,13 @@ import mpmath
 import sympy as sp
 
 from ..codegen.files import source_label
-from ..codegen.markdown import candidates_table, constants_table, input_notes, verification_table
+from ..codegen.markdown import backing_table, candidates_table, constants_table, input_notes, verification_table
 from ..codegen.markdown import n as _n
 from ..core import linear
 from ..core.symbols import U_, V_
 from . import kink
 from .derivation import TrafficDerivation
+from .emit import TRAFFIC_CONSTANTS
 from .nonlinear import d
 from .paper import PRINTED, is_paper_model
 
@@ -136,4 +137,5 @@ def render_report(der: TrafficDerivation, verification: dict[str, dict]) -> str:
       f"paper-notes item 3); at $\\epsilon = 1/4$: {_n(c['C0'] * (1 - c['GAMMA_STAR'] / 16), 12)}.\n")
 
     out += verification_table("7", verification)
+    out += backing_table(verification, (*TRAFFIC_CONSTANTS, "C_MN", "N_REMAINDERS", "DISPERSION"))
     return "\n".join(out) + "\n"

@@ -22,7 +22,7 @@ from __future__ import annotations
 import mpmath
 import sympy as sp
 
-from ..core.checks import accept, record, rel
+from ..core.checks import accept, record, record_identities, rel
 from ..core.lattice import Lattice, check_lattice_spectrum
 from ..core.precision import WORKING_DPS
 from ..model import H
@@ -40,6 +40,7 @@ def verify_traffic(der: TrafficDerivation) -> dict[str, dict]:
         _check_nonlinear(der, out)
         _check_kink_solution(der, out)
         _check_solvability(der, out)
+        record_identities(out, der.generic.checks)
     return accept(der, out)
 
 
@@ -87,6 +88,10 @@ def _check_kink_constants(der: TrafficDerivation, out: dict) -> None:
         "RHO32": mpmath.sqrt(mpmath.mpf(3) / 2) * dh(2) / abs3,
         "RHO41": mpmath.sqrt(3 * c0) * uv(4) / (2 * mpmath.sqrt(2 * abs3**3)),
         "AMPLITUDE": mpmath.sqrt(6 * c["GAMMA_STAR"] * c0 / abs3),
+        "HIROTA": dh(0),
+        "UV3": uv(3),
+        "UV4": uv(4),
+        "AMPLITUDE_FACTOR": 6 * c0 / abs3,
     }
     for name, value in expected.items():
         dev = abs(c[name] - value) if abs(value) < 1e-20 else rel(c[name], value)
@@ -110,7 +115,7 @@ def _traffic_lattice(der: TrafficDerivation) -> Lattice:
         return 2 * c**2 / d if c > 0 and d > 0 else None
 
     return Lattice(
-        "a",
+        "a", "A_C",
         lambda a, h: (a * mpmath.diff(u, h) * v(h), a * u(h) * mpmath.diff(v, h), mpmath.mpf(a)),
         c0, neutral,
         lambda a, h: {linear.a: a, linear.c0: c0(h), linear.D: hirota(h)},
@@ -152,12 +157,12 @@ def _check_nonlinear(der: TrafficDerivation, out: dict) -> None:
         r1, n1 = residual(mpmath.mpf(10) ** -6)
         r2, _ = residual(mpmath.mpf(10) ** -6 / 2)
         order = mpmath.log(r1 / r2, 2)
-    record(out, "C_mn: residual order of the truncated series (expect 6)", abs(order - 6), 0.2,
+    record(out, "C_mn: residual order of the truncated series (expect 6)", abs(order - 6), 0.2, backs=("C_MN",), method=
            f"exact lattice N[r]/a on r = delta f(x), delta/w = s = 1e-6 and 5e-7 (w = {mpmath.nstr(width, 6)}, "
            "the headway scale), 80 digits")
     # at h_c, C21 = 0 makes N[r] O(scale^4), so the O(scale^6) residual is O(scale^2) = 1e-12 of it
     record(out, "C_mn: relative residual at delta/w = s = 1e-6", r1 / n1, 1e-10,
-           "series through m + n = 5 against the exact lattice expression")
+           "series through m + n = 5 against the exact lattice expression", backs=("C_MN", "N_REMAINDERS"))
     del s
 
 
@@ -224,5 +229,9 @@ def _check_solvability(der: TrafficDerivation, out: dict) -> None:
     record(out, "GAMMA_STAR: two-kink solvability system by quadrature", rel(c["GAMMA_STAR"], 1 / inv_g), 1e-15,
             "shared integration constant eliminated numerically (mpmath.lu_solve)")
     del k
+    # the weights of the selection: w = |theta|/(1 + theta^2) = 2 eta |(Phi0, M1)/(Phi0, 1)|, so alpha = (w+ + w-)/eta
+    record(out, "ALPHA: 2 (|(Phi0,M1)/(Phi0,1)|_+ + |(Phi0,M1)/(Phi0,1)|_-) by quadrature",
+           rel(c["ALPHA"], 2 * (abs(b_p / n_p) + abs(b_m / n_m))), 1e-15,
+           "the selection weights from the solvability integrals (mpmath.quad), not from the sech-moment formula")
 
 

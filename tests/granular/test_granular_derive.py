@@ -189,3 +189,35 @@ def test_shared_tanh_forms_detection_and_identities():
     assert shared_tanh_forms(sp.tanh(y**2), tanh_phi, y) is None  # not affine
     assert shared_tanh_forms(sp.tanh(y - 2) + y, tanh_phi, y) is None  # another function of y
     assert shared_tanh_forms(sp.tanh(20 * y), tanh_phi, y) is None  # multiple too large
+
+
+@pytest.mark.parametrize("name", GRANULAR_MODELS)
+def test_every_emitted_constant_is_backed_by_a_check(granular_verifications, name):
+    from derive.core.checks import backing
+    from derive.granular.derivation import GRANULAR_CONSTANTS
+
+    backed = backing(granular_verifications[name], (*GRANULAR_CONSTANTS, "DISPERSION"))
+    assert not [constant for constant, checks in backed.items() if not checks]
+
+
+def test_granular_identities_are_enforced(granular_verifications):
+    """The eq. (4) residuals and the neutral-curve identity are checks of the record, all exactly 0."""
+    identities = [k for k in granular_verifications["granular_paper"] if k.startswith("identity:")]
+    assert any("eq. (4)" in k for k in identities) and any("neutral curve" in k for k in identities)
+
+
+def test_a_broken_granular_identity_refuses_the_model(granular_derivations, monkeypatch):
+    """A wrong scale of eq. (4) (b off by 10 %) leaves its identities non-zero: verification fails."""
+    import dataclasses
+
+    from derive.core import linear
+    from derive.errors import VerificationError
+    from derive.granular import verify
+
+    der = granular_derivations["granular_paper"]
+    near = der.generic.near_neutral
+    wrong = {**der.generic.scaling, "b": der.generic.scaling["b"] * sp.Rational(11, 10)}
+    checks = {f"eq. (4): {k}": v for k, v in linear.reduced_equation_residuals(near, wrong).items()}
+    broken = dataclasses.replace(der, generic=dataclasses.replace(der.generic, checks={**der.generic.checks, **checks}))
+    with pytest.raises(VerificationError, match=r"identity: eq\. \(4\)"):
+        verify(broken)
