@@ -53,6 +53,10 @@ GAMMA_STAR = 0.5762692009782194
 ALPHA = 2.9633910206271366
 AMPLITUDE_FACTOR = 2.2600491091568697
 AMPLITUDE = 1.1412259611073374
+RELAX_C = 5.404352220177728
+RELAX_WIDTH = 1.7996053915605437
+RELAX_C = 5.404352220177728
+RELAX_WIDTH = 1.7996053915605437
 I0_PLUS = 4.515005069584272
 I1_PLUS = 1.7052457145580815
 I2_PLUS = 1.2324726269143254
@@ -96,6 +100,10 @@ CONSTANTS_30 = {
     'ALPHA': '2.96339102062713656581150835123',
     'AMPLITUDE_FACTOR': '2.26004910915686958382606644835',
     'AMPLITUDE': '1.14122596110733738962959864388',
+    'RELAX_C': '5.40435222017772820504627750567',
+    'RELAX_WIDTH': '1.79960539156054375324638539263',
+    'RELAX_C': '5.40435222017772820504627750567',
+    'RELAX_WIDTH': '1.79960539156054375324638539263',
     'I0_PLUS': '4.51500506958427222773348940723',
     'I1_PLUS': '1.70524571455808158076311504261',
     'I2_PLUS': '1.23247262691432538471690668368',
@@ -206,6 +214,10 @@ VERIFICATION = {
         'method': 'shared integration constant eliminated numerically (mpmath.lu_solve)'},
     'ALPHA: 2 (|(Phi0,M1)/(Phi0,1)|_+ + |(Phi0,M1)/(Phi0,1)|_-) by quadrature': {'residual': 4.05e-27, 'tolerance': 1e-15,
         'method': 'the selection weights from the solvability integrals (mpmath.quad), not from the sech-moment formula'},
+    'RELAX_C: 2 sqrt(6 gamma*) D_h (w+ + w-), D_h by mpmath.diff, w by quadrature': {'residual': 4.05e-27, 'tolerance': 1e-15,
+        'method': 'the second form of the relaxation prefactor (docs/slow_dynamics.md) from independent numbers'},
+    "RELAX_WIDTH: the kinks' extent <Psi0, d_z(z R0)> by quadrature": {'residual': 6.45e-32, 'tolerance': 1e-20,
+        'method': 'J(1/theta^2)/|theta| of each kink by mpmath.quad of the incomplete-beta Psi0, not the closed form 2 |theta|'},
     'identity: dispersion q^0 vs eq. (dispersion)': {'residual': 0.0, 'tolerance': 0,
         'method': 'decided by sympy: 0'},
     'identity: dispersion q^1 vs eq. (dispersion)': {'residual': 0.0, 'tolerance': 0,
@@ -251,6 +263,26 @@ VERIFICATION = {
     'identity: paper f0: gamma* = eq. (result)': {'residual': 0.0, 'tolerance': 0,
         'method': 'decided by sympy: 0'},
     'identity: paper f0: alpha = eq. (result)': {'residual': 0.0, 'tolerance': 0,
+        'method': 'decided by sympy: 0'},
+    "identity: slow dynamics: gamma-dot terms = eps A0 sqrt(gamma) gamma'/(2 gamma) d_z(zR)": {'residual': 0.0, 'tolerance': 0,
+        'method': 'decided by sympy: 0'},
+    'identity: slow dynamics: k^2 = 6 gamma': {'residual': 0.0, 'tolerance': 0,
+        'method': 'decided by sympy: 0'},
+    'identity: slow dynamics: tau = sqrt6 c0 eps^4 t': {'residual': 0.0, 'tolerance': 0,
+        'method': 'decided by sympy: 0'},
+    'identity: slow dynamics: plateau transport speed = 2 (z per T)': {'residual': 0.0, 'tolerance': 0,
+        'method': 'decided by sympy: 0'},
+    'identity: slow dynamics: J: integration by parts': {'residual': 0.0, 'tolerance': 0,
+        'method': 'decided by sympy: 0'},
+    "identity: slow dynamics: J: x tanh x sech^p = -(x/p)(sech^p)'": {'residual': 0.0, 'tolerance': 0,
+        'method': 'decided by sympy: 0'},
+    'identity: slow dynamics: extent = 2 sqrt(beta^2 + 2)': {'residual': 0.0, 'tolerance': 0,
+        'method': 'decided by sympy: 0'},
+    'identity: slow dynamics: sum alpha_k (Phi0_k, M) = alpha (1/gamma - 1/gamma*)': {'residual': 0.0, 'tolerance': 0,
+        'method': 'decided by sympy: 0'},
+    'identity: slow dynamics: (L - E) dgamma/dtau = 2 alpha gamma^2 (1 - gamma/gamma*)': {'residual': 0.0, 'tolerance': 0,
+        'method': 'decided by sympy: 0'},
+    'identity: slow dynamics: kink maps (transport) = projection, L >> E': {'residual': 0.0, 'tolerance': 0,
         'method': 'decided by sympy: 0'},
 }
 # --- end of VERIFICATION ---
@@ -353,6 +385,15 @@ def kink_headway(n, eps, n_plus, n_minus):
 def jam_velocity(eps):
     """Backward speed of the jam in cars per unit time: c0 (1 - eps^2 gamma*) (eq. scaling, note 3)."""
     return C0 * (1.0 - eps * eps * GAMMA_STAR)
+
+
+@njit(cache=True)
+def relaxation_rate(eps, n_cars):
+    """Decay rate (1/time, eq. rOV2) of one kink-antikink pair on a ring of n_cars cars at a = a_c (1 - eps^2),
+    h = h_c: RELAX_C eps^3 / (n_cars - RELAX_WIDTH / eps), the linearisation of
+    (L - 2 (theta+ - theta-)) d gamma / d tau = 2 alpha gamma^2 (1 - gamma / gamma*), tau = sqrt(6) c0 eps^4 t
+    (docs/slow_dynamics.md); leading order in eps, exact in the ring length up to exponentially small terms."""
+    return RELAX_C * eps**3 / (n_cars - RELAX_WIDTH / eps)
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")

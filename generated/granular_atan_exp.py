@@ -5,7 +5,7 @@
 """Derived constants and compiled kernels for the granular model 'granular_atan_exp'.
 
 h_n'' = zeta [U((h_{n+1} + h_n)/2) - U((h_n + h_{n-1})/2) - h_n']
-        + T [phi'(h_{n+1}) + phi'(h_{n-1}) - 2 phi'(h_n)] + f_n(t)   (eq. 1d_powder, paper-notes item 7):
+        + T [phi'(h_{n+1}) + phi'(h_{n-1}) - 2 phi'(h_n)] + f_n(t)   (eq. 1d_powder, docs/paper_notes.md, item 7):
     U(h) = atan(2*h - 3) + atan(3)
     phi(h) = exp(-h)
     zeta = 3/2

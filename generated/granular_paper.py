@@ -5,7 +5,7 @@
 """Derived constants and compiled kernels for the granular model 'granular_paper'.
 
 h_n'' = zeta [U((h_{n+1} + h_n)/2) - U((h_n + h_{n-1})/2) - h_n']
-        + T [phi'(h_{n+1}) + phi'(h_{n-1}) - 2 phi'(h_n)] + f_n(t)   (eq. 1d_powder, paper-notes item 7):
+        + T [phi'(h_{n+1}) + phi'(h_{n-1}) - 2 phi'(h_n)] + f_n(t)   (eq. 1d_powder, docs/paper_notes.md, item 7):
     U(h) = tanh(h - 2) + tanh(2)
     phi(h) = sech(h)**2
     zeta = 2

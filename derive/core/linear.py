@@ -59,7 +59,7 @@ def paper_dispersion_residuals(coefficients: list[sp.Expr]) -> list[sp.Expr]:
     """Exact minus printed coefficients, expanded near a = a_n: all must vanish identically.
 
     The q^2 term is compared to first order in (a - a_n) (it is the paper's first-order
-    form, paper-notes item 8); the others at a = a_n.
+    form, docs/paper_notes.md, item 8); the others at a = a_n.
     """
     a_n, delta = neutral_curve(), sp.Symbol("delta")
     printed = paper_dispersion()

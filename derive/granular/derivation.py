@@ -1,7 +1,7 @@
 """The granular family end to end (section 4, eq. 1d_powder) for one model.
 
 h_n'' = zeta [U(m_n) - U(m_{n-1}) - h_n'] + T [phi'(h_{n+1}) + phi'(h_{n-1}) - 2 phi'(h_n)] + f_n,
-m_n = (h_n + h_{n+1})/2 (U is the paper's U~; paper-notes item 7 for the bracket).
+m_n = (h_n + h_{n+1})/2 (U is the paper's U~; docs/paper_notes.md, item 7 for the bracket).
 
 Linearised about a uniform state h, r_n ~ exp(i theta n + sigma t) obeys
 

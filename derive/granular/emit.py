@@ -41,7 +41,7 @@ def render_module(der: GranularDerivation, verification: dict[str, dict]) -> str
     functions = {"U": der.U, "phi": der.phi}
     lines = header(m, "granular", [
         "h_n'' = zeta [U((h_{n+1} + h_n)/2) - U((h_n + h_{n-1})/2) - h_n']",
-        "        + T [phi'(h_{n+1}) + phi'(h_{n-1}) - 2 phi'(h_n)] + f_n(t)   (eq. 1d_powder, paper-notes item 7):",
+        "        + T [phi'(h_{n+1}) + phi'(h_{n-1}) - 2 phi'(h_n)] + f_n(t)   (eq. 1d_powder, docs/paper_notes.md, item 7):",
     ], functions)
     lines += model_block(m, "granular", functions, is_paper_model(m), "eq. (4.1) with zeta = 2")
     lines += constants_block(GRANULAR_CONSTANTS, der.constants)

@@ -28,7 +28,7 @@ from ..core.symbols import (
     tidy,
 )
 from ..model import H, Model
-from . import kink, nonlinear
+from . import kink, nonlinear, slow
 from .critical import RULE
 
 
@@ -48,7 +48,7 @@ class GenericTraffic:
 _HERE = Path(__file__).parent
 #: The modules the generic result depends on (its disk-cache key).
 _GENERIC_SOURCES = (_HERE.parent / "core" / "symbols.py", _HERE.parent / "core" / "linear.py",
-                    _HERE / "nonlinear.py", _HERE / "kink.py", _HERE / "derivation.py")
+                    _HERE / "nonlinear.py", _HERE / "kink.py", _HERE / "slow.py", _HERE / "derivation.py")
 
 
 @lru_cache(maxsize=1)
@@ -98,6 +98,8 @@ def _derive_generic_traffic() -> GenericTraffic:
     checks["paper f0: alpha = eq. (result)"] = kink.rationalise(
         kink.relaxation_prefactor(kink.theta_p, kink.theta_m).subs(special) - alpha_p
     )
+    for name, residual in slow.generic_checks(plus, minus, gamma_star).items():
+        checks[f"slow dynamics: {name}"] = residual
     return GenericTraffic(disp, expansion, kink.kink_coefficients(),
                           plus, minus, gamma_star, checks)
 
@@ -172,6 +174,7 @@ def derive_traffic(model: Model) -> TrafficDerivation:
             "AMPLITUDE_FACTOR": k["amplitude_squared_over_gamma"],
             "AMPLITUDE": mpmath.sqrt(g_star * k["amplitude_squared_over_gamma"]),
         }
+        constants.update({k: v for k, v in slow.slow_constants(constants).items() if k in ("RELAX_C", "RELAX_WIDTH")})
         for n in range(3):
             constants[f"I{n}_PLUS"] = _sech_moment(1 / t_plus**2, n)
             constants[f"I{n}_MINUS"] = _sech_moment(1 / t_minus**2, n)

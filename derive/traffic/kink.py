@@ -162,8 +162,8 @@ def weighted_gamma(g_plus: sp.Expr, g_minus: sp.Expr, t_plus: sp.Expr, t_minus: 
 def relaxation_prefactor(t_plus: sp.Expr, t_minus: sp.Expr, e: sp.Expr = eta) -> sp.Expr:
     """alpha of eq. (f-hatten): (w+ + w-)/eta, the paper's 4 beta (w+ + w-) with 4 beta = 1/eta.
 
-    The weights come from the solvability above; the time normalisation of eq. (hatten) (its
-    slow time, paper-notes item 4) is taken from the paper, not re-derived.
+    The weights come from the solvability above; the slow time and the finite-ring law are
+    derived in :mod:`derive.traffic.slow`.
     """
     w_p, w_m = sp.Abs(t_plus) / (1 + t_plus**2), sp.Abs(t_minus) / (1 + t_minus**2)
     return (w_p + w_m) / e

@@ -2,7 +2,7 @@
 
 With the car index as a continuous coordinate x of lattice spacing s (the paper's h), the
 shift operator is e^{s d_x} and (eq. def-N, with the sign of the last term corrected,
-paper-notes item 1)
+docs/paper_notes.md, item 1)
 
     N[r]/a = U(h + r(x+s)) V(h + r(x)) - U(h + r(x)) V(h + r(x-s))
              - U'V (r(x+s) - r(x)) - U V' (r(x) - r(x-s)).

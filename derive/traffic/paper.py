@@ -25,7 +25,7 @@ PRINTED: dict[str, tuple[str, str]] = {
     "RHO41": ("-0.25", "-1/4"),
     "ETA": ("0.277150", "1/(4 beta)"),
     "THETA_PLUS": ("1.2897187", ""),
-    "THETA_MINUS": ("-0.3876814", "Fig. 2 caption; the text prints -0.387814 (paper-notes item 5)"),
+    "THETA_MINUS": ("-0.3876814", "Fig. 2 caption; the text prints -0.387814 (docs/paper_notes.md, item 5)"),
     "GAMMA_STAR": ("0.574189", "eq. (result)"),
     "AMPLITUDE": ("1.13663", "eq. (order)"),
 }

@@ -49,6 +49,8 @@ _DESCRIPTIONS = {
     "ALPHA": "alpha = (w+ + w-)/eta of eq. (f-hatten)",
     "AMPLITUDE_FACTOR": "6 c0 / abs((UV)''')",
     "AMPLITUDE": "A = sqrt(6 gamma* c0 / abs((UV)''')), eq. (order)",
+    "RELAX_C": "C = 2 c0 alpha sqrt(gamma*) of the relaxation rate C eps^3 / (N - W/eps)",
+    "RELAX_WIDTH": "W = 2 (theta+ - theta-) / sqrt(6 gamma*): the kinks' extent in cars, times eps",
 }
 
 
@@ -76,7 +78,7 @@ def render_report(der: TrafficDerivation, verification: dict[str, dict]) -> str:
     for j, (kj, val) in enumerate(zip(g.dispersion, der.dispersion, strict=True)):
         w(f"| {j} | ${sp.latex(kj)}$ | {_n(val, 12)} |")
     w("\nAt $a = a_n$ these reduce to eq. (dispersion): $k_3 = -i c_0/6$, $k_4 = -c_0^2/(4 a_n)$, and $k_2 = c_0^2/a - D/2$ "
-      "equals the printed $-c_0^2 (a - a_n)/a_n^2$ to first order in $a - a_n$ (paper-notes item 8). The emitted "
+      "equals the printed $-c_0^2 (a - a_n)/a_n^2$ to first order in $a - a_n$ (docs/paper_notes.md, item 8). The emitted "
       "coefficients are the exact ones.\n")
 
     w("## 2. Critical point\n")
@@ -88,7 +90,7 @@ def render_report(der: TrafficDerivation, verification: dict[str, dict]) -> str:
       + ("" if hc_closed is not None else " (no closed form: numeric root, 40 digits)") + "\n")
 
     w("## 3. Nonlinear terms N[r] (eqs. def-N, N[r])\n")
-    w("Expansion of the lattice $N[r]/a$ (last term of (def-N) with the corrected sign, paper-notes item 1) in "
+    w("Expansion of the lattice $N[r]/a$ (last term of (def-N) with the corrected sign, docs/paper_notes.md, item 1) in "
       "$N[r]/a = \\sum s^n C_{mn} \\partial_x^n r^m + \\text{remainders}$, $s$ the lattice spacing (item 2):\n")
     w("| (m, n) | C_mn derived (generic U, V) | value at h_c |\n|---|---|---|")
     for key, expr in sorted(g.nonlinear.coefficients.items()):
@@ -113,11 +115,11 @@ def render_report(der: TrafficDerivation, verification: dict[str, dict]) -> str:
     w("(in units of $I_1/|\\theta|$). One kink alone selects $\\gamma_\\pm = -B_\\pm/A_\\pm$, which is exactly eq. (determine). "
       "Eliminating $K_1$ between the two kinks gives, for any model,\n")
     w("$$\\gamma^* = \\frac{w_+ + w_-}{w_+/\\gamma_+ + w_-/\\gamma_-}, \\qquad w_\\pm = \\frac{|\\theta_\\pm|}{1 + \\theta_\\pm^2},$$\n")
-    w("which confirms the sketch in the issue. The paper's eqs. (hatten), (selection), (result) are its special case "
+    w("The paper's eqs. (hatten), (selection), (result) are its special case "
       "$\\rho_{23} = -3/2$, $\\rho_{32} = -\\beta$, $\\rho_{41} = -1/4$, $\\eta = 1/(4\\beta)$ (f0 = 1/(1+tanh 2)); "
       "the identities below are decided exactly (theta+ = u/2, theta- = -1/u rationalises them). The relaxation prefactor "
-      "of eq. (f-hatten) generalises to $\\alpha = (w_+ + w_-)/\\eta$ (the paper's $4\\beta = 1/\\eta$); the slow-time "
-      "normalisation of eq. (hatten) is the paper's and is not re-derived here (paper-notes item 4).\n")
+      "of eq. (f-hatten) generalises to $\\alpha = (w_+ + w_-)/\\eta$ (the paper's $4\\beta = 1/\\eta$); its slow time is "
+      "derived in section 7.\n")
     w("| symbolic identity (must be 0) | result |\n|---|---|")
     for name, val in g.checks.items():
         w(f"| {name} | {val} |")
@@ -134,8 +136,23 @@ def render_report(der: TrafficDerivation, verification: dict[str, dict]) -> str:
       f"$z = \\epsilon\\sqrt{{6\\gamma^*}}\\,(n + c_0(1 - \\epsilon^2\\gamma^*) t)$; width scale $\\xi = \\epsilon\\sqrt{{6\\gamma^*}} = "
       f"{_n(mpmath.sqrt(6 * c['GAMMA_STAR']), 12)}\\,\\epsilon$.")
     w(f"- The jam moves backwards at $c_0(1 - \\epsilon^2 \\gamma^*)$ cars per unit time (velocity shift $\\epsilon^2 c_0 \\gamma$, "
-      f"paper-notes item 3); at $\\epsilon = 1/4$: {_n(c['C0'] * (1 - c['GAMMA_STAR'] / 16), 12)}.\n")
+      f"docs/paper_notes.md, item 3); at $\\epsilon = 1/4$: {_n(c['C0'] * (1 - c['GAMMA_STAR'] / 16), 12)}.\n")
 
-    out += verification_table("7", verification)
+    w("## 7. Slow dynamics of the jam: relaxation toward gamma* (eqs. M, hatten, f-hatten; docs/slow_dynamics.md)\n")
+    w("Varying gamma in both the amplitude $A(\\gamma) = A_0\\sqrt\\gamma$ and the kink width ($z \\propto \\sqrt\\gamma$) gives "
+      "the term $(\\gamma_\\tau/2\\gamma)\\,\\partial_z(zR)$ of eq. (M), consistent only with the slow time "
+      "$\\tau = \\sqrt6\\, c_0\\, \\epsilon^4 t$ (neither the paper's $\\epsilon t$ nor $\\epsilon^3 t$). Projecting onto the ring's "
+      "adjoint mode, with the finite extent of the kinks, gives for one kink-antikink pair on a ring of length "
+      "$L = \\epsilon\\sqrt{6\\gamma}\\,N$ (in z)\n")
+    w("$$\\bigl(L - 2(\\theta_+ - \\theta_-)\\bigr)\\frac{d\\gamma}{d\\tau} = "
+      "2\\alpha\\gamma^2\\Bigl(1 - \\frac{\\gamma}{\\gamma^*}\\Bigr),$$\n")
+    w("with the stable fixed point $\\gamma^*$. Linearised, in the time of eq. (rOV2), at $a = a_c(1 - \\epsilon^2)$, $h = h_c$:\n")
+    w("$$\\text{rate}(\\epsilon, N) = \\frac{C\\,\\epsilon^3}{N - W/\\epsilon}, \\qquad C = 2 c_0\\alpha\\sqrt{\\gamma^*} = "
+      f"{_n(c['RELAX_C'], 12)}, \\qquad W = \\frac{{2(\\theta_+ - \\theta_-)}}{{\\sqrt{{6\\gamma^*}}}} = {_n(c['RELAX_WIDTH'], 12)}$$\n")
+    w("(generated: `relaxation_rate(eps, n_cars)`). The symbolic identities of this derivation are among those above "
+      "(`slow dynamics: ...`); `runtime.traffic.stability` holds the law against the slowest eigenvalue of the lattice "
+      "linearised about its exact travelling wave (within 2 % for eps <= 1/8 for the shipped models).\n")
+
+    out += verification_table("8", verification)
     out += backing_table(verification, (*TRAFFIC_CONSTANTS, "C_MN", "N_REMAINDERS", "DISPERSION"))
     return "\n".join(out) + "\n"

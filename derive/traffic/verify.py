@@ -26,6 +26,7 @@ from ..core.checks import accept, record, record_identities, rel
 from ..core.lattice import Lattice, check_lattice_spectrum
 from ..core.precision import WORKING_DPS
 from ..model import H
+from . import slow
 from .derivation import TrafficDerivation
 
 
@@ -230,8 +231,19 @@ def _check_solvability(der: TrafficDerivation, out: dict) -> None:
             "shared integration constant eliminated numerically (mpmath.lu_solve)")
     del k
     # the weights of the selection: w = |theta|/(1 + theta^2) = 2 eta |(Phi0, M1)/(Phi0, 1)|, so alpha = (w+ + w-)/eta
+    weights = 2 * c["ETA"] * (abs(b_p / n_p) + abs(b_m / n_m))  # w+ + w- from the integrals
     record(out, "ALPHA: 2 (|(Phi0,M1)/(Phi0,1)|_+ + |(Phi0,M1)/(Phi0,1)|_-) by quadrature",
-           rel(c["ALPHA"], 2 * (abs(b_p / n_p) + abs(b_m / n_m))), 1e-15,
+           rel(c["ALPHA"], weights / c["ETA"]), 1e-15,
            "the selection weights from the solvability integrals (mpmath.quad), not from the sech-moment formula")
+    u, v = _model_functions(der)
+    hirota = mpmath.diff(u, c["H_C"]) * v(c["H_C"]) - u(c["H_C"]) * mpmath.diff(v, c["H_C"])
+    record(out, "RELAX_C: 2 sqrt(6 gamma*) D_h (w+ + w-), D_h by mpmath.diff, w by quadrature",
+           rel(c["RELAX_C"], 2 * mpmath.sqrt(6 * c["GAMMA_STAR"]) * hirota * weights), 1e-15,
+           "the second form of the relaxation prefactor (docs/slow_dynamics.md) from independent numbers")
+    with mpmath.workdps(30):
+        extent = sum(slow.extent_quadrature(th) for th in (c["THETA_PLUS"], c["THETA_MINUS"]))
+    record(out, "RELAX_WIDTH: the kinks' extent <Psi0, d_z(z R0)> by quadrature",
+           rel(c["RELAX_WIDTH"], extent / mpmath.sqrt(6 * c["GAMMA_STAR"])), 1e-20,
+           "J(1/theta^2)/|theta| of each kink by mpmath.quad of the incomplete-beta Psi0, not the closed form 2 |theta|")
 
 

@@ -16,7 +16,7 @@ draws the same stream as numpy's own methods); one Generator per run, from
 ``SeedSequence.spawn``, so a run does not depend on which worker ran it.
 
 Observables, sampled every ``steps_per_sample`` steps (the paper: interval 1):
-* ``rho``: the paper's rho(t) = (1/N) sum_n 1/h_n, exactly as printed (paper-notes item 10);
+* ``rho``: the paper's rho(t) = (1/N) sum_n 1/h_n, exactly as printed (docs/paper_notes.md, item 10);
 * ``mean_h``: (1/N) sum h_n = L(t)/N (the ring length is not conserved by this noise);
 * ``modes``: rho_m(t) = sum_n exp(2 pi i m x_n / L(t)) for the requested m, i.e. k = 2 pi m / L;
 * ``detector``: the number of particles in a window [0, w) fixed on the ring, divided by w;

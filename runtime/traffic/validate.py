@@ -127,34 +127,37 @@ def _save_figure(fig, out: Path, name: str, files: dict) -> None:
 class Relaxation:
     eps: float
     n_cars: int
-    rate: float  # late exponential decay rate of the co-moving distance to the travelling wave
-    theory: float  # alpha gamma* eps^3 / L, eq. (gamma(t)) with tau = eps^3 t and L = eps sqrt(6 gamma*) N
+    rate: float  # late exponential decay rate of the co-moving distance to the travelling wave (RK4)
+    eigenvalue: float  # slowest nonzero eigenvalue of the lattice about its travelling wave
+    theory: float  # the generated relaxation_rate(eps, N) = C eps^3 / (N - W/eps) (docs/slow_dynamics.md)
     points: int
 
 
 def relaxation_rates(mod, eps: float, sizes: tuple[int, ...], detune: float = 1.15) -> list[Relaxation]:
-    """Relaxation of gamma toward gamma* (eqs. f-hatten, gamma(t)) on rings of several sizes.
+    """Relaxation of a kink pair toward its steady state on rings of several sizes, three ways.
 
     Each ring starts from its own travelling wave with the width of eps * detune and the
     amplitude of eps (gamma off its selected value, one kink pair, so no other jams can
-    form), and the late decay rate of the co-moving distance is fitted where
-    2e-6 < distance < 1e-2 (RK4 at dt = 2^-4 leaves a floor near 2e-7). Theory: rate
-    alpha gamma* eps^3 / L, L = eps sqrt(6 gamma*) N, with the slow time tau = eps^3 t
-    (the paper's slow time is ambiguous: paper-notes item 4).
+    form); the late decay rate of the co-moving distance is fitted where 1e-5 < distance < 1e-3
+    (the faster harmonics of the same round trip have died out; RK4 at dt = 2^-4 leaves a floor
+    near 2e-7). Beside it: the slowest nonzero eigenvalue of the lattice linearised about the
+    exact travelling wave (:mod:`runtime.traffic.stability`), and the theory, the generated
+    relaxation_rate(eps, N).
     """
+    from .stability import slow_mode
     from .travelling import lattice_state
 
     out = []
     for n_cars in sizes:
         target = travelling_wave(mod, eps, n_cars)
         r, v = lattice_state(travelling_wave(mod, eps * detune, n_cars))
-        scale = (n_cars / 64) * (0.25 / eps) ** 3  # the measured relaxation time grows like N / eps^3
-        res = simulate(mod, n_cars, eps=eps, t_max=4.0e4 * scale, init="state", state=(r / detune, v / detune**2),
-                       steady=Aligner(target), steady_tol=2e-6, snapshot_interval=10.0 * scale)
-        sel = (res.distance < 1e-2) & (res.distance > 2e-6)
+        theory = float(mod.relaxation_rate(eps, n_cars))
+        t_max = 12.0 / theory  # e^-12 of the initial detuning: well inside the fit window's floor
+        res = simulate(mod, n_cars, eps=eps, t_max=t_max, init="state", state=(r / detune, v / detune**2),
+                       steady=Aligner(target), steady_tol=2e-6, snapshot_interval=t_max / 1000)
+        sel = (res.distance < 1e-3) & (res.distance > 1e-5)
         rate = -np.polyfit(res.snap_t[sel], np.log(res.distance[sel]), 1)[0] if sel.sum() > 5 else float("nan")
-        length = eps * math.sqrt(6 * mod.GAMMA_STAR) * n_cars
-        out.append(Relaxation(eps, n_cars, float(rate), mod.ALPHA * mod.GAMMA_STAR * eps**3 / length, int(sel.sum())))
+        out.append(Relaxation(eps, n_cars, float(rate), slow_mode(mod, eps, n_cars).rate, theory, int(sel.sum())))
     return out
 
 
@@ -276,33 +279,23 @@ def _figures(mod, rows: list[RunRow], out: Path) -> dict[str, str]:
 
 
 def _relaxation_section(mod, rows: list[Relaxation]) -> str:
-    lines = ["## Relaxation toward the steady state (eqs. f-hatten, gamma(t))", "",
-             "Each ring starts from its travelling wave with 15 % too narrow kinks (see relaxation_rates); the rate is the "
-             "late exponential decay of the co-moving distance to the travelling wave.", "",
-             "| eps | N | rate | 1/rate | rate x N | theory alpha gamma* eps^3/L | rate / theory | rate N / eps^3 |",
+    lines = ["## Relaxation toward the steady state (docs/slow_dynamics.md)", "",
+             "Each ring starts from its travelling wave with 15 % too narrow kinks (see relaxation_rates). RK4: the late "
+             "exponential decay of the co-moving distance to the travelling wave; lattice: the slowest nonzero eigenvalue of "
+             "eq. (rOV2) linearised about the exact travelling wave; theory: relaxation_rate(eps, N) = C eps^3 / (N - W/eps), "
+             f"C = {mod.RELAX_C:.6f}, W = {mod.RELAX_WIDTH:.6f}.", "",
+             "| eps | N | RK4 rate | lattice eigenvalue | theory | RK4 / lattice | lattice / theory | 1/rate |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r.eps:g} | {r.n_cars} | {r.rate:.4e} | {1 / r.rate:.0f} | {r.rate * r.n_cars:.4f} | {r.theory:.4e} | "
-                     f"{r.rate / r.theory:.3f} | {r.rate * r.n_cars / r.eps**3:.4f} |")
-    first = [r for r in rows if r.eps == rows[0].eps]
-    products = [r.rate * r.n_cars for r in first]
-    spread = (max(products) - min(products)) / np.mean(products)
-    scaling = ("the relaxation time grows in proportion to the system size, as the paper says" if spread < 0.1 else
-               "the relaxation time is not proportional to the system size here")
-    lines += ["", f"At eps = {rows[0].eps:g}, rate x N varies by {100 * spread:.1f} % over the sizes: {scaling}. The prefactor "
-              "of eq. (f-hatten) with tau = eps^3 t and L = eps sqrt(6 gamma*) N (in z units) differs from the measured rate "
-              "by the factor in the column rate / theory."]
-    scan = [r for r in rows if r.n_cars * r.eps == 16]
-    if len({r.eps for r in scan}) > 1:
-        a, b = scan[0], scan[-1]
-        power = np.log(a.rate / b.rate) / np.log(a.eps / b.eps)
-        reading = ("the measured rate is C eps^3 / N (last column), one power of eps below the eps^2 / N of eq. (f-hatten) "
-                   "read with tau = eps^3 t, so the ratio to that theory halves with eps (the paper's slow time is not "
-                   "consistent with its eq. M)" if abs(power - 4) < 0.3 else
-                   "compare with eps^3 for eq. (f-hatten) read with tau = eps^3 t at fixed eps N")
-        lines += [f"At fixed eps N = 16 the rate scales like eps^{power:.2f} between eps = {a.eps:g} and {b.eps:g}: {reading}. "
-                  f"For comparison alpha gamma* / eta = {mod.ALPHA * mod.GAMMA_STAR / mod.ETA:.4f} and "
-                  f"alpha gamma* = {mod.ALPHA * mod.GAMMA_STAR:.4f}."]
+        lines.append(f"| {r.eps:g} | {r.n_cars} | {r.rate:.5e} | {r.eigenvalue:.5e} | {r.theory:.5e} | "
+                     f"{r.rate / r.eigenvalue:.4f} | {r.eigenvalue / r.theory:.4f} | {1 / r.rate:.0f} |")
+    worst = max(abs(r.eigenvalue / r.theory - 1) for r in rows)
+    small = [r for r in rows if r.eps <= 0.125]
+    lines += ["", f"The lattice and the theory differ by at most {100 * worst:.2f} % on these rings"
+              + (f" ({100 * max(abs(r.eigenvalue / r.theory - 1) for r in small):.2f} % for eps <= 1/8)" if small else "")
+              + "; the difference is the O(eps^2) correction of the long-wave expansion (docs/slow_dynamics.md, section 5). "
+              "The time-stepped rate measures the same eigenvalue "
+              f"(RK4 / lattice within {100 * max(abs(r.rate / r.eigenvalue - 1) for r in rows):.2f} %)."]
     return "\n".join([*lines, ""])
 
 

@@ -31,7 +31,9 @@ def test_quick_validation_writes_report_and_figures(tmp_path):
 
 def test_relaxation_time_grows_with_system_size():
     """Measured at eps = 1/4: rate x N = 0.0964, 0.0943 for N = 64, 128; 1/rate = 664 at N = 64,
-    where an independent C code found a relaxation time of about 660."""
+    where an independent C code found a relaxation time of about 660. The time-stepped rate is the
+    lattice's slowest eigenvalue (measured within 0.3 %), and the derived law relaxation_rate is within
+    its O(eps^2) correction of it (measured 1.0 % and 3.5 % at eps = 1/4; docs/slow_dynamics.md)."""
     from runtime.traffic.validate import relaxation_rates
     from tests.conftest import load_generated
 
@@ -40,5 +42,6 @@ def test_relaxation_time_grows_with_system_size():
     products = [r.rate * r.n_cars for r in rows]
     assert abs(products[0] / products[1] - 1) < 0.1
     assert 500 < 1 / rows[0].rate < 900
-    # the prefactor of eq. (f-hatten) with tau = eps^3 t is of the right order but not exact
-    assert all(1.0 < r.rate / r.theory < 3.0 for r in rows)
+    assert all(abs(r.rate / r.eigenvalue - 1) < 0.01 for r in rows)
+    assert all(abs(r.eigenvalue / r.theory - 1) < 0.06 for r in rows)
+    assert abs(rows[0].eigenvalue / rows[0].theory - 1) < abs(rows[1].eigenvalue / rows[1].theory - 1)
