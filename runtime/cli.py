@@ -1,4 +1,4 @@
-"""``python -m runtime simulate|resume|validate|spectrum ...``: run, continue or validate a generated model.
+"""``python -m runtime simulate|resume|validate|spectrum|phase-diagram ...``: run, continue or validate a generated model.
 
 MODEL is a generated module's path (generated/gov_paper.py) or its name (gov_paper).
 Exit status: 0 success, 2 bad input or a run that stopped (collision, non-finite value);
@@ -50,6 +50,9 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("--runs", type=int, default=None,
                      help="granular models: runs per mu (default 400, --quick 24)")
     val.add_argument("--workers", type=int, default=None, help="granular models: worker processes (default: all cores)")
+    from .traffic.phase import add_parser as add_phase_parser
+
+    add_phase_parser(sub)
     spec = sub.add_parser("spectrum", help="granular family: a noisy ensemble (eq. 1d_powder) and its spectral exponents",
                           description="Run an ensemble of independent noisy runs of a generated granular model, fit the "
                                       "exponents of the power spectra of its observables and save the ensemble (.npz).")
@@ -77,6 +80,11 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "spectrum":
             print(_spectrum(args))
+            return 0
+        if args.command == "phase-diagram":
+            from .traffic.phase import run_cli
+
+            print(run_cli(args))
             return 0
     except (SimulationError, FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f"runtime: error: {exc}", file=sys.stderr)

@@ -50,7 +50,7 @@ class TravellingWave:
         return float((c0 - self.v) / (c0 * self.eps**2))
 
 
-def _wavenumbers(m: int, p: int) -> tuple[np.ndarray, np.ndarray]:
+def wavenumbers(m: int, p: int) -> tuple[np.ndarray, np.ndarray]:
     """Angular wavenumbers per car on m periodic points of spacing 1/p: for even and for odd
     derivatives (the Nyquist mode of a real grid has no odd derivative)."""
     k = 2 * np.pi * np.fft.fftfreq(m, d=1.0 / p)
@@ -62,7 +62,7 @@ def _wavenumbers(m: int, p: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _spectral(m: int, p: int) -> tuple[np.ndarray, np.ndarray]:
     """Dense first and second derivative matrices (per car) on m periodic points, spacing 1/p."""
-    k, k_odd = _wavenumbers(m, p)
+    k, k_odd = wavenumbers(m, p)
     identity_hat = np.fft.fft(np.eye(m), axis=0)
     d1 = np.real(np.fft.ifft(1j * k_odd[:, None] * identity_hat, axis=0))
     d2 = np.real(np.fft.ifft(-(k[:, None] ** 2) * identity_hat, axis=0))
@@ -140,7 +140,7 @@ def _solve(mod, eps: float, n_cars: int, p: int, tol: float) -> TravellingWave:
 def lattice_state(wave: TravellingWave) -> tuple[np.ndarray, np.ndarray]:
     """The lattice state at t = 0 of a travelling wave: r_n = f(n), dr_n/dt = v f'(n)."""
     p = len(wave.x) // wave.n_cars
-    _, k_odd = _wavenumbers(len(wave.f), p)
+    _, k_odd = wavenumbers(len(wave.f), p)
     slope = np.real(np.fft.ifft(1j * k_odd * np.fft.fft(wave.f)))
     r, v = wave.f[::p].copy(), wave.v * slope[::p]
     return r - r.mean(), v - v.mean()
