@@ -31,7 +31,7 @@ import ast
 import hashlib
 import re
 import types
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from pathlib import Path
 
@@ -72,6 +72,43 @@ class Model:
     h_c_guess: float | None = None
     description: str = ""
     conversions: tuple[Conversion, ...] = ()
+    parameters: dict[str, sp.Rational] = field(default_factory=dict)  # free symbols of the family, with defaults
+    parameter_ranges: dict[str, tuple[sp.Rational, sp.Rational]] = field(default_factory=dict)
+    family_name: str | None = None  # set on a fixed-value model made from a parametric one (see at)
+
+    @property
+    def symbols(self) -> dict[str, sp.Symbol]:
+        """The parameters' symbols, as they appear in the functions."""
+        return {name: parameter_symbol(name) for name in self.parameters}
+
+    def at(self, values: dict | None = None, name: str | None = None) -> Model:
+        """The fixed-value model at the given parameter values (the defaults for the others)."""
+        if not self.parameters:
+            return self
+        unknown = set(values or {}) - set(self.parameters)
+        if unknown:
+            raise ModelError(self.source, "parameters", f"{', '.join(sorted(unknown))}: not a parameter of the model "
+                                                        f"(it has {', '.join(self.parameters)})")
+        chosen = {**self.parameters, **{k: as_rational(v) for k, v in (values or {}).items()}}
+        subs = {parameter_symbol(k): v for k, v in chosen.items()}
+        return replace(self, name=name or self.name, functions={k: f.subs(subs) for k, f in self.functions.items()},
+                       parameters={}, parameter_ranges={}, family_name=self.name,
+                       description=(self.description + "\n\n" if self.description else "")
+                       + "Parameters: " + ", ".join(f"{k} = {v}" for k, v in chosen.items()))
+
+
+def as_rational(value) -> sp.Rational:
+    """A number given on the command line or in Python, as the exact rational it denotes (see the module docstring)."""
+    if isinstance(value, str):
+        return sp.Rational(value.strip())
+    if isinstance(value, float):
+        return exact_rational(sp.Float(value))
+    return sp.Rational(value)
+
+
+def parameter_symbol(name: str) -> sp.Symbol:
+    """The canonical symbol of a model parameter (real; a model's own symbol is mapped onto it)."""
+    return sp.Symbol(name, real=True)
 
 
 def load_model(path: str | Path) -> Model:
@@ -90,9 +127,10 @@ def load_model(path: str | Path) -> Model:
 
     family = _family_of(src, namespace)
     headway = _headway_symbol(src, namespace, family)
+    parameters, ranges, own = _parameters(src, namespace, headway, conversions)
     functions = {}
     for fname in family.functions:
-        expr = _as_function_of_h(src, fname, namespace[fname], headway)
+        expr = _as_function_of_h(src, fname, namespace[fname], headway, own)
         functions[fname] = _exact_decimals(expr, fname, conversions)
     constants: dict[str, sp.Expr] = {}
     for const in family.constants:
@@ -117,7 +155,47 @@ def load_model(path: str | Path) -> Model:
         h_c_guess=_real_number(src, "h_c_guess", namespace["h_c_guess"]) if "h_c_guess" in namespace else None,
         description=str(namespace.get("description", "")).strip(),
         conversions=tuple(conversions),
+        parameters=parameters,
+        parameter_ranges=ranges,
     )
+
+
+def _parameters(src: str, namespace: dict, headway, conversions: list[Conversion]):
+    """``parameters = {f0: 0.5}`` (symbols or names as keys) and the optional ``parameter_ranges``:
+    their defaults and ranges as exact rationals, and the model's own symbols mapped to the canonical ones."""
+    declared = namespace.get("parameters", {})
+    if not isinstance(declared, dict):
+        raise ModelError(src, "parameters", f"must be a dict {{symbol or name: default}}, got {type(declared).__name__}")
+    defaults: dict[str, sp.Rational] = {}
+    own: dict[sp.Symbol, sp.Symbol] = {}
+    for key, value in declared.items():
+        name = key.name if isinstance(key, sp.Symbol) else key
+        if not isinstance(name, str) or not _NAME_RE.match(name) or name == "h" or (headway is not None and name == str(headway)):
+            raise ModelError(src, "parameters", f"a key must be a symbol or a name other than the headway, got {key!r}")
+        if name in defaults:
+            raise ModelError(src, "parameters", f"{name} is given twice")
+        number = _as_constant(src, f"parameters[{name}]", value, "its default value")
+        defaults[name] = _exact_decimals(number, f"parameter {name}", conversions)
+        for sym in ([key] if isinstance(key, sp.Symbol) else []) + [v for k, v in namespace.items()
+                                                                     if isinstance(v, sp.Symbol) and v.name == name]:
+            own[sym] = parameter_symbol(name)
+    ranges: dict[str, tuple[sp.Rational, sp.Rational]] = {}
+    declared_ranges = namespace.get("parameter_ranges", {})
+    if not isinstance(declared_ranges, dict):
+        raise ModelError(src, "parameter_ranges", f"must be a dict {{symbol or name: (low, high)}}, got {type(declared_ranges).__name__}")
+    for key, pair in declared_ranges.items():
+        name = key.name if isinstance(key, sp.Symbol) else key
+        if name not in defaults:
+            raise ModelError(src, "parameter_ranges", f"{name!r} is not a declared parameter (parameters = {{...}})")
+        try:
+            lo, hi = (_exact_decimals(_as_constant(src, f"parameter_ranges[{name}]", v), f"range of {name}", conversions)
+                      for v in pair)
+        except (TypeError, ValueError):
+            raise ModelError(src, "parameter_ranges", f"{name}: must be a pair (low, high), got {pair!r}") from None
+        if not lo < defaults[name] < hi:
+            raise ModelError(src, "parameter_ranges", f"{name}: the range ({lo}, {hi}) must contain the default {defaults[name]}")
+        ranges[name] = (lo, hi)
+    return defaults, ranges, own
 
 
 def exact_rational(x: sp.Float) -> sp.Rational:
@@ -235,11 +313,15 @@ def _headway_symbol(src: str, namespace: dict, family: Family) -> sp.Symbol | No
     """The model's headway symbol: its ``h`` if it defines one, else the single free symbol."""
     if isinstance(namespace.get("h"), sp.Symbol):
         return namespace["h"]
+    declared = {k.name if isinstance(k, sp.Symbol) else k for k in (namespace.get("parameters") or {})} \
+        if isinstance(namespace.get("parameters"), dict) else set()
     exprs = [namespace[n] for n in family.functions]
     free = set().union(*(sp.sympify(e).free_symbols for e in exprs if isinstance(e, sp.Basic | int | float)))
+    free = {s for s in free if s.name not in declared}
     if len(free) > 1:
         names = ", ".join(sorted(map(str, free)))
-        raise ModelError(src, None, f"free symbols {names}: the functions may depend on the headway h only")
+        raise ModelError(src, None, f"free symbols {names}: the functions may depend on the headway h and on declared "
+                                    "parameters only (add parameters = {name: default} to the file)")
     return free.pop() if free else None
 
 
@@ -251,7 +333,7 @@ def _sympy_object_hint(name: str, value) -> str | None:
     return None
 
 
-def _as_function_of_h(src: str, fname: str, value, headway: sp.Symbol | None) -> sp.Expr:
+def _as_function_of_h(src: str, fname: str, value, headway: sp.Symbol | None, own: dict | None = None) -> sp.Expr:
     hint = _sympy_object_hint(fname, value)
     if hint:
         raise ModelError(src, fname, hint)
@@ -272,10 +354,12 @@ def _as_function_of_h(src: str, fname: str, value, headway: sp.Symbol | None) ->
         raise ModelError(src, fname, f"must be a sympy expression of h, got {type(expr).__name__} {expr}")
     if headway is not None:
         expr = expr.subs(headway, H)
-    extra = expr.free_symbols - {H}
+    expr = expr.xreplace(own or {})
+    extra = expr.free_symbols - {H} - set((own or {}).values())
     if extra:
         names = ", ".join(sorted(map(str, extra)))
-        raise ModelError(src, fname, f"depends on {names}: it may depend on the headway h only")
+        raise ModelError(src, fname, f"depends on {names}: it may depend on the headway h only, or declare "
+                                     f"parameters = {{{', '.join(repr(n) + ': default' for n in sorted(map(str, extra)))}}}")
     if expr.has(sp.I) or any(not a.is_real for a in expr.atoms(sp.Number)):
         raise ModelError(src, fname, "has complex constants: U, V and phi must be real functions of h")
     for bad in (sp.zoo, sp.oo, -sp.oo, sp.nan):

@@ -25,6 +25,7 @@ import sympy as sp
 
 from ..core import linear
 from ..core.critical import CriticalPoint, find_critical_point
+from ..core.formulas import evaluate_formulas
 from ..core.precision import WORKING_DPS
 from ..core.symbols import P_, U_, derivative_table, evaluate, numeric_derivatives, snap_zero, tidy
 from ..model import H, Model
@@ -108,6 +109,31 @@ class GranularDerivation:
         return self.model.constants["zeta"]
 
 
+#: The drag of the model (an input of the formulas, like the derivatives at h_c).
+ZETA_INPUT = sp.Symbol("zeta", positive=True)
+
+
+def constant_formulas(generic: GenericGranular) -> list[tuple[str, sp.Expr]]:
+    """The emitted constants in order (after H_C), in U_k, P_k at h_c, the drag and the constants before
+    them (:mod:`derive.core.formulas`): one list for the 40-digit derivation and the compiled constants()."""
+    at = {linear.a: ZETA_INPUT, linear.c0: U_[1], linear.nu: 1}
+    sc = generic.scaling
+    return [
+        ("T_C", U_[1] ** 2 / P_[2]),
+        ("ZETA", ZETA_INPUT),
+        ("C0", U_[1]),
+        ("PHI2", P_[2]),
+        ("U3", U_[3]),
+        ("D_C", 2 * U_[1] ** 2 / ZETA_INPUT),
+        ("KAPPA2", sc["kappa2"].subs(at)),
+        ("KAPPA3", sc["kappa3"].subs(at)),
+        ("KAPPA4", sc["kappa4"].subs(at)),
+        ("EPS_COEFF", sc["eps"].subs(at)),
+        ("Z_COEFF", sc["b"].subs(at)),
+        ("TAU_COEFF", sc["s"].subs(at)),
+    ]
+
+
 def derive_granular(model: Model) -> GranularDerivation:
     """Derive the section-4 quantities for a granular model (raises ModelError on bad models)."""
     with mpmath.workdps(WORKING_DPS):
@@ -116,25 +142,8 @@ def derive_granular(model: Model) -> GranularDerivation:
         table = derivative_table(critical.functions)  # the smooth functions around h_c (its piece, for a non-smooth model)
         values = numeric_derivatives(table, critical.h_c)
         zeta = mpmath.mpf(sp.N(model.constants["zeta"], WORKING_DPS + 5))
-        c0, phi2 = values[U_[1]], values[P_[2]]
-        at = {linear.a: zeta, linear.c0: c0, linear.nu: 1}
-        sc = generic.scaling
-        constants = {
-            "H_C": critical.h_c,
-            "T_C": c0**2 / phi2,
-            "ZETA": zeta,
-            "C0": c0,
-            "PHI2": phi2,
-            "U3": values[U_[3]],
-            "D_C": 2 * c0**2 / zeta,
-            "KAPPA2": evaluate(sc["kappa2"], at),
-            "KAPPA3": evaluate(sc["kappa3"], at),
-            "KAPPA4": evaluate(sc["kappa4"], at),
-            "EPS_COEFF": evaluate(sc["eps"], at),
-            "Z_COEFF": evaluate(sc["b"], at),
-            "TAU_COEFF": evaluate(sc["s"], at),
-        }
-        disp_values = {linear.a: zeta, linear.c0: c0, linear.D: constants["D_C"]}
+        constants = evaluate_formulas(constant_formulas(generic), {**values, ZETA_INPUT: zeta}, critical.h_c)
+        disp_values = {linear.a: zeta, linear.c0: constants["C0"], linear.D: constants["D_C"]}
         dispersion = [mpmath.mpc(evaluate(kj, disp_values)) if kj.free_symbols else mpmath.mpc(complex(kj))
                       for kj in generic.dispersion]
         scale = max(abs(v) for v in values.values())

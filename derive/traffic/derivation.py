@@ -17,6 +17,7 @@ import sympy as sp
 from ..core import linear
 from ..core.cache import cached
 from ..core.critical import CriticalPoint, find_critical_point
+from ..core.formulas import evaluate_formulas
 from ..core.precision import WORKING_DPS
 from ..core.symbols import (
     derivative_table,
@@ -127,9 +128,46 @@ class TrafficDerivation:
         return self.model.functions["V"]
 
 
-def _sech_moment(p, n: int):
-    """I_n = sqrt(pi) Gamma(p/2 + n) / Gamma(p/2 + n + 1/2), p = 1/theta^2 (eq. alpha)."""
-    return mpmath.sqrt(mpmath.pi) * mpmath.gamma(p / 2 + n) / mpmath.gamma(p / 2 + n + mpmath.mpf(1) / 2)
+def constant_formulas(generic: GenericTraffic) -> list[tuple[str, sp.Expr]]:
+    """The emitted constants in order, each an expression of U_k, V_k at h_c and of the constants
+    before it (named by symbols of the same name). H_C comes first, from the critical point.
+
+    One list serves the 40-digit derivation (:func:`derive_traffic`) and the compiled
+    ``constants(**values)`` of a parametric model's generated module, so both compute the same.
+    """
+    S = {name: sp.Symbol(name) for name in (
+        "C0", "HIROTA", "BETA", "ETA", "RHO23", "RHO32", "RHO41", "THETA_PLUS", "THETA_MINUS",
+        "GAMMA_STAR", "ALPHA", "AMPLITUDE_FACTOR")}
+    k = generic.kink
+    as_named = {kink.beta: S["BETA"], kink.eta: S["ETA"], kink.rho23: S["RHO23"], kink.rho32: S["RHO32"],
+                kink.rho41: S["RHO41"], kink.theta_p: S["THETA_PLUS"], kink.theta_m: S["THETA_MINUS"]}
+    root = sp.sqrt(S["BETA"] ** 2 + 2)
+    out = [
+        ("A_C", 2 * k["c0"] ** 2 / hirota_derivative(0)),
+        ("C0", k["c0"]),
+        ("HIROTA", hirota_derivative(0)),
+        ("UV3", product_derivative(3)),
+        ("UV4", product_derivative(4)),
+        ("BETA", k["beta"]),
+        ("ETA", k["eta"]),
+        ("RHO23", k["rho23"]),
+        ("RHO32", k["rho32"]),
+        ("RHO41", k["rho41"]),
+        ("THETA_PLUS", (S["BETA"] + root) / 2),  # eq. (asymmetry)
+        ("THETA_MINUS", (S["BETA"] - root) / 2),
+        ("GAMMA_PLUS", generic.plus.gamma_single.xreplace(as_named)),
+        ("GAMMA_MINUS", generic.minus.gamma_single.xreplace(as_named)),
+        ("GAMMA_STAR", generic.gamma_star.xreplace(as_named)),
+        ("ALPHA", kink.relaxation_prefactor(S["THETA_PLUS"], S["THETA_MINUS"], S["ETA"])),
+        ("AMPLITUDE_FACTOR", k["amplitude_squared_over_gamma"]),
+        ("AMPLITUDE", sp.sqrt(S["GAMMA_STAR"] * S["AMPLITUDE_FACTOR"])),  # eq. (order)
+        *slow.relax_formulas(S["C0"], S["ALPHA"], S["GAMMA_STAR"], S["THETA_PLUS"], S["THETA_MINUS"]).items(),
+    ]
+    for side, theta in (("PLUS", S["THETA_PLUS"]), ("MINUS", S["THETA_MINUS"])):
+        p = 1 / theta**2  # I_n = sqrt(pi) Gamma(p/2 + n) / Gamma(p/2 + n + 1/2), eq. (alpha)
+        out += [(f"I{n}_{side}", sp.sqrt(sp.pi) * sp.gamma(p / 2 + n) / sp.gamma(p / 2 + n + sp.Rational(1, 2)))
+                for n in range(3)]
+    return out
 
 
 def derive_traffic(model: Model) -> TrafficDerivation:
@@ -139,45 +177,8 @@ def derive_traffic(model: Model) -> TrafficDerivation:
         generic = generic_traffic()
         table = derivative_table(critical.functions)  # the smooth functions around h_c (its piece, for a non-smooth model)
         values = numeric_derivatives(table, critical.h_c)
-
-        k = {name: evaluate(expr, values) for name, expr in generic.kink.items()}
-        c0_val = k["c0"]
-        hirota = evaluate(hirota_derivative(0), values)
-        a_c = 2 * c0_val**2 / hirota
-        root = mpmath.sqrt(k["beta"] ** 2 + 2)
-        t_plus, t_minus = (k["beta"] + root) / 2, (k["beta"] - root) / 2
-        sym_values = {kink.beta: k["beta"], kink.eta: k["eta"], kink.rho23: k["rho23"],
-                      kink.rho32: k["rho32"], kink.rho41: k["rho41"]}
-        g_plus = evaluate(generic.plus.gamma_single, {**sym_values, kink.theta_p: t_plus})
-        g_minus = evaluate(generic.minus.gamma_single, {**sym_values, kink.theta_m: t_minus})
-        g_star = evaluate(generic.gamma_star, {**sym_values, kink.theta_p: t_plus, kink.theta_m: t_minus})
-        alpha = evaluate(kink.relaxation_prefactor(kink.theta_p, kink.theta_m),
-                         {kink.eta: k["eta"], kink.theta_p: t_plus, kink.theta_m: t_minus})
-        constants = {
-            "H_C": critical.h_c,
-            "A_C": a_c,
-            "C0": c0_val,
-            "HIROTA": hirota,
-            "UV3": evaluate(product_derivative(3), values),
-            "UV4": evaluate(product_derivative(4), values),
-            "BETA": k["beta"],
-            "ETA": k["eta"],
-            "RHO23": k["rho23"],
-            "RHO32": k["rho32"],
-            "RHO41": k["rho41"],
-            "THETA_PLUS": t_plus,
-            "THETA_MINUS": t_minus,
-            "GAMMA_PLUS": g_plus,
-            "GAMMA_MINUS": g_minus,
-            "GAMMA_STAR": g_star,
-            "ALPHA": alpha,
-            "AMPLITUDE_FACTOR": k["amplitude_squared_over_gamma"],
-            "AMPLITUDE": mpmath.sqrt(g_star * k["amplitude_squared_over_gamma"]),
-        }
-        constants.update({k: v for k, v in slow.slow_constants(constants).items() if k in ("RELAX_C", "RELAX_WIDTH")})
-        for n in range(3):
-            constants[f"I{n}_PLUS"] = _sech_moment(1 / t_plus**2, n)
-            constants[f"I{n}_MINUS"] = _sech_moment(1 / t_minus**2, n)
+        constants = evaluate_formulas(constant_formulas(generic), values, critical.h_c)
+        a_c, c0_val, hirota = constants["A_C"], constants["C0"], constants["HIROTA"]
 
         expansion = generic.nonlinear
         c_mn = {key: evaluate(c, values) for key, c in expansion.coefficients.items()}

@@ -235,6 +235,12 @@ def transport_rate(plus: kink.Solvability, minus: kink.Solvability, gamma_star: 
     return {"ln_mu": ln_mu, "rate_T": rate_T, "residual": (rate_T - adiabatic_T).subs(g, gamma_star)}
 
 
+def relax_formulas(c0, alpha, gamma_star, theta_plus, theta_minus) -> dict[str, sp.Expr]:
+    """RELAX_C = 2 c0 alpha sqrt(gamma*) and RELAX_WIDTH = 2 (theta+ - theta-)/sqrt(6 gamma*) as expressions."""
+    return {"RELAX_C": 2 * c0 * alpha * sp.sqrt(gamma_star),
+            "RELAX_WIDTH": 2 * (theta_plus - theta_minus) / sp.sqrt(6 * gamma_star)}
+
+
 def slow_constants(values: Mapping[str, object]) -> dict[str, mpmath.mpf]:
     """RELAX_C and RELAX_WIDTH (rate = C eps^3 / (N - W/eps)) from a model's constants (mpmath).
 
