@@ -360,12 +360,22 @@ def _as_function_of_h(src: str, fname: str, value, headway: sp.Symbol | None, ow
         names = ", ".join(sorted(map(str, extra)))
         raise ModelError(src, fname, f"depends on {names}: it may depend on the headway h only, or declare "
                                      f"parameters = {{{', '.join(repr(n) + ': default' for n in sorted(map(str, extra)))}}}")
-    if expr.has(sp.I) or any(not a.is_real for a in expr.atoms(sp.Number)):
+    if expr.has(sp.I) or any(not a.is_real for a in expr.atoms(sp.Number)) or _complex_constant(expr):
         raise ModelError(src, fname, "has complex constants: U, V and phi must be real functions of h")
     for bad in (sp.zoo, sp.oo, -sp.oo, sp.nan):
         if expr.has(bad):
             raise ModelError(src, fname, f"contains {bad}: the function must be finite")
     return expr
+
+
+def _complex_constant(expr: sp.Expr) -> bool:
+    """True when a constant part of expr (no h in it) is not real, e.g. sqrt(tanh(2) - 1)."""
+    for sub in sp.preorder_traversal(expr):
+        if isinstance(sub, sp.Expr) and not sub.free_symbols and not sub.is_Number:
+            value = complex(sub.evalf(30))
+            if abs(value.imag) > 1e-25 * max(1.0, abs(value.real)):
+                return True
+    return False
 
 
 def _as_constant(src: str, pname: str, value, meaning: str = "") -> sp.Expr:

@@ -1,0 +1,8 @@
+# Source: Hayakawa & Nakanishi, section 4 (eq. 1d_powder, functions of eq. 4.1) with the drag zeta = 5 (an integer).
+# expect: derive
+from sympy import sech, symbols, tanh
+
+h = symbols("h", real=True)
+U = tanh(h - 2) + tanh(2)
+phi = sech(h) ** 2
+zeta = 5
