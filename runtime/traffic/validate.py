@@ -215,7 +215,10 @@ def validate(model, quick: bool = False, out: str | Path | None = None, progress
     report += _relaxation_section(mod, relaxation)
     (out / "report.md").write_text(report, encoding="utf-8")
     meta = {"model": name, "model_sha256": mod.MODEL["sha256"], "quick": quick, "runtime_version": __version__,
-            "runs": [{"eps": r.eps, "N": r.n_cars} for r in rows]}
+            "runs": [{"eps": r.eps, "N": r.n_cars, "init": r.results[0].metadata["parameters"]["init"],
+                      "converged": bool(r.result.metadata["converged"]), "t": float(r.result.t[-1]),
+                      "distance": float(r.result.distance[-1]) if len(r.result.distance) else None} for r in rows],
+            "skipped": skipped}
     (out / "validation.json").write_text(json.dumps(meta, indent=2), encoding="utf-8")
     return out / "report.md"
 
