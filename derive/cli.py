@@ -19,6 +19,7 @@ from .codegen.module import drift_view
 from .errors import ModelError, VerificationError
 from .families import family
 from .model import load_model
+from .parametric import fixed_name, parse_settings, verify_family
 
 
 @dataclass(frozen=True)
@@ -29,12 +30,19 @@ class Rendered:
     summary: str
 
 
-def render(model_path: str | Path) -> Rendered:
-    """Load, derive and verify a model with its family's implementation; return the texts (nothing is written)."""
+def render(model_path: str | Path, settings: list[str] | None = None) -> Rendered:
+    """Load, derive and verify a model with its family's implementation; return the texts (nothing is written).
+
+    settings (``--set f0=0.6``) make a fixed-value model of a parametric one, under its own name."""
     model = load_model(model_path)
+    if settings:
+        values = parse_settings(model, settings)
+        model = model.at(values, name=fixed_name(model, values))
     impl = family(model.family).implementation()
     der = impl.derive(model)
     verification = impl.verify(der)
+    if getattr(der, "parametric", None) is not None:
+        verification = verify_family(impl, der, verification)
     return Rendered(model.name, impl.render_module(der, verification), impl.render_report(der, verification),
                     impl.summary(der, verification))
 
@@ -56,13 +64,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("models", nargs="+", help="model files (e.g. models/gov_paper.py)")
     parser.add_argument("--out", default="generated", type=Path, help="output directory (default: ./generated)")
     parser.add_argument("--check", action="store_true", help="report drift between a fresh derivation and the files on disk; write nothing")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="a parametric model at fixed values (a module of its own, verified like any model)")
     args = parser.parse_args(argv)
 
     status = 0
     for path in args.models:
         start = time.perf_counter()
         try:
-            rendered = render(path)
+            rendered = render(path, args.set)
         except ModelError as exc:
             print(f"derive: error: {exc}", file=sys.stderr)
             return 2

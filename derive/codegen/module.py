@@ -58,8 +58,11 @@ def header(m, family: str, equation: list[str], functions: dict[str, sp.Expr]) -
     return lines
 
 
-def model_block(m, family: str, functions: dict[str, sp.Expr], is_paper: bool, paper_note: str) -> list[str]:
-    params = ", ".join(f"{k!r}: {as_double(v)}" for k, v in m.constants.items())
+def model_block(m, family: str, functions: dict[str, sp.Expr], is_paper: bool, paper_note: str,
+                parameters: dict | None = None) -> list[str]:
+    """MODEL: name, family, source, sha256, functions, its numbers (constants such as zeta and the
+    defaults of free parameters), whether it is the paper's model, the derive version."""
+    params = ", ".join(f"{k!r}: {as_double(v)}" for k, v in {**m.constants, **(parameters or {})}.items())
     funcs = ", ".join(f"{k!r}: {str(v)!r}" for k, v in functions.items())
     return [
         "MODEL = {",

@@ -126,7 +126,7 @@ def find_critical_point(model: Model, rule: CriticalRule) -> CriticalPoint:
     base = sp.lambdify(H, rule.base(model.functions), "mpmath")  # the whole function, not the piece: independent
     residual = abs(mpmath.diff(base, chosen.h, 2))
     second = sp.diff(rule.base(piece.functions), H, 2)
-    return CriticalPoint(chosen.h, _closed_form(second, chosen.h), point.candidates, residual, rule.label, piece.functions,
+    return CriticalPoint(chosen.h, closed_form_root(second, chosen.h), point.candidates, residual, rule.label, piece.functions,
                          point.piece, point.breakpoints, scale)
 
 
@@ -272,8 +272,11 @@ def check_near(model: Model, point: CriticalPoint, conditions, fraction: float =
                 raise ModelError(model.source, name, f"{what} {where}: {lab}({mpmath.nstr(x, 6)}) = {mpmath.nstr(value, 6)}")
 
 
-def _closed_form(second: sp.Expr, h_numeric: mpmath.mpf) -> sp.Expr | None:
-    """An exact root of c0' that equals h_numeric, when a polynomial route gives one."""
+def closed_form_root(second: sp.Expr, h_numeric: mpmath.mpf, defaults: dict | None = None) -> sp.Expr | None:
+    """An exact root of c0' that equals h_numeric (at the parameters' defaults, for a parametric c0'),
+    when a polynomial route gives one: c0' a rational function of h or of one tanh/exp/... of a linear
+    function of h, its numerator of degree <= 4 in that atom."""
+    defaults = defaults or {}
     atoms = {f for f in second.atoms(sp.Function) if f.has(H)}
     if not atoms:
         atom = H
@@ -297,16 +300,17 @@ def _closed_form(second: sp.Expr, h_numeric: mpmath.mpf) -> sp.Expr | None:
         poly = sp.Poly(numerator, t)
     except sp.PolynomialError:
         return None
-    if poly.degree() > 4:
-        return None
-    for t0 in sp.roots(poly, filter="R"):
+    limit = 4 if not defaults else 2  # with parameters, cubic and quartic roots are not worth printing
+    factors = [f for f, _ in sp.factor_list(poly.as_expr(), t)[1]] if defaults else [poly.as_expr()]
+    candidates = [r for f in factors if 1 <= sp.degree(f, t) <= limit for r in sp.roots(sp.Poly(f, t), filter=None if defaults else "R")]
+    for t0 in candidates:
         if atom == H:
             h_exact = t0
         else:
             p, q = sp.Poly(atom.args[0], H).all_coeffs()
             h_exact = (_INVERSES[type(atom)](t0) - q) / p
         h_exact = sp.simplify(h_exact)
-        value = h_exact.evalf(mpmath.mp.dps + 5)
+        value = h_exact.subs(defaults).evalf(mpmath.mp.dps + 5)
         if value.is_real and abs(mpmath.mpf(str(value)) - h_numeric) < mpmath.mpf(10) ** (5 - mpmath.mp.dps):
             return h_exact
     return None

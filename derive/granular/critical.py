@@ -35,4 +35,12 @@ def _near(functions: dict) -> list:
     ]
 
 
+#: The rule as conditions on the constants at the critical point (each expression must be > 0), for the
+#: compiled constants(**values) of a parametric model (derive.codegen.parametric).
+CONDITIONS = (
+    (sp.Symbol("C0"), True, "c0 = U~' > 0"),
+    (sp.Symbol("PHI2"), True, "phi'' > 0"),
+    (-sp.Symbol("U3"), True, "U~''' < 0"),
+)
+
 RULE = CriticalRule("U", "U''", lambda f: f["U"], _judge, _near)

@@ -17,7 +17,7 @@ coefficients (:func:`derive.core.linear.reduced_equation_scaling`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import mpmath
@@ -95,6 +95,7 @@ class GranularDerivation:
     dispersion: list[mpmath.mpc]  # k_j at (zeta, T_c, h_c)
     closed_forms: dict[str, sp.Expr]
     generic: GenericGranular
+    parametric: Model | None = None  # the model with its free parameters, when derived at their defaults
 
     @property
     def U(self) -> sp.Expr:
@@ -135,7 +136,10 @@ def constant_formulas(generic: GenericGranular) -> list[tuple[str, sp.Expr]]:
 
 
 def derive_granular(model: Model) -> GranularDerivation:
-    """Derive the section-4 quantities for a granular model (raises ModelError on bad models)."""
+    """Derive the section-4 quantities for a granular model (raises ModelError on bad models); a model with
+    free parameters at their defaults, keeping the parametric model for the generated module."""
+    if model.parameters:
+        return replace(derive_granular(model.at()), parametric=model)
     with mpmath.workdps(WORKING_DPS):
         critical = find_critical_point(model, RULE)
         generic = generic_granular()

@@ -45,4 +45,14 @@ def _near(functions: dict) -> list:
     ]
 
 
+#: The rule as conditions on the constants at the critical point (each expression must be > 0, or >= 0 when not
+#: strict), for the compiled constants(**values) of a parametric model (derive.codegen.parametric).
+CONDITIONS = (
+    (sp.Symbol("C0"), True, "c0 = (UV)' > 0"),
+    (sp.Symbol("HIROTA"), True, "D_h = U'V - UV' > 0"),
+    (-sp.Symbol("UV3"), True, "(UV)''' < 0"),
+    (sp.Symbol("U1"), True, "U' > 0"),
+    (-sp.Symbol("V1"), False, "V' <= 0"),
+)
+
 RULE = CriticalRule("U*V", "(UV)''", lambda f: f["U"] * f["V"], _judge, _near)

@@ -7,7 +7,7 @@ Numbers are carried in mpmath at WORKING_DPS digits (:mod:`derive.core.precision
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -16,8 +16,9 @@ import sympy as sp
 
 from ..core import linear
 from ..core.cache import cached
-from ..core.critical import CriticalPoint, find_critical_point
+from ..core.critical import CriticalPoint, closed_form_root, find_critical_point
 from ..core.formulas import evaluate_formulas
+from ..core.pieces import piecewise_form
 from ..core.precision import WORKING_DPS
 from ..core.symbols import (
     derivative_table,
@@ -118,6 +119,7 @@ class TrafficDerivation:
     dispersion: list[mpmath.mpc]  # k_j at (a_c, h_c)
     closed_forms: dict[str, sp.Expr]
     generic: GenericTraffic
+    parametric: Model | None = None  # the model with its free parameters, when derived at their defaults
 
     @property
     def U(self) -> sp.Expr:
@@ -171,7 +173,12 @@ def constant_formulas(generic: GenericTraffic) -> list[tuple[str, sp.Expr]]:
 
 
 def derive_traffic(model: Model) -> TrafficDerivation:
-    """Derive all section-3 quantities for a traffic model (raises ModelError on bad models)."""
+    """Derive all section-3 quantities for a traffic model (raises ModelError on bad models).
+
+    A model with free parameters is derived at their defaults (Model.at); the derivation keeps the
+    parametric model for the generated module's constants(**values) and kernels."""
+    if model.parameters:
+        return replace(derive_traffic(model.at()), parametric=model)
     with mpmath.workdps(WORKING_DPS):
         critical = find_critical_point(model, RULE)  # first: a bad model fails before the slow generic part
         generic = generic_traffic()
@@ -201,6 +208,41 @@ def _numeric_polynomial(poly: sp.Expr, values) -> sp.Expr:
     for monom, coeff in sp.Poly(poly, *nonlinear.d).terms():
         mono = sp.Mul(*(nonlinear.d[i] ** p for i, p in enumerate(monom)))
         out += sp.Float(mpmath.nstr(evaluate(coeff, values), 30), 30) * mono
+    return out
+
+
+def parametric_closed_forms(der: TrafficDerivation) -> dict[str, sp.Expr]:
+    """h_c, c0, D_h, a_c and beta in a parametric model's parameters, where sympy finds them.
+
+    When c0' is rational in one atom t = tanh(a h + b) (or exp, ...) with a root t_c of degree <= 2
+    in t, the result is {"t_c": that root (in the parameters), "atom": t as a function of h,
+    "H_C": h_c, and C0, HIROTA, A_C, BETA as rational functions of t_c and the parameters}: the
+    compact form a physicist writes (the model's derivatives at h_c are polynomials in t_c).
+    """
+    model = der.parametric
+    defaults = {model.symbols[k]: v for k, v in model.parameters.items()}
+    functions = {k: piecewise_form(f) for k, f in model.functions.items()}
+    if any(f.has(sp.Piecewise) for f in functions.values()):
+        return {}
+    second = sp.diff(functions["U"] * functions["V"], H, 2)
+    hc = closed_form_root(second, der.constants["H_C"], defaults)
+    if hc is None:
+        return {}
+    atoms = [f for f in second.atoms(sp.Function) if f.has(H)]
+    out = {"H_C": hc}
+    if len(atoms) != 1:
+        return out
+    atom, t_c = atoms[0], sp.Symbol("t_c", real=True)
+    table = derivative_table(functions, 3)
+    in_t = {sym: sp.cancel(sp.expand(expr).subs(atom, t_c)) for sym, expr in table.items()}
+    if any(v.has(H) for v in in_t.values()):
+        return out
+    out["atom"] = atom
+    out["t_c"] = sp.simplify(atom.subs(H, hc))
+    c0 = sp.factor(sp.cancel(product_derivative(1).subs(in_t)))
+    hirota = sp.factor(sp.cancel(hirota_derivative(0).subs(in_t)))
+    out.update({"C0": c0, "HIROTA": hirota, "A_C": sp.factor(sp.cancel(2 * c0**2 / hirota)),
+                "BETA": sp.factor(der.generic.kink["beta"].subs(in_t))})
     return out
 
 

@@ -23,11 +23,14 @@ from ..codegen.module import (
     num,
     verification_block,
 )
+from ..codegen.parametric import constants_source, parameter_arguments, parameter_block
 from ..codegen.printer import INLINE_FAST, NJIT, kernel
 from ..codegen.tanh import tanh_source
 from ..core.pieces import piecewise_form
+from ..core.symbols import derivative_table
 from ..model import H
-from .derivation import TrafficDerivation
+from .critical import CONDITIONS
+from .derivation import TrafficDerivation, constant_formulas
 from .paper import is_paper_model
 
 KERNELS = (Path(__file__).parent / "kernels.py.in").read_text(encoding="utf-8")
@@ -42,18 +45,24 @@ TRAFFIC_CONSTANTS = (
 
 
 def render_module(der: TrafficDerivation, verification: dict[str, dict]) -> str:
-    """The text of ``generated/NAME.py`` for a verified traffic derivation."""
+    """The text of ``generated/NAME.py`` for a verified traffic derivation.
+
+    For a parametric model the kernels take the parameters as trailing arguments (p_<name>),
+    and the module adds PARAMETERS and a compiled constants(**values)."""
     m = der.model
+    source = der.parametric or m  # the functions with their free parameters, if any
+    pargs = parameter_arguments(source) if der.parametric else {}
     y = sp.Symbol("y")
-    u_h, v_h = piecewise_form(der.U), piecewise_form(der.V)  # clipping included; derivatives piece by piece
+    u_h, v_h = (piecewise_form(source.functions[k]).xreplace(pargs) for k in ("U", "V"))  # clipping included
     U, V = u_h.subs(H, y), v_h.subs(H, y)
     c0_h = sp.diff(u_h * v_h, H)
     d_h = sp.diff(u_h, H) * v_h - u_h * sp.diff(v_h, H)
     njit = NJIT
-    functions = {"U": der.U, "V": der.V}
+    functions = dict(source.functions)
     lines = header(m, "traffic", ["x_n'' = a [U(x_{n+1} - x_n) V(x_n - x_{n-1}) - x_n'], in headway form (eq. rOV2):"],
                     functions)
-    lines += model_block(m, "traffic", functions, is_paper_model(m), "eq. (back) with f0 = 1/(1 + tanh 2)")
+    lines += model_block(m, "traffic", functions, is_paper_model(m), "eq. (back) with f0 = 1/(1 + tanh 2)",
+                         source.parameters)
     lines += constants_block(TRAFFIC_CONSTANTS, der.constants)
     lines.append("# C_mn of eq. (N[r]): N[r]/a = sum s^n C_mn d_x^n r^m + remainders (s = lattice spacing)")
     lines.append("C_MN = {")
@@ -73,20 +82,36 @@ def render_module(der: TrafficDerivation, verification: dict[str, dict]) -> str:
         lines.append(f"    {key}: {num(val)!r},")
     lines.append("}")
     lines.append("")
+    if der.parametric:
+        lines += parameter_block(source)
     lines += verification_block(verification)
     body = "\n".join(lines) + "\n"
 
     h = sp.Symbol("h")
+    p = list(pargs.values())
     funcs = [
-        kernel("U", [y], [U], "Optimal velocity U of the headway ahead.", njit),
-        kernel("V", [y], [V], "Factor V of the headway behind (V = 1: the OV model).", njit),
-        kernel("site", [y], [U, V], "U(y) and V(y) with their common subexpressions shared.", INLINE_FAST),
-        kernel("site_slopes", [y], [sp.diff(U, y), sp.diff(V, y)], "U'(y) and V'(y) (for Newton solvers).", njit),
-        kernel("neutral_curve", [h], [(2 * c0_h**2 / d_h).subs(H, h)],
-                "a_n(h) = 2 (UV)'^2 / D_h[U, V], eq. (neutral).", njit),
-        kernel("linear_coefficients", [h], [c0_h.subs(H, h), d_h.subs(H, h)],
-                "(c0, D_h) = ((UV)', U'V - UV') at headway h.", njit),
+        kernel("U", [y, *p], [U], "Optimal velocity U of the headway ahead.", njit),
+        kernel("V", [y, *p], [V], "Factor V of the headway behind (V = 1: the OV model).", njit),
+        kernel("site", [y, *p], [U, V], "U(y) and V(y) with their common subexpressions shared.", INLINE_FAST),
+        kernel("site_slopes", [y, *p], [sp.diff(U, y), sp.diff(V, y)], "U'(y) and V'(y) (for Newton solvers).", njit),
+        kernel("neutral_curve", [h, *p], [(2 * c0_h**2 / d_h).subs(H, h)],
+               "a_n(h) = 2 (UV)'^2 / D_h[U, V], eq. (neutral).", njit),
+        kernel("linear_coefficients", [h, *p], [c0_h.subs(H, h), d_h.subs(H, h)],
+               "(c0, D_h) = ((UV)', U'V - UV') at headway h.", njit),
     ]
     body += tanh_source() + "\n\n" + "\n\n".join(funcs)
-    body += "\n" + KERNELS
+    body += "\n" + KERNELS.replace("__P__", "".join(f", {a}" for a in p))
+    if der.parametric:
+        body += "\n\n" + _constants_source(der, source)
     return body
+
+
+def _constants_source(der: TrafficDerivation, source) -> str:
+    """constants(**values) of a parametric traffic model (derive.codegen.parametric)."""
+    formulas = constant_formulas(der.generic)
+    needed = set().union(*(expr.free_symbols for _, expr in formulas), *(c.free_symbols for c, _, _ in CONDITIONS))
+    order = max(int(str(s)[1:]) for s in needed if str(s)[:1] in "UV" and str(s)[1:].isdigit())
+    table = {sym: expr for sym, expr in derivative_table(
+        {k: piecewise_form(f) for k, f in source.functions.items()}, order).items()}
+    base = piecewise_form(source.functions["U"] * source.functions["V"])
+    return constants_source(source, table, base, formulas, CONDITIONS, {}, der.critical.scale, TRAFFIC_CONSTANTS)

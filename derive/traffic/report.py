@@ -14,8 +14,9 @@ from ..codegen.markdown import backing_table, candidates_table, constants_table,
 from ..codegen.markdown import n as _n
 from ..core import linear
 from ..core.symbols import U_, V_
+from ..model import H
 from . import kink
-from .derivation import TrafficDerivation
+from .derivation import TrafficDerivation, parametric_closed_forms
 from .emit import TRAFFIC_CONSTANTS
 from .nonlinear import d
 from .paper import PRINTED, is_paper_model
@@ -54,6 +55,29 @@ _DESCRIPTIONS = {
 }
 
 
+def _parameter_section(der: TrafficDerivation) -> list[str]:
+    """A parametric model: its parameters, the values the report shows, closed forms in the parameters, the family checks."""
+    m = der.parametric
+    lines = ["## 0. Parameters\n",
+             "| parameter | default | range verified |", "|---|---|---|"]
+    lines += [f"| ${sp.latex(m.symbols[k])}$ | {v} | {m.parameter_ranges.get(k, '')} |" for k, v in m.parameters.items()]
+    lines.append("\nThe numbers of this report are those at the defaults. The generated module computes every constant at "
+                 "other values (`constants(**values)`: a safeguarded Newton iteration for h_c, then the same formulas, "
+                 "compiled); derive held it against full 40-digit derivations at the ends of each range "
+                 "(the `family:` checks of section 8).\n")
+    closed = parametric_closed_forms(der)
+    if closed:
+        lines.append("Closed forms in the parameters (sympy):\n")
+        if "t_c" in closed:
+            lines.append(f"$$t_c = {sp.latex(closed['atom'].subs(H, sp.Symbol('h_c')))} = {sp.latex(closed['t_c'])}$$\n")
+            lines.append(f"$$h_c = {sp.latex(closed['H_C'])}$$\n")
+            for name, label in (("C0", "c_0"), ("HIROTA", "D_h"), ("A_C", "a_c"), ("BETA", "\\beta")):
+                lines.append(f"$${label} = {sp.latex(closed[name])}$$\n")
+        else:
+            lines.append(f"$$h_c = {sp.latex(closed['H_C'])}$$\n")
+    return lines
+
+
 def render_report(der: TrafficDerivation, verification: dict[str, dict]) -> str:
     m, c, g = der.model, der.constants, der.generic
     paper = is_paper_model(m)
@@ -69,6 +93,8 @@ def render_report(der: TrafficDerivation, verification: dict[str, dict]) -> str:
     if paper:
         w("This is the paper's model (eq. back, $f_0 = 1/(1+\\tanh 2)$): the tables show the printed values beside ours.\n")
 
+    if der.parametric is not None:
+        out += _parameter_section(der)
     w("## 1. Linear stability (eqs. sigmapm, neutral, dispersion)\n")
     sp_, _ = linear.growth_rates()
     w(f"$$\\sigma_+(\\theta) = {sp.latex(sp_)}, \\quad c_0 = (UV)', \\; D = D_h[U,V] = U'V - UV', \\; \\theta = qh$$\n")

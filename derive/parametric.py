@@ -1,0 +1,98 @@
+"""Parametric models: the family's independent verification, and fixed-value models (``--set``).
+
+A model with free parameters (``parameters = {f0: 0.5}``) is derived at its defaults; its
+generated module also serves other values through a compiled ``constants(**values)``
+(:mod:`derive.codegen.parametric`). Before anything is written, :func:`verify_family` derives
+the model again, in full and at 40 digits, at the ends of each ``parameter_ranges`` interval
+(a fixed-value model each, with all its own independent checks), and holds the module's
+``constants`` against those derivations and against the defaults: a record per point in
+VERIFICATION.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+import mpmath
+
+from .core.checks import accept, record
+from .errors import ModelError
+from .model import Model, as_rational
+
+#: Double-precision evaluation of the formulas (and the Newton root) against 40 digits.
+FAMILY_TOLERANCE = 1e-11
+
+
+def range_points(model: Model) -> list[dict[str, object]]:
+    """The parameter values at which a family is verified: each range's two ends, the others at their defaults."""
+    return [{name: end} for name, pair in model.parameter_ranges.items() for end in pair]
+
+
+def fixed_name(model: Model, values: dict[str, str]) -> str:
+    """The name of a fixed-value module: the family's, then each parameter and its value as typed
+    (``gov_family_f0_0p6`` for f0 = 0.6), so that it never collides with the family's module."""
+    parts = [model.name] + [f"{k}_{re.sub(r'[^0-9A-Za-z]', '_', str(v).replace('.', 'p').replace('-', 'm'))}"
+                            for k, v in values.items()]
+    return "_".join(parts)
+
+
+def parse_settings(model: Model, settings: list[str]) -> dict[str, str]:
+    """``--set f0=0.6`` items as {name: value text}, checked against the model's parameters."""
+    out: dict[str, str] = {}
+    for item in settings:
+        name, sep, value = item.partition("=")
+        name, value = name.strip(), value.strip()
+        if not sep or not name or not value:
+            raise ModelError(model.source, "--set", f"expected NAME=VALUE, got {item!r}")
+        if name not in model.parameters:
+            known = ", ".join(model.parameters) or "none"
+            raise ModelError(model.source, "--set", f"{name} is not a parameter of the model (its parameters: {known})")
+        try:
+            as_rational(value)
+        except (TypeError, ValueError):
+            raise ModelError(model.source, "--set", f"{name} = {value!r} is not a number") from None
+        out[name] = value
+    return out
+
+
+def load_module_text(text: str, name: str):
+    """Import a rendered module from a temporary file (numba compiles it there), for the family check."""
+    folder = Path(tempfile.mkdtemp(prefix="hn-family-"))
+    path = folder / f"{name}.py"
+    path.write_text(text, encoding="utf-8")
+    mod_name = f"hn_family_check_{name}"
+    spec = importlib.util.spec_from_file_location(mod_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.modules.pop(mod_name, None)
+    return module
+
+
+def verify_family(impl, der, verification: dict[str, dict]) -> dict[str, dict]:
+    """VERIFICATION of a parametric model: the defaults' record plus, for each end of each range, a full
+    40-digit derivation with its own checks and the module's constants(**values) against it."""
+    model = der.parametric
+    out = dict(verification)
+    module = load_module_text(impl.render_module(der, verification), model.name)
+    points = [({}, der)] + [(values, None) for values in range_points(model)]
+    for values, fixed in points:
+        label = ", ".join(f"{k} = {v}" for k, v in values.items()) or "the defaults"
+        if fixed is None:
+            fixed = impl.derive(model.at(values))
+            checks = impl.verify(fixed)  # raises VerificationError if any check fails there
+            record(out, f"family: the independent checks at {label}", 0, 0,
+                   f"all {len(checks)} checks of a fixed-value derivation at {label} passed", backs=("family",))
+        got = module.constants(**{k: float(v) for k, v in values.items()})
+        worst = max(abs(mpmath.mpf(got[k]) - v) / max(abs(v), mpmath.mpf(10) ** -300) for k, v in fixed.constants.items()
+                    if k in got)
+        record(out, f"family: constants({label}) vs the 40-digit derivation", worst, FAMILY_TOLERANCE,
+               "the generated compiled constants() (safeguarded Newton, formulas in double) against a derivation at 40 digits",
+               backs=("constants",))
+    return accept(der, out)
