@@ -14,11 +14,11 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
-import tempfile
 from pathlib import Path
 from types import ModuleType
 
-from .loader import load_generated, module_name
+from .loader import import_file, module_name
+from .results import atomic_file
 
 #: Status codes the compiled loops return (status, step, site).
 STATUS_OK, STATUS_NONFINITE, STATUS_COLLISION = 0, 1, 2
@@ -50,9 +50,6 @@ def compiled_template(template: str, mod: ModuleType, prefix: str) -> ModuleType
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}.py"
     if not path.exists():
-        text = render_template(template, mod)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.")
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    return load_generated(path, name=name)
+        with atomic_file(path) as tmp:
+            Path(tmp).write_text(render_template(template, mod), encoding="utf-8")
+    return import_file(path, name)

@@ -1,8 +1,14 @@
 """Result files: ``.npz`` archives of arrays plus one JSON metadata entry, written atomically.
 
 Every result, checkpoint and ensemble of the runtime is stored this way, loadable with
-``allow_pickle=False``; the metadata records the model, its SHA-256, the parameters, the
-seed and the code version.
+``allow_pickle=False``; the metadata records the model, its SHA-256, the generated file's
+SHA-256 (``generated_sha256``), the parameters, the seed and the code version.
+
+:func:`atomic_file` is the one writer of the runtime: a temporary file in the target's folder
+with the permissions a plain ``open`` would give (0666 less the umask; ``mkstemp`` alone gives
+0600), renamed over the target when complete and removed on any exception or signal. derive
+has its own copy of the three lines that set the mode (derive/codegen/files.py), because
+neither package imports the other.
 """
 
 from __future__ import annotations
@@ -10,30 +16,95 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
+from .errors import UsageError
 
-def save_npz(path: Path, arrays: dict, info: dict) -> None:
-    """np.savez to a temporary file in the same folder, then rename: never a half-written file."""
+ZIP_MAGIC = b"PK\x03\x04"
+_UMASK: list[int] = []
+
+
+def umask() -> int:
+    """The process umask (read once: setting it is the only way to read it)."""
+    if not _UMASK:
+        current = os.umask(0o022)
+        os.umask(current)
+        _UMASK.append(current)
+    return _UMASK[0]
+
+
+@contextmanager
+def atomic_file(path: Path, suffix: str = "") -> Iterator[str]:
+    """Yield a temporary path beside ``path``; on success it replaces ``path``, otherwise it is removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".npz")
-    os.close(fd)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
     try:
-        np.savez(tmp, metadata=np.array(json.dumps(info, sort_keys=True)), **arrays)
+        os.fchmod(fd, 0o666 & ~umask())
+        os.close(fd)
+        yield tmp
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
 
 
-def load_npz(path: str | Path, names) -> tuple[dict[str, np.ndarray], dict]:
+def save_npz(path: Path, arrays: dict, info: dict) -> None:
+    """np.savez to a temporary file in the same folder, then rename: never a half-written file."""
+    with atomic_file(Path(path), suffix=".npz") as tmp:
+        np.savez(tmp, metadata=np.array(json.dumps(info, sort_keys=True)), **arrays)
+
+
+def read_metadata(path: str | Path) -> dict | None:
+    """The metadata of a file written by :func:`save_npz`, or None for any other file (never raises)."""
+    try:
+        with open(path, "rb") as fh:
+            if fh.read(4) != ZIP_MAGIC:
+                return None
+        with np.load(path, allow_pickle=False) as data:
+            info = json.loads(str(data["metadata"]))
+        return info if isinstance(info, dict) else None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None
+
+
+def load_npz(path: str | Path, names, what: str = "readable result of this runtime", error: type = UsageError
+             ) -> tuple[dict[str, np.ndarray], dict]:
     """The named arrays and the metadata of a file written by :func:`save_npz`.
 
-    Raises OSError, ValueError, KeyError or json.JSONDecodeError on an unusable file; callers
-    turn those into their own one-line error."""
-    with np.load(path, allow_pickle=False) as data:
-        info = json.loads(str(data["metadata"]))
-        return {k: data[k] for k in names}, info
+    Raises ``error`` ("PATH: not a WHAT (why)", a :class:`UsageError` subclass) on an unusable file,
+    without numpy's own text (which suggests loading pickled data)."""
+    def refuse(why: str):
+        raise error(f"{path}: not a {what} ({why})")
+
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+    except FileNotFoundError:
+        raise error(f"{path}: no such file") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    if head != ZIP_MAGIC:
+        refuse("empty file" if not head else "not an .npz archive")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if "metadata" not in data.files:
+                refuse("no metadata entry")
+            info = json.loads(str(data["metadata"]))
+            missing = [k for k in names if k not in data.files]
+            if missing:
+                refuse(f"no {', '.join(missing)} array")
+            return {k: data[k] for k in names}, info
+    except error:
+        raise
+    except (zipfile.BadZipFile, EOFError):
+        refuse("a truncated or damaged .npz archive")
+    except json.JSONDecodeError:
+        refuse("unreadable metadata")
+    except (OSError, ValueError, KeyError):
+        refuse("an entry that is not a plain array")

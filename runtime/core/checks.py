@@ -1,0 +1,101 @@
+"""Input checks shared by the families: finite numbers, whole ratios of times, seeds, memory.
+
+Each raises a one-line :class:`~runtime.core.errors.UsageError` that names the model, the
+parameter and what would work. The families call them before they compile or allocate
+(:func:`runtime.traffic.simulate.check_problem`, :meth:`runtime.granular.run.NoisySetup.check`,
+:func:`runtime.granular.ensemble.run_ensemble`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+
+import numpy as np
+
+from .errors import UsageError
+
+#: RK4's stability limit on the negative real axis: |1 + z + z^2/2 + z^3/6 + z^4/24| <= 1 for -2.785 <= z <= 0.
+RK4_REAL_LIMIT = 2.785
+
+
+def positive_number(model: str, name: str, value, allow_zero: bool = False) -> float:
+    """value as a float, refused unless finite and > 0 (>= 0 with allow_zero)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"{model}: {name} must be a number, got {value!r}") from None
+    if not (math.isfinite(x) and (x >= 0 if allow_zero else x > 0)):
+        raise UsageError(f"{model}: {name} must be a finite number {'>= 0' if allow_zero else '> 0'}, got {value!r}")
+    return x
+
+
+def whole_multiple(model: str, name: str, value: float, unit_name: str, unit: float) -> int:
+    """value / unit as a positive integer; refused (not rounded) otherwise, with the nearest choices."""
+    value = positive_number(model, name, value)
+    ratio = value / unit
+    nearest = round(ratio)
+    if nearest < 1 or abs(ratio - nearest) > 1e-9 * max(1.0, ratio):
+        low, high = max(1, math.floor(ratio)) * unit, max(1, math.ceil(ratio)) * unit
+        choices = f"{low:g}" if low == high else f"{low:g} or {high:g}"
+        raise UsageError(f"{model}: {name} = {value:g} is not a whole number of {unit_name}s ({unit:g}): use {choices}")
+    return int(nearest)
+
+
+def seed_value(model: str, seed, allow_none: bool = True) -> int | None:
+    """A seed of numpy's SeedSequence: None (fresh entropy, recorded) or an integer >= 0."""
+    if seed is None and allow_none:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise UsageError(f"{model}: seed = {seed!r}: need an integer >= 0 (the root of numpy's SeedSequence)")
+    return int(seed)
+
+
+def rk4_step(model: str, rate: float, rate_name: str, dt: float) -> None:
+    """Refuse a step beyond RK4's real-axis stability limit for a relaxation rate (the drag's eigenvalue -rate)."""
+    if rate * dt > RK4_REAL_LIMIT:
+        raise UsageError(f"{model}: dt = {dt:g} is beyond RK4's stability limit for {rate_name} = {rate:.6g} "
+                         f"({rate_name} dt = {rate * dt:.3g} > {RK4_REAL_LIMIT}): use dt <= {RK4_REAL_LIMIT / rate:.3g}")
+
+
+def format_bytes(n: float) -> str:
+    """A byte count as '89 GiB'."""
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.3g} {unit}"
+        n /= 1024
+    raise AssertionError
+
+
+def available_memory() -> float:
+    """Bytes this process can still allocate: MemAvailable (Linux), within the address-space limit if one is set."""
+    avail = math.inf
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+                    break
+    except OSError:
+        try:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError):
+            pass
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY:
+        try:
+            with open("/proc/self/statm") as fh:
+                used = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+        except (OSError, ValueError):
+            used = 0
+        avail = min(avail, max(0, soft - used))
+    return avail
+
+
+def memory(model: str, needed: float, what: str) -> None:
+    """Refuse a run whose arrays would not fit in the memory available now (what: the sizes that ask for it)."""
+    avail = available_memory()
+    if needed > avail:
+        raise UsageError(f"{model}: this run needs about {format_bytes(needed)} of memory ({what}), "
+                         f"{format_bytes(avail)} available: choose a smaller size")

@@ -1,0 +1,96 @@
+"""One way to stop a long command: SIGINT and SIGTERM become :class:`~runtime.core.errors.Interrupted`.
+
+The command line runs every command inside :func:`interruptible`. The first SIGINT (Ctrl-C) or
+SIGTERM raises Interrupted in the main thread as soon as Python regains control, so ``finally``
+blocks run (temporary files are removed, see :mod:`runtime.core.results`) and the command line
+exits 130 with one line; later signals are ignored while that cleanup runs. Inside
+:func:`deferred` a signal is only recorded and raised when the block ends: the simulation loop
+runs each compiled chunk and its bookkeeping there, so an interrupted run always stops in a
+consistent state, which it can checkpoint. Compiled code does not return to Python until its
+call ends, so the loops bound each call by work (about 2^22 site-steps, tens of milliseconds).
+
+Worker processes of an ensemble (:func:`worker_signals`) ignore SIGINT (Ctrl-C reaches the whole
+process group; the parent decides) and die on SIGTERM (the parent terminates them).
+
+Outside :func:`interruptible` (the Python API) nothing is installed: Ctrl-C raises
+KeyboardInterrupt as usual, and the loops treat it the same way.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from .errors import Interrupted
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_state = {"active": False, "signal": None, "defer": 0}
+
+
+def _handler(signum, frame) -> None:
+    if _state["signal"] is not None:
+        return  # already stopping: a second Ctrl-C must not break the cleanup
+    _state["signal"] = signal.Signals(signum).name
+    if _state["defer"] == 0:
+        raise Interrupted(_state["signal"])
+
+
+@contextmanager
+def interruptible() -> Iterator[None]:
+    """SIGINT and SIGTERM raise Interrupted inside this block (main thread only; nested blocks share one)."""
+    if _state["active"] or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.signal(sig, _handler) for sig in SIGNALS}
+    _state.update(active=True, signal=None, defer=0)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        _state.update(active=False, signal=None, defer=0)
+
+
+def check() -> None:
+    """Raise Interrupted if a signal arrived (a safe point of a loop)."""
+    if _state["signal"] is not None:
+        raise Interrupted(_state["signal"])
+
+
+@contextmanager
+def deferred() -> Iterator[None]:
+    """Hold signals until the block ends, then raise Interrupted (a compiled chunk and its bookkeeping)."""
+    _state["defer"] += 1
+    try:
+        yield
+    finally:
+        _state["defer"] -= 1
+    if _state["defer"] == 0:
+        check()
+
+
+def worker_signals() -> None:
+    """Initializer of ensemble worker processes: ignore SIGINT, die on SIGTERM, then unblock both.
+
+    A forked worker inherits the parent's Python handlers and its signal mask; the parent blocks
+    both signals while it forks (:func:`blocked`), so no signal reaches a worker before this runs."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _state.update(active=False, signal=None, defer=0)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+
+
+@contextmanager
+def blocked() -> Iterator[None]:
+    """Block SIGINT and SIGTERM in this thread for the block (while worker processes are forked)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
