@@ -1,8 +1,10 @@
-"""The one error type of the derivation: a model that cannot be derived.
+"""The error types of the derivation: a model that cannot be derived, a failed check, unusable arguments.
 
 A :class:`ModelError` is what the command line turns into a one-line message and exit
 status 2. Its text names the model file, the function concerned and the condition that
-failed, so a user can fix the file without reading a traceback.
+failed, so a user can fix the file without reading a traceback. A :class:`UsageError` (an
+output that would overwrite another model's files, two models with one name) is exit 2 as
+well; a :class:`VerificationError` is exit 3.
 """
 
 from __future__ import annotations
@@ -21,3 +23,7 @@ class ModelError(Exception):
 
 class VerificationError(Exception):
     """An independent numerical check disagreed with the derivation: nothing is written."""
+
+
+class UsageError(Exception):
+    """The command line cannot do what it was asked (an output path, two models with one name): exit 2."""

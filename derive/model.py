@@ -72,6 +72,7 @@ class Model:
     h_c_guess: float | None = None
     description: str = ""
     conversions: tuple[Conversion, ...] = ()
+    label: str | None = None  # the path the outputs record (derive.codegen.files.model_label); set by the CLI
 
 
 def load_model(path: str | Path) -> Model:

@@ -17,6 +17,7 @@ from ..codegen.module import (
     dispersion_block,
     header,
     model_block,
+    seal,
     verification_block,
 )
 from ..codegen.printer import INLINE_FAST, NJIT, kernel
@@ -82,4 +83,4 @@ def render_module(der: GranularDerivation, verification: dict[str, dict]) -> str
         ]
     body += tanh_source() + "\n\n" + "\n\n".join(funcs)
     body += "\n" + KERNELS
-    return body
+    return seal(body)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..codegen.files import source_label
+from ..codegen.files import model_label
 from ..codegen.markdown import candidates_table, constants_table, input_notes, verification_table
 from ..codegen.markdown import n as _n
 from ..core import linear
@@ -17,7 +17,7 @@ def render_report(der: GranularDerivation, verification: dict[str, dict]) -> str
     """The report of a granular model: linear theory, critical point and eq. (4) (section 4)."""
     m, c, g = der.model, der.constants, der.generic
     paper = is_paper_model(m)
-    src = source_label(m.source)
+    src = model_label(m)
     zeta_sym, c0_sym, nu = linear.a, linear.c0, linear.nu
     out: list[str] = []
     w = out.append

@@ -21,6 +21,7 @@ from ..codegen.module import (
     header,
     model_block,
     num,
+    seal,
     verification_block,
 )
 from ..codegen.printer import INLINE_FAST, NJIT, kernel
@@ -89,4 +90,4 @@ def render_module(der: TrafficDerivation, verification: dict[str, dict]) -> str:
     ]
     body += tanh_source() + "\n\n" + "\n\n".join(funcs)
     body += "\n" + KERNELS
-    return body
+    return seal(body)

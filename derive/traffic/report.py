@@ -9,7 +9,7 @@ from __future__ import annotations
 import mpmath
 import sympy as sp
 
-from ..codegen.files import source_label
+from ..codegen.files import model_label
 from ..codegen.markdown import candidates_table, constants_table, input_notes, verification_table
 from ..codegen.markdown import n as _n
 from ..core import linear
@@ -54,7 +54,7 @@ _DESCRIPTIONS = {
 def render_report(der: TrafficDerivation, verification: dict[str, dict]) -> str:
     m, c, g = der.model, der.constants, der.generic
     paper = is_paper_model(m)
-    src = source_label(m.source)
+    src = model_label(m)
     out: list[str] = []
     w = out.append
     w(f"# Derivation report: `{m.name}` (traffic family)\n")
