@@ -29,6 +29,7 @@ from types import ModuleType
 import numpy as np
 
 from ..core.compile import compiled_template
+from ..core.errors import UsageError
 from ..core.loader import load_generated
 
 TEMPLATE = (Path(__file__).parent / "stepper.py.in").read_text(encoding="utf-8")
@@ -40,13 +41,26 @@ class Stepper:
     """A model's generated module and its compiled RK4 stepper."""
 
     model: ModuleType
-    advance: object  # the numba dispatcher of the template's advance
+    advance: object  # the numba dispatcher of the template's advance (whole samples)
+    advance_steps: object  # ... and of advance_steps (any number of steps, from any step of a run)
 
 
 def stepper_for(model: str | Path | ModuleType) -> Stepper:
-    """The RK4 stepper of a generated module (written and imported once per process)."""
+    """The RK4 stepper of a generated traffic module (written and imported once per process)."""
     mod = load_generated(model)
-    return Stepper(mod, compiled_template(TEMPLATE, mod, "hn_rk4").advance)
+    check_family(mod)
+    compiled = compiled_template(TEMPLATE, mod, "hn_rk4")
+    return Stepper(mod, compiled.advance, compiled.advance_steps)
+
+
+def check_family(mod: ModuleType) -> None:
+    """Refuse a module of another family, pointing at the command that runs it."""
+    family = mod.MODEL.get("family")
+    if family != "traffic":
+        name = mod.MODEL.get("name")
+        raise UsageError(f"{name} is a {family} model, not a traffic model: simulate integrates the traffic lattice "
+                         f"(eq. rOV2); run a {family} model with `python -m runtime spectrum {name}` "
+                         f"(or `python -m runtime validate {name}`)")
 
 
 def new_workspace(n: int) -> np.ndarray:

@@ -28,7 +28,12 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import root
 
+from ..core.errors import UsageError
 from ..core.loader import load_generated
+
+
+class TravellingWaveError(UsageError):
+    """No travelling wave for these parameters (refused, or Newton did not find one)."""
 
 
 @dataclass(frozen=True)
@@ -84,7 +89,8 @@ def travelling_wave(model, eps: float, n_cars: int, p: int | None = None, tol: f
     """
     mod = load_generated(model)
     if not (0 < eps < 1) or n_cars < 8:
-        raise ValueError(f"{mod.MODEL['name']}: travelling waves need 0 < eps < 1 and N >= 8, got eps = {eps}, N = {n_cars}")
+        raise TravellingWaveError(f"{mod.MODEL['name']}: travelling waves need 0 < eps < 1 and N >= 8, "
+                                  f"got eps = {eps}, N = {n_cars}")
     return _solve(mod, float(eps), int(n_cars), p or points_per_car(mod, eps), tol)
 
 
@@ -130,9 +136,14 @@ def _solve(mod, eps: float, n_cars: int, p: int, tol: float) -> TravellingWave:
     residual = float(np.max(np.abs(equations(sol.x)[1:m])))
     # judged by the residual: MINPACK may report "not making good progress" at machine precision
     if not np.isfinite(residual) or residual > 1e-9:
-        raise RuntimeError(f"{mod.MODEL['name']}: travelling wave at eps = {eps}, N = {n_cars} did not converge "
-                           f"({sol.message.strip()}; residual {residual:.3g})")
+        raise TravellingWaveError(f"{mod.MODEL['name']}: travelling wave at eps = {eps}, N = {n_cars} did not converge "
+                                  f"({sol.message.strip()}; residual {residual:.3g})")
     f = sol.x[:m].copy()
+    # f = 0 solves the discretised system for every v (and meets the mean and phase conditions): far from
+    # the small-eps theory's profile, Newton can land there
+    if np.max(np.abs(f)) < 1e-3 * np.max(np.abs(guess)):
+        raise TravellingWaveError(f"{mod.MODEL['name']}: Newton fell onto the uniform flow at eps = {eps}, N = {n_cars} "
+                                  "(amplitude ~0): no travelling wave found from the small-eps theory; try a smaller eps")
     x.flags.writeable = f.flags.writeable = False  # shared through the cache
     return TravellingWave(eps, n_cars, a, h, x, f, float(sol.x[m]), residual)
 

@@ -27,9 +27,12 @@ import numpy as np
 from scipy.optimize import curve_fit
 
 from .. import __version__
+from ..core.errors import UsageError
 from ..core.loader import load_generated
+from ..core.outputs import check_output_folder, record_files, staged_folder
 from .simulate import Result, simulate
 from .steady import Aligner
+from .stepper import check_family
 from .travelling import TravellingWave, extrapolate, travelling_wave
 
 FIG_RUNS = ((0.5, 32), (0.25, 64), (0.125, 128), (0.0625, 256))
@@ -149,8 +152,8 @@ def relaxation_rates(mod, eps: float, sizes: tuple[int, ...], detune: float = 1.
         target = travelling_wave(mod, eps, n_cars)
         r, v = lattice_state(travelling_wave(mod, eps * detune, n_cars))
         scale = (n_cars / 64) * (0.25 / eps) ** 3  # the measured relaxation time grows like N / eps^3
-        res = simulate(mod, n_cars, eps=eps, t_max=4.0e4 * scale, init="state", state=(r / detune, v / detune**2),
-                       steady=Aligner(target), steady_tol=2e-6, snapshot_interval=10.0 * scale)
+        res = simulate(mod, n_cars, eps=eps, t_max=_whole(4.0e4 * scale), init="state", state=(r / detune, v / detune**2),
+                       steady=Aligner(target), steady_tol=2e-6, snapshot_interval=_whole(10.0 * scale, round))
         sel = (res.distance < 1e-2) & (res.distance > 2e-6)
         rate = -np.polyfit(res.snap_t[sel], np.log(res.distance[sel]), 1)[0] if sel.sum() > 5 else float("nan")
         length = eps * math.sqrt(6 * mod.GAMMA_STAR) * n_cars
@@ -158,17 +161,33 @@ def relaxation_rates(mod, eps: float, sizes: tuple[int, ...], detune: float = 1.
     return out
 
 
+def _whole(t: float, rounding=math.floor) -> float:
+    """A time as a whole number of unit sample intervals (the runs here sample at interval 1)."""
+    return float(max(1, rounding(t)))
+
+
 def validate(model, quick: bool = False, out: str | Path | None = None, progress: bool = False,
-             runs: int | None = None, workers: int | None = None) -> Path:
+             runs: int | None = None, workers: int | None = None, force: bool = False) -> Path:
     """Run the validation of a generated traffic module and write DIR/report.md, figures, results.
 
-    runs and workers belong to the granular family's ensembles; a traffic validation refuses them."""
+    runs and workers belong to the granular family's ensembles; a traffic validation refuses them.
+    The folder is checked first (:func:`~runtime.core.outputs.check_output_folder`: empty, or a record of
+    the same model and mode, unless force) and the record is written through a staging folder, so an
+    interrupted validation leaves the old record as it was."""
     if runs is not None or workers is not None:
-        raise ValueError("runs and workers apply to granular models (noisy ensembles); a traffic validation has neither")
+        raise UsageError("runs and workers apply to granular models (noisy ensembles); a traffic validation has neither")
     mod = load_generated(model)
+    check_family(mod)
     name = mod.MODEL["name"]
-    out = Path(out or Path("validation") / name)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_folder(Path(out or Path("validation") / name), name, quick, force)
+    with staged_folder(out) as staging:
+        _validate(mod, quick, staging, progress, out)
+    return out / "report.md"
+
+
+def _validate(mod, quick: bool, out: Path, progress: bool, final: Path) -> None:
+    """The validation proper, written into ``out`` (the staging folder of ``final``)."""
+    name = mod.MODEL["name"]
     start = time.perf_counter()
     runs = FIG_RUNS[:2] if quick else FIG_RUNS
     # the paper's own profile reproduces the paper; any other model starts from a kink pair in its own scales
@@ -183,19 +202,21 @@ def validate(model, quick: bool = False, out: str | Path | None = None, progress
         wave = travelling_wave(mod, eps, n_cars)
         steady = Aligner(wave)
         common = {"eps": eps, "steady": steady, "progress": progress}
-        t_first = (QUICK_T_MAX if quick else FULL_T_MAX) / mod.C0
-        results = [simulate(mod, n_cars, t_max=t_first, init=init, snapshot_interval=max(100.0, t_first / 2000), **common)]
+        t_first = _whole((QUICK_T_MAX if quick else FULL_T_MAX) / mod.C0)
+        results = [simulate(mod, n_cars, t_max=t_first, init=init, snapshot_interval=_whole(max(100.0, t_first / 2000), round),
+                            **common)]
         if eps < 0.125 and rows and rows[-1].result is not None and rows[-1].result.metadata["converged"]:
             # the paper's profile does not relax at eps = 1/16; continue from the converged eps = 1/8 state
             previous = _run_file(out, rows[-1].eps, rows[-1].n_cars)
-            t_cont = CONTINUATION_T_MAX / mod.C0
+            t_cont = _whole(CONTINUATION_T_MAX / mod.C0)
             results.append(simulate(mod, n_cars, t_max=t_cont, init="continue", init_file=previous,
-                                    snapshot_interval=t_cont / 2000, **common))
+                                    snapshot_interval=_whole(t_cont / 2000, round), **common))
+            results[-1].metadata["parameters"]["init_file"] = str(final / previous.name)  # where it will be
         for k, res in enumerate(results):  # the last run of a ring is its main file; earlier ones are named by init
             res.save(_run_file(out, eps, n_cars, None if k == len(results) - 1 else res.metadata["parameters"]["init"]))
         rows.append(RunRow(eps, n_cars, wave, results, _velocity(results[-1], n_cars, wave.v)))
     if not rows:
-        raise ValueError(f"{name}: no ring of the validation can hold this model's jam: " + "; ".join(skipped))
+        raise UsageError(f"{name}: no ring of the validation can hold this model's jam: " + "; ".join(skipped))
 
     eps_x = np.array([1 / 4, 1 / 8, 1 / 16] if quick else [1 / 4, 1 / 8, 1 / 16, 1 / 32])
     waves_x = [travelling_wave(mod, e, int(32 / e)) for e in eps_x]
@@ -212,9 +233,8 @@ def validate(model, quick: bool = False, out: str | Path | None = None, progress
     report += _relaxation_section(mod, relaxation)
     (out / "report.md").write_text(report, encoding="utf-8")
     meta = {"model": name, "model_sha256": mod.MODEL["sha256"], "quick": quick, "runtime_version": __version__,
-            "runs": [{"eps": r.eps, "N": r.n_cars} for r in rows]}
+            "runs": [{"eps": r.eps, "N": r.n_cars} for r in rows], "files": record_files(out)}
     (out / "validation.json").write_text(json.dumps(meta, indent=2), encoding="utf-8")
-    return out / "report.md"
 
 
 def _figures(mod, rows: list[RunRow], out: Path) -> dict[str, str]:
