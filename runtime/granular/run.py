@@ -36,13 +36,17 @@ from types import ModuleType
 
 import numpy as np
 
+from ..core import checks, signals
 from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
+from ..core.errors import UsageError
 from .stepper import noisy_stepper
 
 NOISE_KINDS = ("uniform", "gaussian")
+#: At most this many particle-steps per compiled call (Python, and so a signal handler, runs between calls).
+WORK = 1 << 22
 
 
-class NoisyRunError(RuntimeError):
+class NoisyRunError(UsageError):
     """A noisy run met a collision or a non-finite value (the message names time and particle)."""
 
 
@@ -63,11 +67,14 @@ class NoisySetup:
     detector_width: float = 8.0
 
     def check(self, model: str) -> None:
-        """Raise ValueError naming the parameter when the setup is unusable."""
-        def bad(name, why):
-            raise ValueError(f"{model}: {name} = {getattr(self, name)!r}: {why}")
+        """Raise a UsageError (a ValueError) naming the parameter when the setup is unusable, before any run.
 
-        if not (isinstance(self.N, int | np.integer) and self.N >= 3):
+        Besides the ranges: t_max must be a whole number of sample intervals (refused, not shortened),
+        and the series of one run must fit in the memory available."""
+        def bad(name, why):
+            raise UsageError(f"{model}: {name} = {_plain(getattr(self, name))}: {why}")
+
+        if isinstance(self.N, bool) or not (isinstance(self.N, int | np.integer) and self.N >= 3):
             bad("N", "need an integer >= 3 particles")
         if not (np.isfinite(self.mu) and self.mu < 1):
             bad("mu", "need T = T_c (1 - mu) > 0, i.e. a finite mu < 1")
@@ -82,10 +89,17 @@ class NoisySetup:
             bad("sample_interval", f"must be a positive multiple of dt = {self.dt}")
         if not (np.isfinite(self.t_max) and self.t_max >= self.sample_interval):
             bad("t_max", "need at least one sample interval")
+        checks.whole_multiple(model, "t_max", self.t_max, "sample interval", self.sample_interval)
         if any(int(m) != m or m < 1 for m in self.modes) or list(self.modes) != sorted(set(self.modes)):
             bad("modes", "need distinct ascending positive integers")
-        if not (self.detector_width > 0):
-            bad("detector_width", "must be > 0")
+        if not (np.isfinite(self.detector_width) and self.detector_width > 0):
+            bad("detector_width", "must be a finite number > 0")
+        checks.memory(model, self.run_bytes, f"N = {self.N}, {self.n_samples:g} samples per run")
+
+    @property
+    def run_bytes(self) -> float:
+        """Bytes one run holds: its sampled series and the particles' state and scratch."""
+        return 8.0 * self.n_samples * (4 + 2 * len(self.modes)) + 8.0 * 13 * self.N
 
     @property
     def steps_per_sample(self) -> int:
@@ -93,7 +107,7 @@ class NoisySetup:
 
     @property
     def n_samples(self) -> int:
-        return int(np.floor(self.t_max / self.sample_interval + 1e-9))
+        return round(self.t_max / self.sample_interval)  # a whole number (check)
 
     @property
     def noise_intensity(self) -> float:
@@ -101,14 +115,27 @@ class NoisySetup:
         return self.X**2 / 3 * self.dt
 
 
+def _plain(x) -> str:
+    """A value as the user typed it: plain floats and ints, not numpy's np.float64(...) repr."""
+    if isinstance(x, np.floating | float) and not isinstance(x, bool):
+        return repr(float(x))
+    if isinstance(x, np.integer):
+        return str(int(x))
+    return repr(x)
+
+
 def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random.SeedSequence | int) -> dict[str, np.ndarray]:
     """One run from the uniform state h_n = h_c, h_n' = 0 (the paper's start); returns the sampled observables.
 
-    The centre of mass starts at X_cm = 0 moving at V_cm = U~(h_c), the uniform flow's speed.
+    The centre of mass starts at X_cm = 0 moving at V_cm = U~(h_c), the uniform flow's speed. The
+    compiled loop is called for chunks of at most WORK particle-steps (the same numbers as one call:
+    the generator, the state and the scratch carry over), so a signal is noticed within a chunk.
     """
     mod, advance = noisy_stepper(model)
     setup.check(mod.MODEL["name"])
-    seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    if not isinstance(seed, np.random.SeedSequence):
+        seed = np.random.SeedSequence(checks.seed_value(mod.MODEL["name"], seed, allow_none=False))
+    seq = seed
     rng = np.random.Generator(np.random.PCG64(seq))
     n, ns = setup.N, setup.n_samples
     h = np.full(n, mod.H_C)
@@ -117,14 +144,24 @@ def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random
     out = {"rho": np.empty(ns), "mean_h": np.empty(ns), "modes": np.empty((ns, len(setup.modes)), dtype=complex),
            "detector": np.empty(ns), "x_cm": np.empty(ns)}
     temperature = mod.T_C * (1.0 - setup.mu)
-    status, step, where = advance(h, v, state, mod.ZETA, temperature, setup.dt, ns, setup.steps_per_sample, rng,
-                                  setup.X, setup.noise == "gaussian", setup.conserve, np.empty((9, n)),
-                                  np.asarray(setup.modes, dtype=np.int64), setup.detector_width,
-                                  out["rho"], out["mean_h"], out["modes"], out["detector"], out["x_cm"])
-    if status != 0:
-        what = {STATUS_NONFINITE: "a non-finite value", STATUS_COLLISION: "a collision (headway <= 0)"}[status]
-        raise NoisyRunError(f"{mod.MODEL['name']}: {what} at t = {step * setup.dt:g} (step {step}), particle {where}, "
-                            f"value h = {h[where] if where >= 0 else float('nan')!r}")
+    work, modes = np.empty((9, n)), np.asarray(setup.modes, dtype=np.int64)
+    sps = setup.steps_per_sample
+    per_call = max(1, WORK // (n * sps))
+    done = 0
+    while done < ns:
+        k = min(per_call, ns - done)
+        with signals.deferred():
+            status, step, where = advance(h, v, state, mod.ZETA, temperature, setup.dt, k, sps, rng, setup.X,
+                                          setup.noise == "gaussian", setup.conserve, work, modes, setup.detector_width,
+                                          *(out[key][done:done + k] for key in ("rho", "mean_h", "modes", "detector", "x_cm")))
+        if status != 0:
+            what = {STATUS_NONFINITE: "a non-finite value", STATUS_COLLISION: "a collision (headway <= 0)"}[status]
+            step += done * sps
+            value = _plain(h[where]) if where >= 0 else "nan"
+            raise NoisyRunError(f"{mod.MODEL['name']}: {what} at t = {step * setup.dt:g} (step {step}), particle {where}, "
+                                f"value h = {value} (the noise X = {_plain(setup.X)} or the step dt = {_plain(setup.dt)} "
+                                "may be too large)")
+        done += k
     out["t"] = setup.sample_interval * np.arange(1, ns + 1)
     out["h_final"], out["v_final"] = h, v
     return out

@@ -31,9 +31,12 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.spectrum import ExponentFit, Spectrum, ensemble_periodogram, fit_exponent
+from ..core.errors import UsageError
 from ..core.loader import load_generated
-from .ensemble import Ensemble, run_ensemble
+from ..core.outputs import check_output_folder, record_files, staged_folder
+from .ensemble import Ensemble, check_ensemble, run_ensemble
 from .run import NoisySetup
+from .stepper import check_family
 from .theory import local_exponent
 from .theory import spectrum as theory_spectrum
 
@@ -86,6 +89,15 @@ def exponents(ens: Ensemble, n_boot: int = 1000, seed: int = 0) -> tuple[list[Ex
     return rows, spectra
 
 
+def check_record(name: str, setup: NoisySetup) -> None:
+    """Refuse a record too short for the narrowest fit range: f up to hi needs n_samples >= 2 hi (Nyquist)."""
+    shortest = min(hi for _, hi in FIT_RANGES)
+    if setup.n_samples < 2 * shortest:
+        raise UsageError(f"{name}: t_max = {setup.t_max:g} gives a record of {setup.n_samples} samples; the spectral fits "
+                         f"(f up to {shortest} cycles per record) need at least {2 * shortest} samples: use "
+                         f"t_max >= {2 * shortest * setup.sample_interval:g}")
+
+
 def case_label(setup: NoisySetup) -> str:
     return f"mu = {setup.mu:+.4g}" + (", conserving noise" if setup.conserve else "")
 
@@ -125,17 +137,34 @@ def theory_curve(mod, setup: NoisySetup, m: int, f_index: np.ndarray) -> TheoryC
 
 def study(model: str | Path, runs: int = 400, seed: int = 0, workers: int | None = None, mus=STUDY_MUS,
           setup: NoisySetup | None = None, out: str | Path | None = None, progress: bool = False,
-          n_boot: int = 1000) -> Path:
-    """Run the section-4 study and write report.md, fig3.png, spectra.png and the ensembles; return the report path."""
+          n_boot: int = 1000, quick: bool | None = None, force: bool = False) -> Path:
+    """Run the section-4 study and write report.md, fig3.png, spectra.png and the ensembles; return the report path.
+
+    Everything is checked before the first run (the setups, runs, workers, the record length, the
+    folder: :func:`~runtime.core.outputs.check_output_folder`), and the record is written through a
+    staging folder, so an interrupted study leaves the old record as it was."""
     mod = load_generated(model)
+    check_family(mod)
     name = mod.MODEL["name"]
-    out = Path(out) if out is not None else Path("validation") / name
-    out.mkdir(parents=True, exist_ok=True)
+    quick = runs < 400 if quick is None else quick  # the mode the record is filed under
+    out = check_output_folder(Path(out) if out is not None else Path("validation") / name, name, quick, force)
     base = setup or NoisySetup()
+    cases = [replace(base, mu=mu) for mu in mus] + [replace(base, mu=mus[0], conserve=True)]
+    for setup_i in cases:
+        check_ensemble(name, setup_i, runs, seed, workers)
+    check_record(name, base)
+    with staged_folder(out) as staging:
+        _study(mod, model, runs, seed, workers, mus, base, cases, staging, progress, n_boot, quick)
+    return out / "report.md"
+
+
+def _study(mod, model, runs: int, seed: int, workers, mus, base: NoisySetup, cases: list[NoisySetup], out: Path,
+           progress: bool, n_boot: int, quick: bool) -> None:
+    """The study proper, written into ``out`` (a staging folder)."""
+    name = mod.MODEL["name"]
     start = time.perf_counter()
     all_rows, all_spectra, metas, variances = [], {}, {}, {}
     # the paper's noise at each mu, and at the first mu a noise that conserves sum h_n (a cross-check)
-    cases = [replace(base, mu=mu) for mu in mus] + [replace(base, mu=mus[0], conserve=True)]
     for setup_i in cases:
         ens = run_ensemble(model, setup_i, runs, seed=seed, workers=workers, progress=progress)
         ens.save(out / f"ensemble_mu{setup_i.mu:+.6g}{'_conserving' if setup_i.conserve else ''}.npz")
@@ -153,17 +182,17 @@ def study(model: str | Path, runs: int = 400, seed: int = 0, workers: int | None
     report = _report(mod, all_rows, figures, metas, shares, variances, theory, runs, seed, wall)
     (out / "report.md").write_text(report, encoding="utf-8")
     (out / "exponents.json").write_text(json.dumps([_row_json(r) for r in all_rows], indent=1), encoding="utf-8")
-    meta = {"model": name, "model_sha256": mod.MODEL["sha256"], "runtime_version": __version__, "runs": runs,
-            "seed": seed, "wall_seconds": wall, "ensembles": metas}
+    meta = {"model": name, "model_sha256": mod.MODEL["sha256"], "quick": quick, "runtime_version": __version__,
+            "runs": runs, "seed": seed, "wall_seconds": wall, "ensembles": metas, "files": record_files(out)}
     (out / "validation.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
-    return out / "report.md"
 
 
 def validate(model: str | Path, quick: bool = False, out: str | Path | None = None, progress: bool = False,
-             runs: int | None = None, workers: int | None = None) -> Path:
+             runs: int | None = None, workers: int | None = None, force: bool = False) -> Path:
     """The family's validation entry point: the section-4 study (400 runs per case; quick: 24, a shorter bootstrap)."""
     runs = (24 if quick else 400) if runs is None else runs
-    return study(model, runs=runs, workers=workers, out=out, progress=progress, n_boot=200 if quick else 1000)
+    return study(model, runs=runs, workers=workers, out=out, progress=progress, n_boot=200 if quick else 1000,
+                 quick=quick, force=force)
 
 
 def _power_share(part: Spectrum, whole: Spectrum, f_range=(10, 1000)) -> float:
