@@ -2,7 +2,9 @@
 
 The public API (imported on first use, so ``python -m runtime`` starts fast):
 
-* :func:`load_generated` (:mod:`runtime.core.loader`): import a generated module;
+* :func:`load_generated` (:mod:`runtime.core.loader`): import a generated module (checked first);
+* :class:`UsageError` (every input check raises one; a ValueError) and :class:`Interrupted`
+  (SIGINT/SIGTERM under the command line) (:mod:`runtime.core.errors`);
 * traffic (:mod:`runtime.traffic`): :func:`simulate`, :func:`resume`, :class:`Result`,
   :class:`SimulationError`, :func:`travelling_wave`, :class:`TravellingWave`;
 * granular (:mod:`runtime.granular`): :class:`NoisySetup`, :func:`run_noisy`,
@@ -22,6 +24,8 @@ __version__ = "0.1.0"
 
 _API = {
     "load_generated": "runtime.core.loader",
+    "UsageError": "runtime.core.errors",
+    "Interrupted": "runtime.core.errors",
     "simulate": "runtime.traffic.simulate",
     "resume": "runtime.traffic.simulate",
     "Result": "runtime.traffic.simulate",
@@ -41,13 +45,16 @@ __all__ = [*_API, "validate"]
 
 
 def validate(model, quick: bool = False, out=None, progress: bool = False, runs: int | None = None,
-             workers: int | None = None):
-    """Validate a generated model (module, path or name) with its family's validator; returns the report path."""
+             workers: int | None = None, force: bool = False):
+    """Validate a generated model (module, path or name) with its family's validator; returns the report path.
+
+    The output folder must be empty or hold a record of the same model and mode, unless force."""
     from .core.loader import load_generated
     from .families import family_of
 
     mod = load_generated(model)
-    return family_of(mod).validate(mod, quick=quick, out=out, progress=progress, runs=runs, workers=workers)
+    return family_of(mod).validate(mod, quick=quick, out=out, progress=progress, runs=runs, workers=workers,
+                                   force=force)
 
 
 def __getattr__(name: str):

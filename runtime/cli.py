@@ -1,21 +1,54 @@
 """``python -m runtime simulate|resume|validate|spectrum ...``: run, continue or validate a generated model.
 
 MODEL is a generated module's path (generated/gov_paper.py) or its name (gov_paper).
-Exit status: 0 success, 2 bad input or a run that stopped (collision, non-finite value);
-the output file is written only when the run completed.
+Exit status (the same codes as ``python -m derive``): 0 success, 2 unusable input (a parameter,
+a file, an output path, or a run that stopped at a collision or a non-finite value; one line),
+3 a failed independent check, 130 interrupted (SIGINT or SIGTERM: temporary files removed, the
+last checkpoint kept), 70 an internal error (rerun with --debug for the traceback). Every input
+and output path is checked before anything is computed; the output file is written only when
+the run completed, and an existing file is replaced only if this runtime wrote it (or --force).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from pathlib import Path
 
-from .traffic.simulate import INITS, SimulationError, resume, simulate
+from .core.errors import (
+    EXIT_CHECK,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    CheckFailed,
+    Interrupted,
+    UsageError,
+)
+from .core.outputs import check_output_file
+from .core.signals import interruptible
+from .traffic.simulate import CLI_INITS
+
+PROG = "python -m runtime"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one line (``runtime: error: ...``) and exit 2."""
+
+    def error(self, message: str):
+        print(f"runtime: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        sys.exit(EXIT_USAGE)
+
+
+def _common(p: argparse.ArgumentParser, force: bool = True) -> None:
+    if force:
+        p.add_argument("--force", action="store_true", help="overwrite an output file (or folder) this runtime did not write")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an error")
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m runtime", description=__doc__.split("\n\n")[0])
+    parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("simulate", help="integrate eq. (rOV2) with fixed-step RK4 and save the result (.npz)",
                          description="Integrate the ring lattice of a generated traffic model with fixed-step RK4.")
@@ -26,30 +59,37 @@ def _parser() -> argparse.ArgumentParser:
     drag.add_argument("--a", type=float, help="drag coefficient a > 0 (instead of --eps)")
     sim.add_argument("--h", type=float, default=None, help="mean headway (default: the model's h_c)")
     sim.add_argument("--dt", type=float, default=2.0**-4, help="RK4 time step (default 2^-4, the paper's)")
-    sim.add_argument("--t-max", type=float, default=1000.0, help="integration time (default 1000)")
+    sim.add_argument("--t-max", type=float, default=1000.0,
+                     help="integration time, a whole number of sample intervals (default 1000)")
     sim.add_argument("--sample-interval", type=float, default=1.0,
                      help="time between recorded headway extremes, a multiple of dt (default 1)")
-    sim.add_argument("--init", choices=INITS, default="paper",
-                     help="initial profile: paper (section 3.3), uniform (seeded perturbation), file (--init-file, same N), "
-                          "continue (--init-file at another eps, rescaled), travelling (the Newton travelling wave)")
+    sim.add_argument("--init", choices=CLI_INITS, default="paper",
+                     help="initial profile: paper (a kink pair in the model's scales), paper-exact (section 3.3's profile), "
+                          "uniform (seeded perturbation), file (--init-file, same N), continue (--init-file at another eps, "
+                          "rescaled), travelling (the Newton travelling wave)")
     sim.add_argument("--init-file", type=Path, default=None, help="result .npz for --init file/continue")
-    sim.add_argument("--seed", type=int, default=None, help="seed of the numpy SeedSequence (uniform init); recorded")
+    sim.add_argument("--seed", type=int, default=None, help="seed (>= 0) of the numpy SeedSequence (uniform init); recorded")
     sim.add_argument("--out", type=Path, required=True, help="output .npz (written atomically when the run completes)")
     sim.add_argument("--checkpoint", type=Path, default=None,
-                     help="save the run state here every --checkpoint-interval (continue with `resume`)")
-    sim.add_argument("--checkpoint-interval", type=float, default=1.0e5, help="time between checkpoints (default 1e5)")
+                     help="save the run state here every --checkpoint-interval and on Ctrl-C (continue with `resume`)")
+    sim.add_argument("--checkpoint-interval", type=float, default=1.0e5,
+                     help="time between checkpoints, a whole number of sample intervals (default 1e5)")
+    _common(sim)
     res = sub.add_parser("resume", help="continue a checkpointed run to its end (bitwise the same result)",
                          description="Continue a run saved with --checkpoint; the generated module must be unchanged.")
     res.add_argument("checkpoint", type=Path, help="checkpoint .npz written by simulate --checkpoint")
     res.add_argument("--out", type=Path, required=True, help="output .npz of the completed run")
+    _common(res)
     val = sub.add_parser("validate", help="hold simulation against theory (Figs. 1 and 2, velocity, extrapolation)",
-                         description="Run the paper's section 3.3 experiments for a generated model and write a report.")
+                         description="Run the paper's experiments for a generated model and write a report.")
     val.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
     val.add_argument("--quick", action="store_true", help="eps = 1/2 and 1/4 only, shorter runs (about a minute)")
-    val.add_argument("--out", type=Path, default=None, help="output folder (default validation/MODEL)")
+    val.add_argument("--out", type=Path, default=None,
+                     help="output folder (default validation/MODEL): empty, or holding a record of the same model and mode")
     val.add_argument("--runs", type=int, default=None,
                      help="granular models: runs per mu (default 400, --quick 24)")
     val.add_argument("--workers", type=int, default=None, help="granular models: worker processes (default: all cores)")
+    _common(val)
     spec = sub.add_parser("spectrum", help="granular family: a noisy ensemble (eq. 1d_powder) and its spectral exponents",
                           description="Run an ensemble of independent noisy runs of a generated granular model, fit the "
                                       "exponents of the power spectra of its observables and save the ensemble (.npz).")
@@ -61,63 +101,103 @@ def _parser() -> argparse.ArgumentParser:
                       help="uniform in [-X, X] (the paper's simulation) or Gaussian of the same variance X^2/3")
     spec.add_argument("--conserve", action="store_true", help="remove the particle mean of the noise (conserves sum h_n)")
     spec.add_argument("--dt", type=float, default=1 / 16, help="RK4 step (default 1/16); the noise intensity is X^2 dt/3")
-    spec.add_argument("--t-max", type=float, default=2.0**11, help="length of each run (default 2^11)")
+    spec.add_argument("--t-max", type=float, default=2.0**11,
+                      help="length of each run, >= 200 sample intervals for the fits (default 2^11)")
     spec.add_argument("--runs", type=int, default=100, help="number of independent runs (default 100)")
     spec.add_argument("--seed", type=int, default=0, help="root seed: run i uses SeedSequence(seed).spawn(runs)[i]")
     spec.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     spec.add_argument("--out", type=Path, required=True, help="output .npz of the ensemble (written atomically)")
+    _common(spec)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The error boundary: every outcome is one line on stderr and an exit status (see the module docstring)."""
     args = _parser().parse_args(argv)
     try:
-        if args.command == "validate":
-            print(_validate(args))
-            return 0
-        if args.command == "spectrum":
-            print(_spectrum(args))
-            return 0
-    except (SimulationError, FileNotFoundError, RuntimeError, ValueError) as exc:
-        print(f"runtime: error: {exc}", file=sys.stderr)
-        return 2
-    try:
-        if args.command == "resume":
-            result = resume(args.checkpoint, progress=True)
-        else:
-            result = simulate(args.model, args.N, eps=args.eps, a=args.a, h=args.h, dt=args.dt, t_max=args.t_max,
-                              init=args.init, seed=args.seed, init_file=args.init_file,
-                              sample_interval=args.sample_interval, progress=True,
-                              checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval)
-    except (SimulationError, FileNotFoundError) as exc:
-        print(f"runtime: error: {exc}", file=sys.stderr)
-        return 2
-    path = result.save(args.out)
+        with interruptible():
+            return COMMANDS[args.command](args)
+    except (Interrupted, KeyboardInterrupt) as exc:
+        name = exc.signal_name if isinstance(exc, Interrupted) else "SIGINT"
+        detail = exc.detail if isinstance(exc, Interrupted) else "; ".join(getattr(exc, "__notes__", []))
+        print(f"runtime: interrupted ({name}){' ' + detail if detail else ''}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except UsageError as exc:
+        return _fail(args, f"runtime: error: {exc}", EXIT_USAGE)
+    except CheckFailed as exc:
+        return _fail(args, f"runtime: check failed: {exc}", EXIT_CHECK)
+    except MemoryError as exc:
+        return _fail(args, f"runtime: error: out of memory ({exc or 'an allocation failed'}): choose a smaller run",
+                     EXIT_USAGE)
+    except OSError as exc:
+        return _fail(args, f"runtime: error: {exc}", EXIT_USAGE)
+    except Exception as exc:
+        return _fail(args, f"runtime: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
+                     EXIT_INTERNAL)
+
+
+def _fail(args, line: str, status: int) -> int:
+    if args.debug:
+        traceback.print_exc()
+    print(" ".join(line.split("\n")), file=sys.stderr)
+    return status
+
+
+def _simulate(args) -> int:
+    from .traffic.simulate import resume, simulate
+
+    out = check_output_file(args.out, args.force)
+    if args.command == "resume":
+        result = resume(args.checkpoint, progress=True)
+    else:
+        if args.checkpoint is not None:
+            check_output_file(args.checkpoint, args.force, option="--checkpoint")
+            if args.checkpoint.resolve() == out.resolve():
+                raise UsageError(f"--checkpoint {args.checkpoint} and --out are the same file; give two names")
+        result = simulate(args.model, args.N, eps=args.eps, a=args.a, h=args.h, dt=args.dt, t_max=args.t_max,
+                          init=args.init, seed=args.seed, init_file=args.init_file,
+                          sample_interval=args.sample_interval, progress=True,
+                          checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval)
+    path = result.save(out)
     p = result.metadata["parameters"]
     print(f"{path}: {result.metadata['model']} N = {p['N']}, a = {p['a']:.6g}, h = {p['h']:.6g}, t = {p['t_max']:g}; "
           f"final h_max = {result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({result.metadata['wall_seconds']:.2f} s)")
-    return 0
+    return EXIT_OK
 
 
-def _validate(args) -> Path:
+def _validate(args) -> int:
     from . import validate
 
-    return validate(args.model, quick=args.quick, out=args.out, progress=True, runs=args.runs, workers=args.workers)
+    print(validate(args.model, quick=args.quick, out=args.out, progress=True, runs=args.runs, workers=args.workers,
+                   force=args.force))
+    return EXIT_OK
 
 
-def _spectrum(args) -> str:
-    from .granular.ensemble import run_ensemble
+def _spectrum(args) -> int:
+    from .core.loader import load_generated
+    from .granular.ensemble import check_ensemble, run_ensemble
     from .granular.run import NoisySetup
-    from .granular.validate import exponents
+    from .granular.stepper import check_family
+    from .granular.validate import check_record, exponents
 
+    out = check_output_file(args.out, args.force)
+    mod = load_generated(args.model)
+    check_family(mod)
+    name = mod.MODEL["name"]
     setup = NoisySetup(N=args.N, mu=args.mu, X=args.X, noise=args.noise, conserve=args.conserve, dt=args.dt,
                        t_max=args.t_max)
-    ens = run_ensemble(args.model, setup, args.runs, seed=args.seed, workers=args.workers, progress=True)
-    path = ens.save(args.out)
+    check_ensemble(name, setup, args.runs, args.seed, args.workers)
+    check_record(name, setup)
+    ens = run_ensemble(mod, setup, args.runs, seed=args.seed, workers=args.workers, progress=True)
+    path = ens.save(out)
     rows, _ = exponents(ens, n_boot=200)
     lines = [f"{path}: {ens.metadata['model']}, {args.runs} runs, mu = {args.mu:g}, seed {args.seed} "
              f"({ens.metadata['wall_seconds']:.1f} s); alpha of P(f) ~ f^-alpha, f in cycles per record, 95 % bootstrap:"]
     for r in rows:
         lines.append(f"  {r.observable + ' [' + r.estimator + ']':>24} f = {r.f_range[0]}..{r.f_range[1]}: "
                      f"{r.fit.alpha:.3f}  [{r.fit.ci_low:.3f}, {r.fit.ci_high:.3f}]")
-    return "\n".join(lines)
+    print("\n".join(lines))
+    return EXIT_OK
+
+
+COMMANDS = {"simulate": _simulate, "resume": _simulate, "validate": _validate, "spectrum": _spectrum}
