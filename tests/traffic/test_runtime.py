@@ -136,13 +136,15 @@ def test_seeded_runs_are_reproducible():
     assert simulate(PAPER, 32, eps=0.5, t_max=1.0, init="uniform").metadata["seed"] is not None  # entropy recorded
 
 
-def test_collision_stops_the_run_with_time_car_and_value(tmp_path):
+def test_collision_stops_the_run_with_time_car_and_value(tmp_path, capsys):
     with pytest.raises(SimulationError, match=r"run stopped at t = [0-9.]+ \(step \d+\): car \d+ has a headway <= 0"):
         simulate(PAPER, 32, a=0.3, t_max=3000.0)
     out = tmp_path / "run.npz"
-    out.write_bytes(b"previous result")
+    simulate(PAPER, 32, eps=0.5, t_max=2.0).save(out)  # a previous result (the output guard lets a run replace it)
+    before = out.read_bytes()
     assert runtime_main(["simulate", "gov_paper", "--N", "32", "--a", "0.3", "--t-max", "3000", "--out", str(out)]) == 2
-    assert out.read_bytes() == b"previous result"
+    assert "run stopped at t = " in capsys.readouterr().err
+    assert out.read_bytes() == before
 
 
 @pytest.mark.parametrize(
