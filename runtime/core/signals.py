@@ -43,8 +43,8 @@ def interruptible() -> Iterator[None]:
     if _state["active"] or threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {sig: signal.signal(sig, _handler) for sig in SIGNALS}
     _state.update(active=True, signal=None, defer=0)
+    previous = {sig: signal.signal(sig, _handler) for sig in SIGNALS}
     try:
         yield
     finally:
