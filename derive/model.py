@@ -72,6 +72,7 @@ class Model:
     h_c_guess: float | None = None
     description: str = ""
     conversions: tuple[Conversion, ...] = ()
+    label: str | None = None  # the path the outputs record (derive.codegen.files.model_label); set by the CLI
     parameters: dict[str, sp.Rational] = field(default_factory=dict)  # free symbols of the family, with defaults
     parameter_ranges: dict[str, tuple[sp.Rational, sp.Rational]] = field(default_factory=dict)
     family_name: str | None = None  # set on a fixed-value model made from a parametric one (see at)

@@ -17,6 +17,7 @@ from ..codegen.module import (
     dispersion_block,
     header,
     model_block,
+    seal,
     verification_block,
 )
 from ..codegen.parametric import constants_source, parameter_arguments, parameter_block
@@ -98,4 +99,4 @@ def render_module(der: GranularDerivation, verification: dict[str, dict]) -> str
         table = derivative_table({k: piecewise_form(f) for k, f in source.functions.items()}, 3)
         body += "\n\n" + constants_source(source, table, piecewise_form(source.functions["U"]), formulas, CONDITIONS,
                                            {ZETA_INPUT: der.zeta}, der.critical.scale, tuple(GRANULAR_CONSTANTS))
-    return body
+    return seal(body)

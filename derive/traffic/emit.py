@@ -21,6 +21,7 @@ from ..codegen.module import (
     header,
     model_block,
     num,
+    seal,
     verification_block,
 )
 from ..codegen.parametric import constants_source, parameter_arguments, parameter_block
@@ -103,7 +104,7 @@ def render_module(der: TrafficDerivation, verification: dict[str, dict]) -> str:
     body += "\n" + KERNELS.replace("__P__", "".join(f", {a}" for a in p))
     if der.parametric:
         body += "\n\n" + _constants_source(der, source)
-    return body
+    return seal(body)
 
 
 def _constants_source(der: TrafficDerivation, source) -> str:

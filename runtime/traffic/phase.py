@@ -383,7 +383,7 @@ def density_sweep(model, a: float, h_values, n_cars: int = 100, t_run: float = 3
             r, v = (h_old + r) * scale - h, v * scale
         r = r + noise * rng.standard_normal(n_cars)
         res = simulate(mod, n_cars, a=a, h=float(h), dt=dt, t_max=t_run, init="state", state=(r, v),
-                       snapshot_interval=t_run / 40)
+                       snapshot_interval=float(max(1, round(t_run / 40))))
         state = (res.r, res.v)
         h_old = float(h)
         tail = res.snapshots[3 * len(res.snapshots) // 4:]
@@ -585,7 +585,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
 # --- command line -------------------------------------------------------------------------
 
 
-def add_parser(sub) -> None:
+def add_parser(sub):
     """The ``phase-diagram`` subcommand, for runtime.cli's subparsers."""
     ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model (JSON, figures)",
                         description="Follow the jammed travelling waves in a (pseudo-arclength), converge their plateaus "
@@ -601,6 +601,7 @@ def add_parser(sub) -> None:
     ph.add_argument("--tol", type=float, default=1e-12,
                     help="rings are doubled until the plateaus change by less than this (default 1e-12)")
     ph.add_argument("--out", type=Path, required=True, help="output folder")
+    return ph
 
 
 def _floats(text: str) -> list[float]:
