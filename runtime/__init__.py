@@ -45,7 +45,7 @@ __all__ = [*_API, "validate"]
 
 
 def validate(model, quick: bool = False, out=None, progress: bool = False, runs: int | None = None,
-             workers: int | None = None, force: bool = False):
+             workers: int | None = None, force: bool = False, scheduler: str | None = None):
     """Validate a generated model (module, path or name) with its family's validator; returns the report path.
 
     The output folder must be empty or hold a record of the same model and mode, unless force."""
@@ -54,7 +54,7 @@ def validate(model, quick: bool = False, out=None, progress: bool = False, runs:
 
     mod = load_generated(model)
     return family_of(mod).validate(mod, quick=quick, out=out, progress=progress, runs=runs, workers=workers,
-                                   force=force)
+                                   force=force, scheduler=scheduler)
 
 
 def __getattr__(name: str):

@@ -88,7 +88,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="output folder (default validation/MODEL): empty, or holding a record of the same model and mode")
     val.add_argument("--runs", type=int, default=None,
                      help="granular models: runs per mu (default 400, --quick 24)")
-    val.add_argument("--workers", type=int, default=None, help="granular models: worker processes (default: all cores)")
+    val.add_argument("--workers", type=int, default=None,
+                     help="granular models: local Dask worker processes (default: all cores; 0 or 1: in this process)")
+    val.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="granular models: run on an existing Dask cluster (tcp://host:8786) instead of local workers")
     _common(val)
     spec = sub.add_parser("spectrum", help="granular family: a noisy ensemble (eq. 1d_powder) and its spectral exponents",
                           description="Run an ensemble of independent noisy runs of a generated granular model, fit the "
@@ -105,7 +108,10 @@ def _parser() -> argparse.ArgumentParser:
                       help="length of each run, >= 200 sample intervals for the fits (default 2^11)")
     spec.add_argument("--runs", type=int, default=100, help="number of independent runs (default 100)")
     spec.add_argument("--seed", type=int, default=0, help="root seed: run i uses SeedSequence(seed).spawn(runs)[i]")
-    spec.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    spec.add_argument("--workers", type=int, default=None,
+                      help="local Dask worker processes (default: all cores; 0 or 1: in this process)")
+    spec.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                      help="run on an existing Dask cluster (tcp://host:8786, see docs/engine.md) instead of local workers")
     spec.add_argument("--out", type=Path, required=True, help="output .npz of the ensemble (written atomically)")
     _common(spec)
     from .traffic.phase import add_parser as add_phase_parser
@@ -172,7 +178,7 @@ def _validate(args) -> int:
     from . import validate
 
     print(validate(args.model, quick=args.quick, out=args.out, progress=True, runs=args.runs, workers=args.workers,
-                   force=args.force))
+                   force=args.force, scheduler=args.scheduler))
     return EXIT_OK
 
 
@@ -191,7 +197,8 @@ def _spectrum(args) -> int:
                        t_max=args.t_max)
     check_ensemble(name, setup, args.runs, args.seed, args.workers)
     check_record(name, setup)
-    ens = run_ensemble(mod, setup, args.runs, seed=args.seed, workers=args.workers, progress=True)
+    ens = run_ensemble(mod, setup, args.runs, seed=args.seed, workers=args.workers, progress=True,
+                       scheduler=args.scheduler)
     path = ens.save(out)
     rows, _ = exponents(ens, n_boot=200)
     lines = [f"{path}: {ens.metadata['model']}, {args.runs} runs, mu = {args.mu:g}, seed {args.seed} "

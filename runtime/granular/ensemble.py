@@ -1,33 +1,27 @@
 """Ensembles of independent noisy runs (granular family), in parallel and reproducible.
 
 Run i of an ensemble with root seed s draws from ``SeedSequence(s).spawn(runs)[i]``, so its
-numbers do not depend on how the runs are split over worker processes: one worker or many,
-the same root seed gives bitwise identical arrays, and another seed gives others. Workers
-are processes (``concurrent.futures``), each running whole runs in compiled code; no more are
-started than there are batches of runs. A failed run is reported by its index (the lowest
-failing index, whatever the number of workers).
-
-Signals (:mod:`runtime.core.signals`): workers ignore SIGINT and die on SIGTERM; on an interrupt
-(or any error) the parent cancels the queued batches, terminates the workers and re-raises.
+numbers do not depend on where the runs are computed: in-process, on one worker or many, on
+a local Dask cluster or a remote one, the same root seed gives bitwise identical arrays, and
+another seed gives others. The runs are tasks of :mod:`runtime.core.engine` (a whole run in
+compiled code each; no more workers than runs). A failed run is reported by its index and seed.
+On an interrupt the engine cancels the outstanding runs and stops the workers.
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import os
-import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
-from ..core import checks, signals
+from ..core import checks
+from ..core.engine import Engine, TaskError
 from ..core.errors import UsageError
 from ..core.loader import generated_sha256
-from ..core.progress import progress_bar
 from ..core.results import load_npz, save_npz
 from .run import NoisyRunError, NoisySetup, run_noisy
 from .stepper import noisy_stepper
@@ -65,98 +59,74 @@ class Ensemble:
         return cls(arrays.pop("t"), arrays, metadata)
 
 
-def _run_chunk(model_path: str, setup: NoisySetup, seeds: list[np.random.SeedSequence], indices: list[int],
-               root_seed: int, runs: int):
-    out = []
-    for i, seq in zip(indices, seeds, strict=True):
-        try:
-            r = run_noisy(model_path, setup, seq)
-        except NoisyRunError as exc:
-            raise NoisyRunError(f"run {i} (seed SeedSequence({root_seed}).spawn({runs})[{i}]): {exc}") from None
-        out.append((i, {k: r[k] for k in SERIES}))
-    return out
+def _run_one(model_path: str, setup: NoisySetup, root_seed: int, runs: int,
+             task: tuple[int, np.random.SeedSequence]) -> dict[str, np.ndarray]:
+    """Run i of the ensemble, an engine task (a worker loads the generated module from its path once)."""
+    i, seq = task
+    try:
+        r = run_noisy(model_path, setup, seq)
+    except NoisyRunError as exc:
+        raise NoisyRunError(f"run {i} (seed SeedSequence({root_seed}).spawn({runs})[{i}]): {exc}") from None
+    return {k: r[k] for k in SERIES}
 
 
-def _terminate(pool: ProcessPoolExecutor) -> None:
-    """Cancel the queued batches and end the workers now, waiting up to a second for them to go.
-
-    Python 3.14 has ``terminate_workers``; before it, the worker processes are only reachable through
-    the executor's ``_processes`` (read before shutdown, which drops it)."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    if hasattr(pool, "terminate_workers"):
-        pool.terminate_workers()
-    else:
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in procs:
-            proc.terminate()
-    deadline = time.monotonic() + 1.0
-    for proc in procs:
-        proc.join(max(0.0, deadline - time.monotonic()))
-
-
-def _context():
-    # fork shares the already compiled stepper with the workers; elsewhere spawn re-imports it
-    return multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-
-
-def check_ensemble(name: str, setup: NoisySetup, runs, seed, workers) -> int:
-    """Every check of an ensemble before a run starts (the setup, runs >= 1, seed >= 0, workers >= 1, memory
-    for the stacked series); returns the number of workers asked for (default: all cores)."""
+def check_ensemble(name: str, setup: NoisySetup, runs, seed, workers) -> int | None:
+    """Every check of an ensemble before a run starts (the setup, runs >= 1, seed >= 0, workers >= 0, memory
+    for the stacked series); returns the number of workers asked for (None: every core)."""
     setup.check(name)
     if isinstance(runs, bool) or not (isinstance(runs, int | np.integer) and runs >= 1):
         raise UsageError(f"{name}: runs = {runs!r}: need an integer >= 1")
     checks.seed_value(name, seed, allow_none=False)
-    if workers is None:
-        workers = os.cpu_count() or 1
-    if isinstance(workers, bool) or not (isinstance(workers, int | np.integer) and workers >= 1):
-        raise UsageError(f"{name}: workers = {workers!r}: need an integer >= 1")
+    if workers is not None and (isinstance(workers, bool) or not (isinstance(workers, int | np.integer) and workers >= 0)):
+        raise UsageError(f"{name}: workers = {workers!r}: need an integer >= 0 (0 or 1: in-process)")
     per_run = 8.0 * setup.n_samples * (4 + 2 * len(setup.modes))
     checks.memory(name, 2 * runs * per_run + setup.run_bytes,
                   f"{runs} runs of {setup.n_samples:g} samples, kept and stacked")
-    return int(workers)
+    return None if workers is None else int(workers)
 
 
 def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0, workers: int | None = None,
-                 progress: bool | None = None) -> Ensemble:
-    """``runs`` independent runs of ``setup`` on ``workers`` processes (default: all cores)."""
-    mod, _ = noisy_stepper(model)  # compile (or load from cache) once, before forking
+                 progress: bool | None = None, scheduler: str | None = None, engine: Engine | None = None) -> Ensemble:
+    """``runs`` independent runs of ``setup``.
+
+    Parameters
+    ----------
+    model : a generated granular module, its path or its name.
+    setup : the run (:class:`~runtime.granular.run.NoisySetup`).
+    runs : the number of runs; run i uses ``SeedSequence(seed).spawn(runs)[i]`` whatever the backend.
+    seed : the root seed (an integer >= 0).
+    workers : 0 or 1 in-process; K a LocalCluster of at most K processes; None every core.
+    progress : a bar on stderr when it is a terminal (None: automatic).
+    scheduler : the address of an existing Dask scheduler (``tcp://host:8786``) instead of a local cluster.
+    engine : an open :class:`~runtime.core.engine.Engine` (several ensembles on one cluster).
+
+    Returns
+    -------
+    Ensemble
+        the series, stacked by run, with metadata (model, hashes, setup, seed rule, backend, version).
+    """
+    mod, _ = noisy_stepper(model)  # compile (or load from cache) once here, so local workers only load it
     name = mod.MODEL["name"]
     workers = check_ensemble(name, setup, runs, seed, workers)
     seeds = np.random.SeedSequence(seed).spawn(runs)
-    path = str(Path(mod.__file__).resolve())
-    chunk = max(1, min(16, -(-runs // (4 * workers))))
-    batches = [list(range(i, min(i + chunk, runs))) for i in range(0, runs, chunk)]
-    workers = min(workers, len(batches))  # never a worker without a batch
-    results: dict[int, dict] = {}
+    task = partial(_run_one, str(Path(mod.__file__).resolve()), setup, seed, runs)
     start = time.perf_counter()
-    bar = progress_bar(runs, progress, desc=f"{name} ensemble", unit="run")
-    if workers == 1:
-        for idx in batches:
-            for i, r in _run_chunk(path, setup, [seeds[j] for j in idx], idx, seed, runs):
-                results[i] = r
-            signals.check()
-            bar and bar.update(len(idx))
-    else:
-        with signals.blocked():  # the workers start with both signals blocked, until worker_signals has run
-            pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=signals.worker_signals)
-            try:
-                futures = [pool.submit(_run_chunk, path, setup, [seeds[j] for j in idx], idx, seed, runs)
-                           for idx in batches]
-            except BaseException:
-                _terminate(pool)
-                raise
-        try:
-            for fut in futures:  # in submission order: the first failure reported is the lowest run index
-                done = fut.result()
-                for i, r in done:
-                    results[i] = r
-                bar and bar.update(len(done))
-        except BaseException:
-            _terminate(pool)
-            raise
-        pool.shutdown()
-    bar and bar.close()
-    series = {k: np.stack([results[i][k] for i in range(runs)]) for k in SERIES}
+    own = engine is None
+    engine = Engine(workers=workers, scheduler=scheduler) if own else engine
+    try:
+        results = engine.run(task, list(enumerate(seeds)), progress=progress, desc=f"{name} ensemble", unit="run")
+        backend, n_workers = engine.backend, engine.n_workers
+    except TaskError as exc:  # a run's own error (a collision...), with its run index, not the engine's wrapper
+        if own:
+            engine.close(fast=True)
+        raise exc.exception from None
+    except BaseException:
+        if own:
+            engine.close(fast=True)  # a failed or interrupted ensemble: stop the other runs now
+        raise
+    if own:
+        engine.close()
+    series = {k: np.stack([r[k] for r in results]) for k in SERIES}
     metadata = {
         "model": name,
         "model_sha256": mod.MODEL["sha256"],
@@ -168,7 +138,8 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
         "runs": runs,
         "seed": seed,
         "seeding": "run i uses numpy PCG64(SeedSequence(seed).spawn(runs)[i])",
-        "workers": workers,
+        "workers": n_workers if backend == "local" else (1 if backend == "in-process" else None),
+        "backend": backend,
         "runtime_version": __version__,
         "wall_seconds": time.perf_counter() - start,
     }

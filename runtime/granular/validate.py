@@ -31,6 +31,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.spectrum import ExponentFit, Spectrum, ensemble_periodogram, fit_exponent
+from ..core.engine import Engine
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.outputs import check_output_folder, record_files, staged_folder
@@ -137,7 +138,7 @@ def theory_curve(mod, setup: NoisySetup, m: int, f_index: np.ndarray) -> TheoryC
 
 def study(model: str | Path, runs: int = 400, seed: int = 0, workers: int | None = None, mus=STUDY_MUS,
           setup: NoisySetup | None = None, out: str | Path | None = None, progress: bool = False,
-          n_boot: int = 1000, quick: bool | None = None, force: bool = False) -> Path:
+          n_boot: int = 1000, quick: bool | None = None, force: bool = False, scheduler: str | None = None) -> Path:
     """Run the section-4 study and write report.md, fig3.png, spectra.png and the ensembles; return the report path.
 
     Everything is checked before the first run (the setups, runs, workers, the record length, the
@@ -153,12 +154,12 @@ def study(model: str | Path, runs: int = 400, seed: int = 0, workers: int | None
     for setup_i in cases:
         check_ensemble(name, setup_i, runs, seed, workers)
     check_record(name, base)
-    with staged_folder(out) as staging:
-        _study(mod, model, runs, seed, workers, mus, base, cases, staging, progress, n_boot, quick)
+    with staged_folder(out) as staging, Engine(workers=workers, scheduler=scheduler) as engine:  # one cluster, four ensembles
+        _study(mod, model, runs, seed, engine, mus, base, cases, staging, progress, n_boot, quick)
     return out / "report.md"
 
 
-def _study(mod, model, runs: int, seed: int, workers, mus, base: NoisySetup, cases: list[NoisySetup], out: Path,
+def _study(mod, model, runs: int, seed: int, engine: Engine, mus, base: NoisySetup, cases: list[NoisySetup], out: Path,
            progress: bool, n_boot: int, quick: bool) -> None:
     """The study proper, written into ``out`` (a staging folder)."""
     name = mod.MODEL["name"]
@@ -166,7 +167,7 @@ def _study(mod, model, runs: int, seed: int, workers, mus, base: NoisySetup, cas
     all_rows, all_spectra, metas, variances = [], {}, {}, {}
     # the paper's noise at each mu, and at the first mu a noise that conserves sum h_n (a cross-check)
     for setup_i in cases:
-        ens = run_ensemble(model, setup_i, runs, seed=seed, workers=workers, progress=progress)
+        ens = run_ensemble(model, setup_i, runs, seed=seed, progress=progress, engine=engine)
         ens.save(out / f"ensemble_mu{setup_i.mu:+.6g}{'_conserving' if setup_i.conserve else ''}.npz")
         rows, spectra = exponents(ens, n_boot=n_boot, seed=seed)
         all_rows += rows
@@ -188,11 +189,12 @@ def _study(mod, model, runs: int, seed: int, workers, mus, base: NoisySetup, cas
 
 
 def validate(model: str | Path, quick: bool = False, out: str | Path | None = None, progress: bool = False,
-             runs: int | None = None, workers: int | None = None, force: bool = False) -> Path:
-    """The family's validation entry point: the section-4 study (400 runs per case; quick: 24, a shorter bootstrap)."""
+             runs: int | None = None, workers: int | None = None, force: bool = False, scheduler: str | None = None) -> Path:
+    """The family's validation entry point: the section-4 study (400 runs per case; quick: 24, a shorter bootstrap),
+    on a local Dask cluster (or ``scheduler``'s)."""
     runs = (24 if quick else 400) if runs is None else runs
     return study(model, runs=runs, workers=workers, out=out, progress=progress, n_boot=200 if quick else 1000,
-                 quick=quick, force=force)
+                 quick=quick, force=force, scheduler=scheduler)
 
 
 def _power_share(part: Spectrum, whole: Spectrum, f_range=(10, 1000)) -> float:

@@ -170,15 +170,16 @@ def _whole(t: float, rounding=math.floor) -> float:
 
 
 def validate(model, quick: bool = False, out: str | Path | None = None, progress: bool = False,
-             runs: int | None = None, workers: int | None = None, force: bool = False) -> Path:
+             runs: int | None = None, workers: int | None = None, force: bool = False, scheduler: str | None = None) -> Path:
     """Run the validation of a generated traffic module and write DIR/report.md, figures, results.
 
     runs and workers belong to the granular family's ensembles; a traffic validation refuses them.
     The folder is checked first (:func:`~runtime.core.outputs.check_output_folder`: empty, or a record of
     the same model and mode, unless force) and the record is written through a staging folder, so an
     interrupted validation leaves the old record as it was."""
-    if runs is not None or workers is not None:
-        raise UsageError("runs and workers apply to granular models (noisy ensembles); a traffic validation has neither")
+    if runs is not None or workers is not None or scheduler is not None:
+        raise UsageError("--runs, --workers and --scheduler apply to granular models (noisy ensembles); "
+                         "a traffic validation has none of them")
     mod = load_generated(model)
     check_family(mod)
     name = mod.MODEL["name"]
