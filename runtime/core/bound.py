@@ -1,0 +1,108 @@
+"""A parametric generated module at other parameter values: ``bind(mod, f0=0.6)``.
+
+A generated module of a model with free parameters (``PARAMETERS = {'f0': 0.5}``) holds its
+constants at the defaults, a compiled ``constants(**values)``, and kernels that take the
+parameters as trailing arguments (``site(y, p_f0)``); its constant-dependent kernels take the
+constants they use as defaulted arguments (``coexistence_curve(h, h_c=H_C, a_c=A_C, ...)``).
+:func:`bind` returns a module object that looks like the generated module at the chosen values:
+every named constant from ``constants(**values)``, ``MODEL['parameters']`` and
+``PARAMETER_VALUES`` at those values, and every kernel wrapped so that the parameters and the
+bound constants are filled in by name. The runtime (simulate, travelling waves, validate,
+spectra) takes such a module wherever it takes a generated one; the compiled steppers are
+shared by all values (they receive ``PARAMETER_VALUES`` as an argument).
+
+A module without parameters is returned as it is (``bind(mod)`` is ``mod``).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from types import ModuleType
+
+from .errors import UsageError
+
+
+def parameter_values(mod: ModuleType) -> tuple[float, ...]:
+    """The parameter values a (bound or plain) generated module stands for, in PARAMETERS order."""
+    bound = getattr(mod, "PARAMETER_VALUES", None)
+    if bound is not None:
+        return tuple(bound)
+    return tuple(float(v) for v in getattr(mod, "PARAMETERS", {}).values())
+
+
+def parse_settings(mod: ModuleType, settings: list[str] | dict | None) -> dict[str, float]:
+    """``--set f0=0.6`` items (or a dict) as {name: value}, checked against the module's PARAMETERS."""
+    name = mod.MODEL.get("name")
+    known = getattr(mod, "PARAMETERS", {})
+    items = settings.items() if isinstance(settings, dict) else [s.partition("=")[::2] for s in settings or []]
+    out: dict[str, float] = {}
+    for key, value in items:
+        key = str(key).strip()
+        if key not in known:
+            have = ", ".join(known) or "none: it is not a parametric model"
+            raise UsageError(f"{name}: --set {key}: not a parameter of the model (its parameters: {have})")
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise UsageError(f"{name}: --set {key}={value!r}: not a number") from None
+        if not math.isfinite(number):
+            raise UsageError(f"{name}: --set {key}={value!r}: must be finite")
+        out[key] = number
+    return out
+
+
+def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
+    """The generated module ``mod`` at the given parameter values (see the module docstring)."""
+    values = dict(values or {})
+    if not values:
+        return mod
+    if not getattr(mod, "PARAMETERS", None):
+        raise UsageError(f"{mod.MODEL.get('name')}: not a parametric model; it has no parameters to set")
+    try:
+        constants = mod.constants(**values)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    chosen = {**mod.PARAMETERS, **{k: float(v) for k, v in values.items()}}
+    bound = ModuleType(mod.__name__, mod.__doc__)
+    bound.__dict__.update({k: v for k, v in vars(mod).items() if k not in ("__name__", "__doc__")})
+    bound.__dict__.update(constants)
+    bound.MODEL = {**mod.MODEL, "parameters": {**mod.MODEL.get("parameters", {}), **chosen},
+                   "bound_parameters": dict(chosen)}
+    bound.PARAMETER_VALUES = tuple(chosen.values())
+    arguments = {f"p_{k}": v for k, v in chosen.items()}
+    arguments.update({k.lower(): v for k, v in constants.items()})
+    for name, obj in vars(mod).items():
+        wrapped = _bound_kernel(obj, arguments)
+        if wrapped is not None:
+            setattr(bound, name, wrapped)
+    return bound
+
+
+def _bound_kernel(obj, arguments: dict[str, float]):
+    """A wrapper of a kernel that takes parameters (trailing p_* arguments, filled positionally) or
+    constants (defaulted arguments named like them, filled by keyword), or None for other objects."""
+    func = getattr(obj, "py_func", obj)
+    if not inspect.isfunction(func):
+        return None
+    try:
+        params = list(inspect.signature(func).parameters.values())
+    except (TypeError, ValueError):
+        return None
+    positional = [p.name for p in params if p.name.startswith("p_") and p.name in arguments]
+    keywords = {p.name: arguments[p.name] for p in params
+                if p.default is not inspect.Parameter.empty and p.name in arguments and not p.name.startswith("p_")}
+    if not positional and not keywords:
+        return None
+    if positional and [p.name for p in params[-len(positional):]] != positional:
+        return None  # parameters are always the trailing arguments of a generated kernel
+    extra = tuple(arguments[n] for n in positional)
+
+    def kernel(*args, **kwargs):
+        return obj(*args, *extra, **{**keywords, **kwargs})
+
+    kernel.__name__ = getattr(func, "__name__", "kernel")
+    kernel.__doc__ = func.__doc__
+    kernel.py_func = lambda *args, **kwargs: func(*args, *extra, **{**keywords, **kwargs})
+    kernel.unbound = obj
+    return kernel
