@@ -1,4 +1,4 @@
-"""``python -m runtime simulate|resume|validate|spectrum|phase-diagram ...``: run, continue or validate a generated model.
+"""``python -m runtime simulate|resume|validate|spectrum|sweep|phase-diagram ...``: run, continue or validate a generated model.
 
 MODEL is a generated module's path (generated/gov_paper.py) or its name (gov_paper).
 Exit status (the same codes as ``python -m derive``): 0 success, 2 unusable input (a parameter,
@@ -12,6 +12,7 @@ the run completed, and an existing file is replaced only if this runtime wrote i
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import traceback
 from pathlib import Path
@@ -47,6 +48,34 @@ def _common(p: argparse.ArgumentParser, force: bool = True) -> None:
     p.add_argument("--debug", action="store_true", help="show the traceback of an error")
 
 
+def _settings(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a parametric model at another value of a parameter (its constants from constants(**values))")
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _ints(text: str) -> list[int]:
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+
+
+def _model(args):
+    """The generated module of the command, bound at its --set values (runtime.core.bound)."""
+    from .core.bound import bind, parse_settings
+    from .core.loader import load_generated
+
+    mod = load_generated(args.model)
+    return bind(mod, parse_settings(mod, getattr(args, "set", [])))
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -74,6 +103,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="save the run state here every --checkpoint-interval and on Ctrl-C (continue with `resume`)")
     sim.add_argument("--checkpoint-interval", type=float, default=1.0e5,
                      help="time between checkpoints, a whole number of sample intervals (default 1e5)")
+    _settings(sim)
     _common(sim)
     res = sub.add_parser("resume", help="continue a checkpointed run to its end (bitwise the same result)",
                          description="Continue a run saved with --checkpoint; the generated module must be unchanged.")
@@ -92,6 +122,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="granular models: local Dask worker processes (default: all cores; 0 or 1: in this process)")
     val.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="granular models: run on an existing Dask cluster (tcp://host:8786) instead of local workers")
+    _settings(val)
     _common(val)
     spec = sub.add_parser("spectrum", help="granular family: a noisy ensemble (eq. 1d_powder) and its spectral exponents",
                           description="Run an ensemble of independent noisy runs of a generated granular model, fit the "
@@ -113,7 +144,22 @@ def _parser() -> argparse.ArgumentParser:
     spec.add_argument("--scheduler", default=None, metavar="ADDRESS",
                       help="run on an existing Dask cluster (tcp://host:8786, see docs/engine.md) instead of local workers")
     spec.add_argument("--out", type=Path, required=True, help="output .npz of the ensemble (written atomically)")
+    _settings(spec)
     _common(spec)
+    sw = sub.add_parser("sweep", help="a traffic model over a grid of parameters, eps and N (constants, travelling waves, "
+                                      "optionally RK4), on Dask", description="Sweep a generated traffic model over a grid "
+                                      "and write DIR/sweep.json and a figure (runtime.analysis.sweep).")
+    sw.add_argument("model", help="generated module path or model name (e.g. gov_family)")
+    sw.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2 | NAME=LOW:HIGH:COUNT",
+                    help="parameter values of the grid (several --set: their product; the same name twice: both lists)")
+    sw.add_argument("--eps", type=_floats, default=[0.125], help="eps values, comma-separated (default 0.125)")
+    sw.add_argument("--N", type=_ints, default=None, help="ring sizes, comma-separated (default 16/eps)")
+    sw.add_argument("--simulate", action="store_true", help="also run RK4 to the steady state at every point")
+    sw.add_argument("--workers", type=int, default=None,
+                    help="local Dask worker processes (default: all cores; 0 or 1: in this process)")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run on an existing Dask cluster (tcp://host:8786)")
+    sw.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a sweep of the same model)")
+    _common(sw)
     from .traffic.phase import add_parser as add_phase_parser
 
     _common(add_phase_parser(sub), force=False)
@@ -163,7 +209,7 @@ def _simulate(args) -> int:
             check_output_file(args.checkpoint, args.force, option="--checkpoint")
             if args.checkpoint.resolve() == out.resolve():
                 raise UsageError(f"--checkpoint {args.checkpoint} and --out are the same file; give two names")
-        result = simulate(args.model, args.N, eps=args.eps, a=args.a, h=args.h, dt=args.dt, t_max=args.t_max,
+        result = simulate(_model(args), args.N, eps=args.eps, a=args.a, h=args.h, dt=args.dt, t_max=args.t_max,
                           init=args.init, seed=args.seed, init_file=args.init_file,
                           sample_interval=args.sample_interval, progress=True,
                           checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval)
@@ -177,20 +223,19 @@ def _simulate(args) -> int:
 def _validate(args) -> int:
     from . import validate
 
-    print(validate(args.model, quick=args.quick, out=args.out, progress=True, runs=args.runs, workers=args.workers,
+    print(validate(_model(args), quick=args.quick, out=args.out, progress=True, runs=args.runs, workers=args.workers,
                    force=args.force, scheduler=args.scheduler))
     return EXIT_OK
 
 
 def _spectrum(args) -> int:
-    from .core.loader import load_generated
     from .granular.ensemble import check_ensemble, run_ensemble
     from .granular.run import NoisySetup
     from .granular.stepper import check_family
     from .granular.validate import check_record, exponents
 
     out = check_output_file(args.out, args.force)
-    mod = load_generated(args.model)
+    mod = _model(args)
     check_family(mod)
     name = mod.MODEL["name"]
     setup = NoisySetup(N=args.N, mu=args.mu, X=args.X, noise=args.noise, conserve=args.conserve, dt=args.dt,
@@ -210,6 +255,17 @@ def _spectrum(args) -> int:
     return EXIT_OK
 
 
+def _sweep(args) -> int:
+    from .analysis.sweep import run_sweep
+
+    path = run_sweep(args.model, args.set, eps_values=args.eps, n_values=args.N, simulate=args.simulate,
+                     workers=args.workers, scheduler=args.scheduler, out=args.out, progress=True, force=args.force)
+    points = json.loads(path.read_text(encoding="utf-8"))["points"]
+    failed = sum("error" in p for p in points)
+    print(f"{path}: {len(points)} points" + (f", {failed} without a result (their errors are recorded)" if failed else ""))
+    return EXIT_OK
+
+
 def _phase_diagram(args) -> int:
     from .traffic.phase import run_cli
 
@@ -220,4 +276,4 @@ def _phase_diagram(args) -> int:
 
 
 COMMANDS = {"simulate": _simulate, "resume": _simulate, "validate": _validate, "spectrum": _spectrum,
-            "phase-diagram": _phase_diagram}
+            "sweep": _sweep, "phase-diagram": _phase_diagram}

@@ -73,17 +73,19 @@ def check_output_file(path: str | Path, force: bool = False, option: str = "--ou
     return path
 
 
-def record_mode(folder: Path) -> dict | None:
-    """The validation.json of a record folder, or None."""
+def record_mode(folder: Path, record: str = RECORD) -> dict | None:
+    """The record file (validation.json, sweep.json, ...) of a record folder, or None."""
     try:
-        info = json.loads((folder / RECORD).read_text(encoding="utf-8"))
+        info = json.loads((folder / record).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
     return info if isinstance(info, dict) else None
 
 
-def check_output_folder(folder: str | Path, model: str, quick: bool, force: bool = False) -> Path:
-    """A validation's output folder, checked before the validation runs (see the module docstring)."""
+def check_output_folder(folder: str | Path, model: str, quick: bool, force: bool = False, record: str = RECORD,
+                        kind: str = "validation") -> Path:
+    """A record's output folder (a validation's; a sweep's with record="sweep.json"), checked before it runs
+    (see the module docstring)."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise UsageError(f"--out {folder}: is a file, not a folder")
@@ -93,28 +95,29 @@ def check_output_folder(folder: str | Path, model: str, quick: bool, force: bool
     contents = [p for p in folder.iterdir() if not p.name.startswith(".") and p.name != "__pycache__"]
     if not contents:
         return folder
-    info = record_mode(folder)
+    info = record_mode(folder, record)
     mode = "quick" if quick else "full"
     if info is None:
-        raise UsageError(f"--out {folder}: holds files that are not a validation record; choose an empty folder "
+        raise UsageError(f"--out {folder}: holds files that are not a {kind} record; choose an empty folder "
                          "(or pass --force to write into it)")
-    if info.get("model") != model:
-        raise UsageError(f"--out {folder}: holds the validation of {info.get('model')!r}, not of {model!r}; choose "
+    theirs_model = info.get("model", (info.get("metadata") or {}).get("model"))
+    if theirs_model != model:
+        raise UsageError(f"--out {folder}: holds the {kind} of {theirs_model!r}, not of {model!r}; choose "
                          "another folder (or pass --force to replace it)")
     theirs = "quick" if info.get("quick", False) else "full"
     if theirs != mode:
-        raise UsageError(f"--out {folder}: holds a {theirs} validation of {model}; refusing to replace it with a {mode} "
+        raise UsageError(f"--out {folder}: holds a {theirs} {kind} of {model}; refusing to replace it with a {mode} "
                          "one (choose another folder, or pass --force)")
     return folder
 
 
-def record_files(staging: Path) -> list[str]:
-    """The names a record's validation.json lists as its files (everything staged, and itself)."""
-    return sorted({p.name for p in Path(staging).iterdir()} | {RECORD})
+def record_files(staging: Path, record: str = RECORD) -> list[str]:
+    """The names a record file lists as its record's files (everything staged, and itself)."""
+    return sorted({p.name for p in Path(staging).iterdir()} | {record})
 
 
 @contextmanager
-def staged_folder(folder: Path) -> Iterator[Path]:
+def staged_folder(folder: Path, record: str = RECORD) -> Iterator[Path]:
     """Yield a staging folder inside ``folder``; when the block succeeds its files replace the record's.
 
     The old record's files that the new one does not write again are removed (those listed in its
@@ -125,9 +128,9 @@ def staged_folder(folder: Path) -> Iterator[Path]:
     try:
         yield staging
         with signals.deferred():  # the move is quick: let it finish
-            old = record_mode(folder) or {}
+            old = record_mode(folder, record) or {}
             new = sorted(p.name for p in staging.iterdir())
-            for name in sorted(new, key=lambda n: n == RECORD):  # validation.json last
+            for name in sorted(new, key=lambda n: n == record):  # the record file last
                 os.replace(staging / name, folder / name)
             for name in old.get("files", []):
                 stale = folder / str(name)
