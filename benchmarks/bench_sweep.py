@@ -3,8 +3,8 @@
 * ``constants(**values)`` of the paper's family (generated/gov_family.py) per call, against the
   40-digit derivation of one fixed-value model (the baseline: what a sweep would cost without it);
 * sweep throughput (points per second: constants and the exact travelling wave at eps = 1/8,
-  N = 128) in-process, and on a LocalCluster of 1 and 2 workers (start-up included, and the
-  ratio 2 workers / 1 worker).
+  N = 128) on 1 worker (in-process) and on a LocalCluster of 2 workers, with its start-up
+  and on a running cluster (the ratio 2 / 1 is the scaling).
 """
 
 from __future__ import annotations
@@ -40,11 +40,13 @@ def fixed_derivation_seconds() -> float:
     return time.perf_counter() - start
 
 
-def sweep_rate(points: int, workers: int) -> float:
+def sweep_rate(points: int, workers: int = 0, engine=None, offset: int = 0) -> float:
+    """Points per second of one sweep (a grid shifted by ``offset`` so that no wave is reused from a cache)."""
+    lo, hi = 0.2 + 0.01 * offset, 0.8 + 0.01 * offset
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        run_sweep(ROOT / "generated" / "gov_family.py", [f"f0=0.2:0.8:{points}"], eps_values=[0.125], n_values=[128],
-                  workers=workers, out=Path(tmp) / "s", progress=False)
+        run_sweep(ROOT / "generated" / "gov_family.py", [f"f0={lo}:{hi}:{points}"], eps_values=[0.125], n_values=[128],
+                  workers=workers, out=Path(tmp) / "s", progress=False, engine=engine)
         return points / (time.perf_counter() - start)
 
 
@@ -57,10 +59,17 @@ def main() -> None:
     derivation = fixed_derivation_seconds()
     print(f"constants(f0=...): {per_call * 1e6:.2f} us per call; one 40-digit fixed-value derivation: {derivation:.2f} s "
           f"({derivation / per_call:.0f} x)")
-    rates = {w: sweep_rate(args.points, w) for w in (0, 1, 2)}
-    print(f"sweep of {args.points} points (constants + travelling wave, eps = 1/8, N = 128): "
-          f"in-process {rates[0]:.2f} points/s, 1 worker {rates[1]:.2f}, 2 workers {rates[2]:.2f} "
-          f"(2 / 1 workers: {rates[2] / rates[1]:.2f}x; start-up included)")
+    from runtime.core.engine import Engine
+
+    sweep_rate(2, 0, offset=9)  # warm this process's caches (compiled kernels)
+    one = sweep_rate(args.points, 0, offset=1)
+    cold = sweep_rate(args.points, 2, offset=2)
+    with Engine(workers=2) as engine:
+        sweep_rate(4, engine=engine, offset=3)  # start the cluster and warm both workers
+        warm = sweep_rate(args.points, engine=engine, offset=4)
+    print(f"sweep of {args.points} points (constants + travelling wave, eps = 1/8, N = 128): 1 worker (in-process) "
+          f"{one:.2f} points/s; LocalCluster of 2 workers {cold:.2f} with its start-up, {warm:.2f} running "
+          f"(2 / 1 workers: {warm / one:.2f}x)")
 
 
 if __name__ == "__main__":

@@ -106,7 +106,7 @@ def _constant_names(mod) -> list[str]:
 
 def run_sweep(model, settings: list[str] | None = None, eps_values=(0.125,), n_values=None, simulate: bool = False,
               workers: int | None = None, scheduler: str | None = None, out: str | Path = "sweep",
-              progress: bool | None = None, force: bool = False) -> Path:
+              progress: bool | None = None, force: bool = False, engine: Engine | None = None) -> Path:
     """Run a sweep and write ``out/sweep.json`` (and the figure); returns the record's path.
 
     Parameters
@@ -116,7 +116,8 @@ def run_sweep(model, settings: list[str] | None = None, eps_values=(0.125,), n_v
     eps_values : the distances below the critical point, a = a_c (1 - eps^2).
     n_values : ring sizes (default 16/eps for each eps, the paper's geometry).
     simulate : also run RK4 to the steady state at every point.
-    workers, scheduler : the engine's backend (:class:`runtime.core.engine.Engine`).
+    workers, scheduler : the engine's backend (:class:`runtime.core.engine.Engine`), or
+    engine : an open Engine (several sweeps on one cluster).
     out : the record folder (empty, or holding a sweep of the same model, unless force).
 
     Returns
@@ -139,9 +140,14 @@ def run_sweep(model, settings: list[str] | None = None, eps_values=(0.125,), n_v
     folder = check_output_folder(Path(out), name, False, force, record=RECORD, kind="sweep")
     start = time.perf_counter()
     task = partial(sweep_point, str(Path(mod.__file__).resolve()), simulate)
-    with Engine(workers=workers, scheduler=scheduler) as engine:
+    own = engine is None
+    engine = Engine(workers=workers, scheduler=scheduler) if own else engine
+    try:
         results = engine.run(task, tasks, progress=progress, desc=f"{name} sweep", unit="point", on_error="return")
         backend = engine.backend
+    finally:
+        if own:
+            engine.close()
     points = [r if isinstance(r, dict) else {**t, "error": _message(r)} for t, r in zip(tasks, results, strict=True)]
     record = {"points": points,
               "metadata": {"model": name, "model_sha256": mod.MODEL["sha256"], "generated_sha256": generated_sha256(mod),
