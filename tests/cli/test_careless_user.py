@@ -22,7 +22,6 @@ worker processes) costs a timeout, not the machine.
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import os
 import re
@@ -339,12 +338,10 @@ def _simulate_uses_the_cache(run, proj: Path) -> None:
 
 
 ROTATIONS = [("package", "importlib", "runtime"), ("importlib", "runtime", "package"), ("runtime", "package", "importlib")]
-IMPORT_ORDERS = [order if order in ROTATIONS else pytest.param(order, marks=pytest.mark.slow)
-                 for order in itertools.permutations(IMPORT_STYLES)]
 
 
-@pytest.mark.parametrize("order", IMPORT_ORDERS, ids="-".join)
-def test_generated_module_works_however_imported(request, run, proj, order):
+@pytest.mark.parametrize("rotation", ROTATIONS, ids="-".join)
+def test_generated_module_works_however_imported(run, proj, rotation, runslow):
     """Issue 9: "A generated module cannot be used as the README and DESIGN promise ("importable on its own"):
     after the quick start has run `validate`, `import generated.gov_paper as g; g.neutral_curve(1.6)` fails with
     `ModuleNotFoundError: No module named 'hn_generated_gov_paper'`; and a user script that loads
@@ -356,12 +353,18 @@ def test_generated_module_works_however_imported(request, run, proj, order):
     Each style in a fresh process, in this order, in a fresh copy of generated/ (empty __pycache__), then a
     simulate that loads the module's compiled functions from the cache. By default the three rotations (each style
     writes the cache first and is followed by both others: what breaks today depends on which style writes the cache
-    first); all six orders with --runslow."""
-    if order not in ROTATIONS and not request.config.getoption("--runslow", default=False):
-        pytest.skip("the other three orders run with --runslow")
-    values = [_import_and_call(run, proj, style) for style in order]
-    assert len(set(values)) == 1, f"the import styles disagree: {dict(zip(order, values, strict=True))}"
-    _simulate_uses_the_cache(run, proj)
+    first); with --runslow each rotation is followed by its reverse, so all six orders run."""
+    orders = [rotation, rotation[::-1]] if runslow else [rotation]
+    for order in orders:
+        _fresh_cache(proj)
+        values = [_import_and_call(run, proj, style) for style in order]
+        assert len(set(values)) == 1, f"the import styles disagree: {dict(zip(order, values, strict=True))}"
+        _simulate_uses_the_cache(run, proj)
+
+
+def _fresh_cache(proj: Path) -> None:
+    """Empty generated/__pycache__, so the first import style of an order writes numba's cache."""
+    shutil.rmtree(proj / "generated" / "__pycache__", ignore_errors=True)
 
 
 def test_generated_module_all_import_styles_in_one_process(run, proj):
