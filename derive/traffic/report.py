@@ -13,6 +13,7 @@ from ..codegen.files import model_label
 from ..codegen.markdown import backing_table, candidates_table, constants_table, input_notes, verification_table
 from ..codegen.markdown import n as _n
 from ..core import linear
+from ..core.precision import WORKING_DPS
 from ..core.symbols import U_, V_
 from ..model import H
 from . import kink
@@ -149,10 +150,13 @@ def render_report(der: TrafficDerivation, verification: dict[str, dict]) -> str:
     w("| symbolic identity (must be 0) | result |\n|---|---|")
     for name, val in g.checks.items():
         w(f"| {name} | {val} |")
-    gs_paper_formula = kink.paper_result()[1].subs(kink.beta, c["BETA"])
-    w(f"\nThe paper's closed form (result) evaluated at this model's beta gives gamma* = {_n(sp.N(gs_paper_formula, 20), 12)}"
+    with mpmath.workdps(WORKING_DPS):  # the difference at working precision, whatever the caller's mpmath context
+        gs_paper = mpmath.mpf(str(sp.N(kink.paper_result()[1].subs(kink.beta, c["BETA"]), WORKING_DPS)))
+        rel = (gs_paper - c["GAMMA_STAR"]) / c["GAMMA_STAR"]
+    differs = f"{_n(100 * rel, 3)} %" if abs(rel) > mpmath.mpf(10) ** (10 - WORKING_DPS) else f"below 1e-{WORKING_DPS - 10}"
+    w(f"\nThe paper's closed form (result) evaluated at this model's beta gives gamma* = {_n(gs_paper, 12)}"
       f" against the general {_n(c['GAMMA_STAR'], 12)}"
-      f" ({_n(100 * (sp.N(gs_paper_formula, 20) - c['GAMMA_STAR']) / c['GAMMA_STAR'], 3)} %)"
+      f" (relative difference {differs})"
       + (": they agree, as they must for the paper's f0." if paper else ": eq. (result) does not hold for this model.") + "\n")
 
     w("## 6. Amplitude, coexistence curve, kink profile, velocity (eqs. order, coex, zero-pbc, scaling)\n")

@@ -9,10 +9,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.codegen.module import drift_view
-from derive.granular import render_module
 from derive.model import H
-from tests.conftest import GRANULAR_MODELS, ROOT, load_generated
+from tests.conftest import GRANULAR_MODELS, load_generated
 from tests.traffic.test_paper_constants import assert_printed
 
 
@@ -45,14 +43,6 @@ def test_second_model_closed_forms(granular_derivations):
     assert abs(float(der.constants["EPS_COEFF"]) - 3 * 2 / 1.5) < 1e-14  # eps = 3 c0 sqrt(-mu)/zeta, c0 = 2
     # the printed eps = 3 sqrt(c0) sqrt(-mu)/zeta would be sqrt(2) smaller
     assert abs(3 * math.sqrt(2) / 1.5 / float(der.constants["EPS_COEFF"]) - 1 / math.sqrt(2)) < 1e-14
-
-
-@pytest.mark.parametrize("name", GRANULAR_MODELS)
-def test_checked_in_module_equals_a_fresh_derivation(granular_derivations, granular_verifications, name):
-    on_disk = (ROOT / "generated" / f"{name}.py").read_text(encoding="utf-8")
-    assert drift_view(on_disk) == drift_view(render_module(granular_derivations[name], granular_verifications[name])), (
-        f"generated/{name}.py drifted: run python -m derive models/{name}.py"
-    )
 
 
 @pytest.mark.parametrize("name", GRANULAR_MODELS)

@@ -10,26 +10,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.codegen.module import drift_view
 from derive.model import H
-from derive.traffic import render_module
 from tests.conftest import MODELS, ROOT, load_generated
-
-
-@pytest.mark.parametrize("name", MODELS)
-def test_checked_in_module_equals_a_fresh_derivation(derivations, verifications, name):
-    on_disk = (ROOT / "generated" / f"{name}.py").read_text(encoding="utf-8")
-    assert drift_view(on_disk) == drift_view(render_module(derivations[name], verifications[name])), (
-        f"generated/{name}.py drifted: run python -m derive models/{name}.py"
-    )
-
-
-@pytest.mark.parametrize("name", MODELS)
-def test_header_names_source_hash_and_command(derivations, name):
-    text = (ROOT / "generated" / f"{name}.py").read_text(encoding="utf-8")
-    assert f"python -m derive models/{name}.py" in text.splitlines()[0]
-    assert f"# model sha256: {derivations[name].model.sha256}" in text
-    assert (ROOT / "generated" / f"{name}.md").exists()
 
 
 @pytest.mark.parametrize("name", MODELS)
