@@ -262,7 +262,9 @@ def _sweep(args) -> int:
                      workers=args.workers, scheduler=args.scheduler, out=args.out, progress=True, force=args.force)
     points = json.loads(path.read_text(encoding="utf-8"))["points"]
     failed = sum("error" in p for p in points)
-    print(f"{path}: {len(points)} points" + (f", {failed} without a result (their errors are recorded)" if failed else ""))
+    runs_failed = sum("error" in p.get("simulation", {}) for p in points)
+    print(f"{path}: {len(points)} points" + (f", {failed} without a result (their errors are recorded)" if failed else "")
+          + (f", {runs_failed} RK4 runs failed (recorded under 'simulation')" if runs_failed else ""))
     return EXIT_OK
 
 

@@ -8,7 +8,8 @@ lattice travelling wave of the ring at a = a_c (1 - eps^2), h = h_c (amplitude
 (h_max - h_min) / (2 eps) and velocity, beside the theory's A and c0 (1 - eps^2 gamma*)), and
 with ``simulate`` an RK4 run from the model-scaled kink pair to its steady state. A point that
 fails (no critical point at that parameter value, a wave that does not converge) is recorded with
-its error message and the sweep goes on.
+its error message and the sweep goes on; a point whose RK4 run fails keeps its constants and
+wave, with the run's error under "simulation".
 
 ``DIR/sweep.json``: ``{"points": [{"parameters", "eps", "N", "constants", "travelling_wave",
 "simulation" (with --simulate), "error" (a failed point)}, ...], "metadata": {...}}``, and for
@@ -86,18 +87,26 @@ def sweep_point(model_path: str, simulate: bool, task: dict) -> dict:
                               "gamma": float(wave.gamma(mod.C0)), "theory_amplitude": float(mod.AMPLITUDE),
                               "theory_velocity": float(mod.jam_velocity(eps))}
     if simulate:
-        from ..traffic.simulate import simulate as run
-        from ..traffic.steady import Aligner
-
-        t_max = float(max(1, math.floor(1.2e4 / mod.C0)))
-        res = run(mod, n_cars, eps=eps, t_max=t_max, init="paper", steady=Aligner(wave),
-                  snapshot_interval=float(max(1, round(t_max / 200))))
-        k = max(1, int(np.searchsorted(res.t, res.t[-1] - 100.0)))
-        h_max, h_min = float(res.h_max[k - 1:].max()), float(res.h_min[k - 1:].min())
-        out["simulation"] = {"converged": bool(res.metadata["converged"]), "t": float(res.t[-1]),
-                             "distance": float(res.distance[-1]) if len(res.distance) else None,
-                             "amplitude": (h_max - h_min) / (2 * eps)}
+        try:
+            out["simulation"] = _simulate_point(mod, wave, eps, n_cars)
+        except Exception as exc:  # the point keeps its constants and wave; the run's failure is recorded beside them
+            out["simulation"] = {"error": _message(exc)}
     return out
+
+
+def _simulate_point(mod, wave, eps: float, n_cars: int) -> dict:
+    """RK4 from the model-scaled kink pair until the co-moving distance to the exact wave settles."""
+    from ..traffic.simulate import simulate as run
+    from ..traffic.steady import Aligner
+
+    t_max = float(max(1, math.floor(1.2e4 / mod.C0)))
+    res = run(mod, n_cars, eps=eps, t_max=t_max, init="paper", steady=Aligner(wave),
+              snapshot_interval=float(max(1, round(t_max / 200))))
+    k = max(1, int(np.searchsorted(res.t, res.t[-1] - 100.0)))
+    h_max, h_min = float(res.h_max[k - 1:].max()), float(res.h_min[k - 1:].min())
+    return {"converged": bool(res.metadata["converged"]), "t": float(res.t[-1]),
+            "distance": float(res.distance[-1]) if len(res.distance) else None,
+            "amplitude": (h_max - h_min) / (2 * eps)}
 
 
 def _constant_names(mod) -> list[str]:
@@ -190,15 +199,16 @@ def _figure(name: str, parameter: str, points: list[dict], path: Path) -> None:
             label = f"lattice, eps = {eps:g}, N = {n_cars}"
             ax_a.plot([x for x, _ in row], [p["travelling_wave"]["amplitude"] for _, p in row], "o", ms=4, label=label)
             ax_g.plot([x for x, _ in row], [p["travelling_wave"]["gamma"] for _, p in row], "o", ms=4, label=label)
-            if any("simulation" in p for _, p in row):
-                ax_a.plot([x for x, p in row if "simulation" in p],
-                          [p["simulation"]["amplitude"] for _, p in row if "simulation" in p], "x", label=f"RK4, {label[9:]}")
+            ran = [(x, p["simulation"]["amplitude"]) for x, p in row if "amplitude" in p.get("simulation", {})]
+            if ran:
+                ax_a.plot(*zip(*ran, strict=True), "x", label=f"RK4, {label[9:]}")
     failed = [p["parameters"][parameter] for p in points if "error" in p]
     for ax in (ax_a, ax_g):
         for x in failed:
             ax.axvline(x, color="r", lw=0.5, alpha=0.5)
         ax.set_xlabel(parameter)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     ax_a.set_ylabel("(h_max - h_min) / (2 eps)")
     ax_g.set_ylabel("gamma = (c0 - v) / (c0 eps^2)")
     fig.suptitle(f"{name}: sweep over {parameter}" + (f" (red: {len(failed)} points without a critical point or wave)"
