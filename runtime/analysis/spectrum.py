@@ -41,9 +41,19 @@ Fit. The model is ensemble-mean power ~ f_index^(-alpha). Within ``f_range`` the
 power is averaged in logarithmically spaced bins (``bins_per_decade``; empty bins
 dropped), each bin placed at the geometric mean of its frequencies, and alpha is minus the
 least-squares slope of log10(power) against log10(f). Log bins give each decade equal
-weight, instead of letting the many high frequencies dominate. The confidence interval is
-a percentile bootstrap over runs (independent runs are the independent units; frequencies
-of one run are not independent once a window is applied).
+weight, instead of letting the many high frequencies dominate.
+
+Interval. Independent runs are the independent units (frequencies of one run are not
+independent once a window is applied), so the runs are resampled with replacement; with s
+the standard deviation of alpha over the resamples, the interval is alpha +- t s sqrt(n/(n-1)),
+t the Student quantile with n - 1 degrees of freedom (n runs). On simulated ensembles with a
+known exponent it covers it in 94-95 % of repetitions from 10 runs up (tests/core/
+test_spectrum.py). The percentile interval of the same resamples does not: 85 %, 91 % and
+93 % at 10, 30 and 100 runs (a power law through the paper's estimator; 88 % and 93 % for an
+OU process with Hann at 10 and 30): the resampled spread is too small for few runs, and the
+resampled alphas are centred on alpha + bias (the log of a mean is biased low at the
+sparsely filled low-frequency bins), which the percentile interval adds to the bias of
+alpha itself.
 """
 
 from __future__ import annotations
@@ -51,7 +61,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
+from scipy import signal, stats
 
 MIN_SAMPLES = 16
 DETRENDS = ("constant", "linear", False)
@@ -241,8 +251,9 @@ def fit_exponent(spectrum: Spectrum, f_range: tuple[float, float] = (10, 1000), 
     """Fit ensemble-mean power ~ f_index^(-alpha) over f_range, with a bootstrap interval over runs.
 
     Least squares of log10(log-binned mean power) against log10(geometric-mean bin frequency);
-    the interval is the percentile interval of alpha over ``n_boot`` resamples of the runs
-    (``numpy.random.default_rng(seed)``). ``n_boot=0`` gives the point estimate only.
+    the interval is alpha +- t_(n-1) s sqrt(n/(n-1)), s the standard deviation of alpha over
+    ``n_boot`` resamples of the n runs (``numpy.random.default_rng(seed)``; see the module
+    docstring for why not their percentiles). ``n_boot=0`` gives the point estimate only.
     """
     _check_fit_options(spectrum, f_range, bins_per_decade, n_boot, confidence)
     centres, averaging = _log_bins(spectrum.f_index, f_range, bins_per_decade)
@@ -254,13 +265,14 @@ def fit_exponent(spectrum: Spectrum, f_range: tuple[float, float] = (10, 1000), 
     alpha = -float(_slopes(log_f, binned.mean(axis=0)[None, :])[0])
     ci_low = ci_high = float("nan")
     if n_boot > 0:
+        n = spectrum.n_runs
         boot = -_slopes(log_f, _bootstrap_means(binned, n_boot, seed))
-        tail = 50 * (1 - confidence)
-        ci_low, ci_high = (float(q) for q in np.percentile(boot, [tail, 100 - tail]))
+        half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * np.std(boot, ddof=1) * np.sqrt(n / (n - 1)))
+        ci_low, ci_high = alpha - half, alpha + half
     method = (f"least squares of log10(mean power) on log10(f_index) in {len(centres)} log bins "
               f"({bins_per_decade}/decade, geometric-mean centres); window={spectrum.window!r}, "
-              f"detrend={spectrum.detrend!r}; {100 * confidence:g}% percentile bootstrap over runs "
-              f"(n_boot={n_boot}, seed={seed})")
+              f"detrend={spectrum.detrend!r}; {100 * confidence:g}% interval alpha +- t s sqrt(n/(n-1)), s the "
+              f"bootstrap standard deviation over runs (n_boot={n_boot}, seed={seed})")
     return ExponentFit(alpha=alpha, ci_low=ci_low, ci_high=ci_high, f_range=(float(f_range[0]), float(f_range[1])),
                        n_runs=spectrum.n_runs, n_bins=len(centres), bins_per_decade=int(bins_per_decade),
                        n_boot=int(n_boot), confidence=float(confidence), method=method)
