@@ -26,7 +26,13 @@ def test_without_noise_the_uniform_state_stays_uniform():
 def test_conserving_noise_keeps_the_ring_length():
     out = run_noisy("granular_paper", replace(SHORT, conserve=True, X=0.05), 2)
     assert np.max(np.abs(out["mean_h"] - 2.0)) < 1e-12
-    assert np.std(out["rho"]) > 0  # the density still fluctuates
+    # the density still fluctuates, at second order in the noise: rho = mean(1/h_n) >= 1/mean(h_n) = 1/2 (Jensen),
+    # the gap being mean((h_n - 2)^2)/8 up to the cubic term, ~std(h)/2 ~ 0.6 % here (measured 0.03 %; std of rho
+    # 7e-6, 10^10 times the rounding). rho = 1/mean_h would be 1/2 at every sample.
+    gap = out["rho"] - 0.5
+    assert gap.min() > -1e-15
+    assert np.std(out["rho"]) > 1e-7
+    assert abs(gap[-1] / (np.mean((out["h_final"] - 2.0) ** 2) / 8) - 1) < 0.01
 
 
 @pytest.mark.parametrize("kind", ["uniform", "gaussian"])
