@@ -43,9 +43,11 @@ class Aligner:
         cross = np.real(np.fft.ifft(np.conj(np.fft.fft(comb)) * self.spectrum))
         power = np.real(np.fft.ifft(np.conj(np.fft.fft(ones)) * np.fft.fft(f * f)))
         grid = (np.sum(r * r) + power - 2 * cross) / n
-        j0 = int(np.argmin(grid))
-        best = minimize_scalar(lambda s: np.mean((r - self.shifted(s)) ** 2),
-                               bounds=(j0 / p - 1 / p, j0 / p + 1 / p), method="bounded",
-                               options={"xatol": 1e-10})
+        s0 = int(np.argmin(grid)) / p
+        # the offset from the best grid shift is minimised, not the shift itself: the bounded search's tolerance
+        # has a part relative to its variable (1.5e-8 |x|), which at shifts of tens of cars would leave distances
+        # of ~5e-8 above the true minimum
+        best = minimize_scalar(lambda d: np.mean((r - self.shifted(s0 + d)) ** 2), bounds=(-1 / p, 1 / p),
+                               method="bounded", options={"xatol": 1e-10})
         scale = self.wave.eps * self.wave.amplitude
-        return float(best.x % n), float(np.sqrt(best.fun) / scale)
+        return float((s0 + best.x) % n), float(np.sqrt(best.fun) / scale)
