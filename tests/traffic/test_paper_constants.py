@@ -70,7 +70,30 @@ def test_closed_forms_of_the_paper(derivations):
     assert sp.simplify(closed["ETA"] - 1 / (4 * closed["BETA"])) == 0
 
 
+def beta_by_definition(U, V, h_guess: float) -> mpmath.mpf:
+    """beta = 3 D_h[U, V]' / (2 sqrt(c0 |(UV)'''|)) at h_c, where (UV)''(h_c) = 0 (the definition printed after eq. M),
+    from mpmath.diff of the model's own functions (sympy expressions of H): independent of the derivation's algebra."""
+    from derive.model import H
+
+    u, v = sp.lambdify(H, U, "mpmath"), sp.lambdify(H, V, "mpmath")
+
+    def uv(x):
+        return u(x) * v(x)
+
+    def hirota(x):
+        return mpmath.diff(u, x) * v(x) - u(x) * mpmath.diff(v, x)
+
+    h_c = mpmath.findroot(lambda x: mpmath.diff(uv, x, 2), mpmath.mpf(h_guess))
+    return 3 * mpmath.diff(hirota, h_c) / (2 * mpmath.sqrt(mpmath.diff(uv, h_c) * abs(mpmath.diff(uv, h_c, 3))))
+
+
 def test_paper_gamma_star_formula_value(derivations):
-    """eq. (result) at the paper's beta gives the paper's gamma* (0.574189)."""
-    beta = derivations["gov_paper"].constants["BETA"]
-    assert_printed(3 * (12 * beta**2 + 25) / (61 * beta**2 + 132), "0.574189")
+    """eq. (result) at the paper's closed-form beta = 3 sqrt3 / (8 sqrt2 f0) (after eq. M) is the derived gamma*, which
+    comes from the general kink-antikink selection, not from eq. (result); both round to the printed 0.574189."""
+    f0 = 1 / (1 + mpmath.tanh(2))
+    beta = 3 * mpmath.sqrt(3) / (8 * mpmath.sqrt(2) * f0)
+    der = derivations["gov_paper"]
+    assert abs(beta_by_definition(der.U, der.V, 1.6) - beta) < 1e-25
+    result = 3 * (12 * beta**2 + 25) / (61 * beta**2 + 132)
+    assert_printed(result, "0.574189")
+    assert abs(der.constants["GAMMA_STAR"] - result) < 1e-25

@@ -87,11 +87,15 @@ def test_ov_model_is_symmetric_with_gamma_five_sixths(derivations):
 
 
 def test_paper_result_is_wrong_for_another_f0(derivations):
-    """For f0 = 1/2, eq. (result) evaluated at the model's beta misses the general gamma*."""
-    c = derivations["gov_f0_half"].constants
-    b = c["BETA"]
+    """For f0 = 1/2, eq. (result) evaluated at the model's beta (from its definition, by mpmath.diff of U and V)
+    misses the general gamma* by 0.37 %; the lattice agrees with the general one (test_travelling.py)."""
+    from tests.traffic.test_paper_constants import beta_by_definition
+
+    der = derivations["gov_f0_half"]
+    b = beta_by_definition(der.U, der.V, float(der.constants["H_C"]))
+    assert abs(b - der.constants["BETA"]) < 1e-25
     printed_formula = 3 * (12 * b**2 + 25) / (61 * b**2 + 132)
-    assert abs(printed_formula - c["GAMMA_STAR"]) / c["GAMMA_STAR"] > 1e-3
+    assert abs(printed_formula - der.constants["GAMMA_STAR"]) / der.constants["GAMMA_STAR"] > 1e-3
 
 
 @pytest.mark.parametrize("th", [mpmath.mpf("1.2897187"), mpmath.mpf("-0.3876814"), mpmath.mpf("0.7")])

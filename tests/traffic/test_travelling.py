@@ -32,9 +32,15 @@ def test_lattice_meets_the_derived_amplitude_and_gamma_star(name):
 
 
 def test_lattice_rejects_the_papers_closed_form_for_another_f0():
-    """For f0 = 1/2, eq. (result) misses the lattice's gamma* by 0.37 %; the general selection by < 1e-5."""
+    """For f0 = 1/2, eq. (result) misses the lattice's gamma* by 0.37 %; the general selection by < 1e-5. beta from its
+    definition (mpmath.diff of the model's U and V), not the module's BETA."""
+    from derive.model import load_model
+    from tests.conftest import ROOT
+    from tests.traffic.test_paper_constants import beta_by_definition
+
     mod, _, gam = _extrapolated("gov_f0_half")
-    b = mod.BETA
+    model = load_model(ROOT / "models" / "gov_f0_half.py")
+    b = float(beta_by_definition(model.functions["U"], model.functions["V"], mod.H_C))
     printed_formula = 3 * (12 * b**2 + 25) / (61 * b**2 + 132)
     assert abs(printed_formula / gam - 1) > 3e-3
     assert abs(mod.GAMMA_STAR / gam - 1) < 1e-5
