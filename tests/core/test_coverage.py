@@ -5,8 +5,9 @@ Design. REPS independent ensembles per process (seeded), each fitted with its ow
 containing the true exponent is binomial. Accepted: 92.5 % ... 97.5 %. For a calibrated interval (p = 0.95, sd
 0.7 % at 1000 repetitions) a coverage outside is a 3.6 sigma event; a 90 % interval reported as 95 % (p = 0.90, sd
 0.95 %) passes only with probability 0.4 % (2.6 sigma), a 99 % one (p = 0.99, sd 0.3 %) with less than 1e-9. Measured
-(2000 repetitions, the interval of runtime.analysis.spectrum): 94.3 % and 94.2 % at 10 runs, 94.3 % and 94.4 % at
-30; the percentile interval of the same resamples, used before: 85 % and 88 % at 10 runs, 91 % and 93 % at 30.
+with RUNS = 20 over 4000 repetitions: 93.8 % (power law) and 95.1 % (OU) for the interval of runtime.analysis.spectrum;
+88.7 % and 91.9 % for the percentile interval of the same resamples, used before; 88.9 % and 90.2 % for this interval
+at confidence 0.90. With the seeds here: 94.1 % and 95.1 % (the percentile interval: 89.3 % and 92.5 %).
 
 The true exponent is the fit of the exact expected spectrum on the same frequencies (so the binning's own small
 error is not counted against the interval):
