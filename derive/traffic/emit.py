@@ -36,7 +36,7 @@ KERNELS = (Path(__file__).parent / "kernels.py.in").read_text(encoding="utf-8")
 TRAFFIC_CONSTANTS = (
     "H_C", "A_C", "C0", "HIROTA", "UV3", "UV4", "BETA", "ETA", "RHO23", "RHO32", "RHO41",
     "THETA_PLUS", "THETA_MINUS", "GAMMA_PLUS", "GAMMA_MINUS", "GAMMA_STAR", "ALPHA",
-    "AMPLITUDE_FACTOR", "AMPLITUDE", "RELAX_C", "RELAX_WIDTH", "RELAX_C", "RELAX_WIDTH",
+    "AMPLITUDE_FACTOR", "AMPLITUDE", "RELAX_C", "RELAX_WIDTH",
     "I0_PLUS", "I1_PLUS", "I2_PLUS", "I0_MINUS", "I1_MINUS", "I2_MINUS",
 )  # fmt: skip
 
