@@ -77,6 +77,34 @@ def test_exact_power_law_is_recovered(white, alpha):
     assert fit_exponent(law, f_range=(1, 1000), n_boot=0).alpha == pytest.approx(alpha, abs=1e-2)
 
 
+def _plain_fit(f_index: np.ndarray, power: np.ndarray, f_range, bins_per_decade: int) -> float:
+    """The estimator as the module docstring states it, one bin at a time: logarithmically spaced bins over f_range
+    (both ends included, empty bins dropped), the mean power of each placed at the geometric mean of its
+    frequencies, alpha = minus the least-squares slope of log10(power) on log10(f)."""
+    lo, hi = f_range
+    n_bins = int(np.ceil(bins_per_decade * np.log10(hi / lo) - 1e-9))
+    edges = np.geomspace(lo, hi, n_bins + 1)
+    xs, ys = [], []
+    for b in range(n_bins):
+        last = b == n_bins - 1
+        sel = [i for i, f in enumerate(f_index) if edges[b] <= f and (f < edges[b + 1] or (last and f <= hi))]
+        if sel:
+            xs.append(np.mean([np.log10(f_index[i]) for i in sel]))
+            ys.append(np.log10(np.mean([power[i] for i in sel])))
+    x, y = np.array(xs), np.array(ys)
+    slope = np.sum((x - x.mean()) * (y - y.mean())) / np.sum((x - x.mean()) ** 2)
+    return -float(slope)
+
+
+@pytest.mark.parametrize(("f_range", "bins_per_decade"), [((10, 1000), 10), ((1, 1000), 10), ((5, 200), 7), ((3, 17), 10)])
+def test_fit_is_the_stated_estimator(white, f_range, bins_per_decade):
+    # The vectorised fit (one-hot bin matrix, polyfit over bootstrap rows) against the plain statement above, on a
+    # noisy spectrum (so that every bin's mean, centre and weight matters): equal to rounding.
+    spec = ensemble_periodogram(white[:3])
+    ref = _plain_fit(spec.f_index, spec.mean_power, f_range, bins_per_decade)
+    assert fit_exponent(spec, f_range=f_range, bins_per_decade=bins_per_decade, n_boot=0).alpha == pytest.approx(ref, abs=1e-12)
+
+
 # --- white noise -------------------------------------------------------------------------------
 
 @pytest.mark.parametrize(("window", "detrend"), [("hann", "constant"), ("boxcar", False)])

@@ -111,7 +111,8 @@ MUTANTS = [
     # --- runtime: spectra --------------------------------------------------------------------------------------------
     Mutant("R1", "runtime/analysis/spectrum.py", "stats.t.ppf(0.5 + confidence / 2, n - 1)", "stats.t.ppf(confidence, n - 1)",
            (COVERAGE, SPECTRUM), "bootstrap quantile: a 90 % interval reported as 95 %"),
-    Mutant("R2", "runtime/analysis/spectrum.py", "        positive[:, -1] *= 0.5\n        negative[:, -1] *= 0.5\n", "",
+    Mutant("R2", "runtime/analysis/spectrum.py", "        positive[:, -1] *= 0.5\n        negative[:, -1] *= 0.5\n",
+           "        positive[:, -1] *= 1.0\n        negative[:, -1] *= 1.0\n",
            (SPECTRUM,), "complex fold counts the Nyquist bin twice"),
     Mutant("R3", "runtime/analysis/spectrum.py", "centres = np.exp(np.log(f_index) @ onehot / counts)",
            "centres = f_index @ onehot / counts", (SPECTRUM, COVERAGE), "log bins placed at the arithmetic mean frequency"),
@@ -205,7 +206,10 @@ def _pytest(scratch: Path, tests: tuple[str, ...], keyword: str | None, timeout:
         out = subprocess.run(cmd, cwd=scratch, env=_env(scratch), capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return -1, ["(timeout)"]
-    failed = [m.group(2) for m in re.finditer(r"^(FAILED|ERROR) (\S+)", out.stdout, re.MULTILINE)]
+    failed = [f"{m.group(2)}{' (error: ' + m.group(3)[:90] + ')' if m.group(1) == 'ERROR' and m.group(3) else ''}"
+              for m in re.finditer(r"^(FAILED|ERROR) (\S+)(?: - (.*))?$", out.stdout, re.MULTILINE)]
+    if out.returncode not in (0, 1, 5) and not failed:  # a collection error, an internal error
+        failed = [f"(pytest exit {out.returncode}: {out.stdout.strip().splitlines()[-1][:120] if out.stdout.strip() else ''})"]
     return out.returncode, failed
 
 
@@ -276,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         code, failed = _pytest(scratch, files, None, args.timeout, stop=False)
         for test in failed:
-            baseline.setdefault(test.split("::")[0], test)
+            baseline.setdefault(test.split("::")[0].split(" ")[0], test)
         print(f"baseline ({len(files)} test files, pristine copy): exit {code}, {time.perf_counter() - t0:.0f} s"
               + (f"; failing: {failed}" if failed else ""), file=sys.stderr)
     outcomes = []
