@@ -4,7 +4,8 @@
     python tests/mutants/run.py --only D1 R7    # some of them
     python tests/mutants/run.py --list          # the mutants, without running anything
 
-A mutant is (file, exact old text, new text) plus the test files that should catch it. For each one the script
+A mutant is (file, exact old text, new text), optionally with alternative sites for the same bug where the code has
+moved, plus the test files that should catch it. For each one the script
 restores the pristine copy, applies the mutant (a mutant whose old text no longer occurs exactly once is reported as
 "stale": the code is being edited), regenerates generated/ when the mutant touches derive/ (the tests compare the
 checked-in modules against fresh derivations, so a derive bug must reach the modules the runtime loads; a derive that
@@ -64,6 +65,11 @@ class Mutant:
     new: str
     tests: tuple[str, ...]
     what: str
+    #: the same bug where the code has moved or been rewritten: (file, old, new); the first site that matches is used
+    alternatives: tuple[tuple[str, str, str], ...] = ()
+
+    def sites(self) -> tuple[tuple[str, str, str], ...]:
+        return ((self.file, self.old, self.new), *self.alternatives)
 
 
 MUTANTS = [
@@ -77,9 +83,12 @@ MUTANTS = [
            (GRANULAR_DERIVE, THEORY_SIDE), "eq. (4): time scale s = -kappa3 b^3 with b^2"),
     Mutant("D4", "derive/granular/kernels.py.in", '"D_xi": noise_intensity * z_scale / (ZETA**2 * tau_scale)',
            '"D_xi": noise_intensity * z_scale / (ZETA * tau_scale)', (GRANULAR_DERIVE, THEORY_SIDE),
-           "noise variance of eq. (4): D_xi with zeta instead of zeta^2"),
+           "noise variance of eq. (4): D_xi with zeta instead of zeta^2",
+           (("derive/granular/kernels.py.in", '"D_xi": noise_intensity * z_scale / (zeta**2 * tau_scale)',
+             '"D_xi": noise_intensity * z_scale / (zeta * tau_scale)'),)),
     Mutant("D5", "derive/granular/kernels.py.in", '"xi_factor": 1.0 / (ZETA * tau_scale)', '"xi_factor": 1.0 / tau_scale',
-           (GRANULAR_DERIVE, THEORY_SIDE), "noise factor of eq. (4) without the residue 1/zeta"),
+           (GRANULAR_DERIVE, THEORY_SIDE), "noise factor of eq. (4) without the residue 1/zeta",
+           (("derive/granular/kernels.py.in", '"xi_factor": 1.0 / (zeta * tau_scale)', '"xi_factor": 1.0 / tau_scale'),)),
     Mutant("D6", "derive/traffic/critical.py", 'RULE = CriticalRule("U*V", "(UV)\'\'", lambda f: f["U"] * f["V"], _judge, _near)',
            'RULE = CriticalRule("U*V", "(UV)\'\'", lambda f: f["U"], _judge, _near)', (PAPER_CONSTANTS,),
            "critical-point rule U'' = 0 instead of (UV)'' = 0"),
@@ -104,7 +113,8 @@ MUTANTS = [
     Mutant("D15", "derive/granular/shared_tanh.py", "    return (a + b) / (1 + a * b)\n", "    return (a + b) / (1 - a * b)\n",
            (GRANULAR_DERIVE,), "shared-tanh kernel: tan addition formula instead of tanh"),
     Mutant("D16", "derive/granular/derivation.py", '"T_C": c0**2 / phi2,', '"T_C": 2 * c0**2 / phi2,',
-           (GRANULAR_DERIVE, THEORY_SIDE), "granular critical temperature with the traffic factor 2"),
+           (GRANULAR_DERIVE, THEORY_SIDE), "granular critical temperature with the traffic factor 2",
+           (("derive/granular/derivation.py", '("T_C", U_[1] ** 2 / P_[2])', '("T_C", 2 * U_[1] ** 2 / P_[2])'),)),
     Mutant("D17", "derive/traffic/kink.py", '"beta": 3 * hirota_derivative(1) / (2 * sp.sqrt(c0 * abs3)),',
            '"beta": 3 * hirota_derivative(1) / (2 * sp.sqrt(abs3)),', (PAPER_CONSTANTS, SYMBOLIC, VERIFICATION),
            "beta without c0 under the root"),
@@ -225,17 +235,20 @@ def _restore(scratch: Path, touched: set[str]) -> None:
 def run_mutant(m: Mutant, scratch: Path, baseline: dict, timeout: float) -> Outcome:
     start = time.perf_counter()
     out = Outcome(m.id, m.file, m.what, "")
-    path = scratch / m.file
-    text = path.read_text(encoding="utf-8") if path.exists() else ""
-    if text.count(m.old) != 1:
-        out.status = f"stale (old text found {text.count(m.old)} times)"
+    texts = {f: (scratch / f).read_text(encoding="utf-8") if (scratch / f).exists() else "" for f, _, _ in m.sites()}
+    match = [site for site in m.sites() if texts[site[0]].count(site[1]) == 1]
+    if not match:
+        out.status = f"stale (old text found {[texts[f].count(old) for f, old, _ in m.sites()]} times)"
         return out
+    file, old, new = match[0]
+    path, text = scratch / file, texts[file]
+    out.file = file
     broken = sorted(t for t in m.tests if t in baseline)
     if broken:
         out.status = f"baseline fails ({', '.join(baseline[t] for t in broken)})"
         return out
-    path.write_text(text.replace(m.old, m.new), encoding="utf-8")
-    if m.file.startswith("derive/"):
+    path.write_text(text.replace(old, new), encoding="utf-8")
+    if file.startswith("derive/"):
         models = sorted(str(p.relative_to(scratch)) for p in (scratch / "models").glob("*.py"))
         try:
             derive = subprocess.run([sys.executable, "-m", "derive", *models], cwd=scratch, env=_env(scratch),
@@ -285,11 +298,12 @@ def main(argv: list[str] | None = None) -> int:
               + (f"; failing: {failed}" if failed else ""), file=sys.stderr)
     outcomes = []
     for m in chosen:
-        _restore(scratch, {m.file})
+        touched = {f for f, _, _ in m.sites() if (ROOT / f).exists()}
+        _restore(scratch, touched)
         outcome = run_mutant(m, scratch, baseline, args.timeout)
         print(f"{m.id}: {outcome.status} {outcome.by[:1]} ({outcome.seconds:.0f} s)", file=sys.stderr)
         outcomes.append(outcome)
-        _restore(scratch, {m.file})
+        _restore(scratch, touched)
     print("| mutant | file | bug | caught? | by | golden-free? | derive |\n|---|---|---|---|---|---|---|")
     for o in outcomes:
         golden = {True: "yes", False: "no", None: ""}[o.golden_free]
