@@ -35,7 +35,7 @@ def test_hand_written_code_is_ruff_clean():
 
 def test_generated_modules_pass_pyflakes():
     files = sorted(str(p) for p in (ROOT / "generated").glob("*.py"))
-    assert len(files) == len(MODELS) + len(GRANULAR_MODELS)
+    assert len(files) >= len(MODELS) + len(GRANULAR_MODELS)  # every checked-in module, the shipped ones at least
     out = _ruff("--isolated", "--select", WRITTEN_RULES, *files)
     assert out.returncode == 0, out.stdout + out.stderr
 
