@@ -203,7 +203,8 @@ def _copy_tree(dest: Path) -> list[str]:
 def _env(scratch: Path) -> dict:
     env = dict(os.environ)
     env.update({"PYTHONPATH": str(scratch), "DERIVE_CACHE": str(scratch / ".derive-cache"), "OPENBLAS_NUM_THREADS": "1",
-                "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "HN_RUNTIME_CACHE": str(scratch / ".runtime-cache")})
+                "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "HN_RUNTIME_CACHE": str(scratch / ".runtime-cache"),
+                "COLUMNS": "1000"})  # pytest's summary lines are cut at the terminal width
     return env
 
 
@@ -216,8 +217,9 @@ def _pytest(scratch: Path, tests: tuple[str, ...], keyword: str | None, timeout:
         out = subprocess.run(cmd, cwd=scratch, env=_env(scratch), capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return -1, ["(timeout)"]
-    failed = [f"{m.group(2)}{' (error: ' + m.group(3)[:90] + ')' if m.group(1) == 'ERROR' and m.group(3) else ''}"
-              for m in re.finditer(r"^(FAILED|ERROR) (\S+)(?: - (.*))?$", out.stdout, re.MULTILINE)]
+    # ERROR: the test's setup raised (a fixture's derivation refused by its own checks, an import); FAILED: an assertion
+    failed = [f"{m.group(2)}" + (f" (setup error: {(m.group(3) or '')[:100]})" if m.group(1) == "ERROR" else "")
+              for m in re.finditer(r"^(FAILED|ERROR) (.+?)(?: - (.*))?$", out.stdout, re.MULTILINE)]
     if out.returncode not in (0, 1, 5) and not failed:  # a collection error, an internal error
         failed = [f"(pytest exit {out.returncode}: {out.stdout.strip().splitlines()[-1][:120] if out.stdout.strip() else ''})"]
     return out.returncode, failed
@@ -253,7 +255,8 @@ def run_mutant(m: Mutant, scratch: Path, baseline: dict, timeout: float) -> Outc
         try:
             derive = subprocess.run([sys.executable, "-m", "derive", *models], cwd=scratch, env=_env(scratch),
                                     capture_output=True, text=True, timeout=timeout)
-            out.derive = f"exit {derive.returncode}" + (" (refused: a check failed)" if derive.returncode == 3 else "")
+            said = [ln for ln in derive.stderr.splitlines() if ln.strip()]
+            out.derive = f"exit {derive.returncode}" + (f": {said[-1].strip()[:160]}" if derive.returncode and said else "")
         except subprocess.TimeoutExpired:
             out.derive = "timeout"
     code, failed = _pytest(scratch, m.tests, f"not ({GOLDEN_K})", timeout)
