@@ -42,10 +42,19 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(EXIT_USAGE)
 
 
-def _common(p: argparse.ArgumentParser, force: bool = True) -> None:
-    if force:
-        p.add_argument("--force", action="store_true", help="overwrite an output file (or folder) this runtime did not write")
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--force", action="store_true", help="overwrite an output file (or folder) this runtime did not write")
     p.add_argument("--debug", action="store_true", help="show the traceback of an error")
+
+
+def _engine_options(p: argparse.ArgumentParser, what: str = "") -> None:
+    """--workers / --scheduler (runtime.core.engine), one or the other; ``what`` prefixes the help."""
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--workers", type=int, default=None,
+                       help=f"{what}local Dask worker processes (default: all cores; 0 or 1: in this process)")
+    group.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help=f"{what}run on an existing Dask cluster (tcp://host:8786, see docs/engine.md) instead of "
+                            "local workers")
 
 
 def _settings(p: argparse.ArgumentParser) -> None:
@@ -118,10 +127,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="output folder (default validation/MODEL): empty, or holding a record of the same model and mode")
     val.add_argument("--runs", type=int, default=None,
                      help="granular models: runs per mu (default 400, --quick 24)")
-    val.add_argument("--workers", type=int, default=None,
-                     help="granular models: local Dask worker processes (default: all cores; 0 or 1: in this process)")
-    val.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                     help="granular models: run on an existing Dask cluster (tcp://host:8786) instead of local workers")
+    _engine_options(val, "granular models: ")
     _settings(val)
     _common(val)
     spec = sub.add_parser("spectrum", help="granular family: a noisy ensemble (eq. 1d_powder) and its spectral exponents",
@@ -139,10 +145,7 @@ def _parser() -> argparse.ArgumentParser:
                       help="length of each run, >= 200 sample intervals for the fits (default 2^11)")
     spec.add_argument("--runs", type=int, default=100, help="number of independent runs (default 100)")
     spec.add_argument("--seed", type=int, default=0, help="root seed: run i uses SeedSequence(seed).spawn(runs)[i]")
-    spec.add_argument("--workers", type=int, default=None,
-                      help="local Dask worker processes (default: all cores; 0 or 1: in this process)")
-    spec.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                      help="run on an existing Dask cluster (tcp://host:8786, see docs/engine.md) instead of local workers")
+    _engine_options(spec)
     spec.add_argument("--out", type=Path, required=True, help="output .npz of the ensemble (written atomically)")
     _settings(spec)
     _common(spec)
@@ -155,14 +158,14 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--eps", type=_floats, default=[0.125], help="eps values, comma-separated (default 0.125)")
     sw.add_argument("--N", type=_ints, default=None, help="ring sizes, comma-separated (default 16/eps)")
     sw.add_argument("--simulate", action="store_true", help="also run RK4 to the steady state at every point")
-    sw.add_argument("--workers", type=int, default=None,
-                    help="local Dask worker processes (default: all cores; 0 or 1: in this process)")
-    sw.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run on an existing Dask cluster (tcp://host:8786)")
+    _engine_options(sw)
     sw.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a sweep of the same model)")
     _common(sw)
     from .traffic.phase import add_parser as add_phase_parser
 
-    _common(add_phase_parser(sub), force=False)
+    ph = add_phase_parser(sub)
+    _engine_options(ph)
+    _common(ph)
     return parser
 
 
@@ -271,8 +274,6 @@ def _sweep(args) -> int:
 def _phase_diagram(args) -> int:
     from .traffic.phase import run_cli
 
-    if args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"--out {args.out}: is a file, not a folder")
     print(run_cli(args))
     return EXIT_OK
 

@@ -121,7 +121,8 @@ def staged_folder(folder: Path, record: str = RECORD) -> Iterator[Path]:
     """Yield a staging folder inside ``folder``; when the block succeeds its files replace the record's.
 
     The old record's files that the new one does not write again are removed (those listed in its
-    validation.json ``files``); on any exception or signal the staging folder is removed instead."""
+    record file's ``files``, or its ``metadata.files``); on any exception or signal the staging folder
+    is removed instead."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=folder, prefix=STAGING_PREFIX))
@@ -132,7 +133,8 @@ def staged_folder(folder: Path, record: str = RECORD) -> Iterator[Path]:
             new = sorted(p.name for p in staging.iterdir())
             for name in sorted(new, key=lambda n: n == record):  # the record file last
                 os.replace(staging / name, folder / name)
-            for name in old.get("files", []):
+            listed = old.get("files") or (old.get("metadata") or {}).get("files") or []
+            for name in listed:
                 stale = folder / str(name)
                 if str(name) not in new and stale.is_file() and stale.parent == folder:
                     stale.unlink()

@@ -17,34 +17,48 @@
   (stable, metastable, unstable), the jam line (the flux of the jammed state, linear in
   rho between the two plateau densities), and adiabatic density sweeps of the RK4
   simulator up and down (each run starts from the previous end state, rescaled to the new
-  mean headway), which show the hysteresis loop.
+  mean headway), which show the hysteresis loop. The down sweep starts at the dense end from
+  the uniform flow (plus its own seeded perturbation), where that flow is the only state
+  (outside the binodal and the spinodal), so the two sweeps are independent.
 
-:func:`phase_diagram` writes DIR/phase_diagram.json and the figures.
+:func:`phase_diagram` writes DIR/phase_diagram.json and the figures (staged: an error or an
+interrupt leaves the previous record as it was). Its independent work runs as tasks of
+:mod:`runtime.core.engine` (in-process, a local Dask cluster or a remote one; the results are
+bitwise the same on each): the convergence in N of every binodal point, the rows of
+:func:`near_critical` and the mean-headway check, and the two density sweeps. A task gets the
+generated module's path and plain data (a wave as :func:`wave_data`) and rebuilds the rest.
 
-Imports from the existing code: :func:`runtime.core.loader.load_generated`,
+Imports from the existing code: :func:`runtime.core.loader.load_generated` and
+``generated_sha256``, :func:`runtime.core.bound.bind`, :class:`runtime.core.engine.Engine`,
+``check_output_folder``, ``staged_folder`` and ``record_files`` of :mod:`runtime.core.outputs`,
 :func:`runtime.traffic.simulate.simulate` (``init="state"``), ``runtime.__version__``, and
 :mod:`runtime.traffic.continuation`.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import subprocess
 import time
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import brentq
 
 from .. import __version__
-from ..core.loader import load_generated
+from ..core.bound import bind
+from ..core.engine import Engine
+from ..core.errors import UsageError
+from ..core.loader import generated_sha256, load_generated
+from ..core.outputs import check_output_folder, record_files, staged_folder
 from .continuation import Branch, RingWave, follow, move_cars, resize, solve, start
 from .simulate import simulate
 
-PHASE_VERSION = "phase 0.1"
+PHASE_VERSION = "phase 0.2"
+RECORD = "phase_diagram.json"
 #: the branch is started from runtime.traffic.travelling at this eps (a = a_c (1 - eps^2)), on BRANCH_N cars
 BRANCH_EPS = 0.2
 BRANCH_N = 64
@@ -54,6 +68,43 @@ DEFAULT_A_OVER_AC = (0.99, 0.98, 0.96, 0.94, 0.92, 0.9, 0.85, 0.8, 0.75, 0.7, 0.
 
 def _module(model):
     return model if hasattr(model, "MODEL") else load_generated(model)
+
+
+# --- engine tasks: plain data in, plain data out ---------------------------------------------
+
+
+def model_ref(mod) -> tuple[str, dict]:
+    """What a task needs to load the model in a worker: the generated file's path and the parameter
+    values it is bound at (runtime.core.bound; none for a model without parameters)."""
+    return str(Path(mod.__file__).resolve()), dict(mod.MODEL.get("bound_parameters") or {})
+
+
+def load_ref(ref: tuple[str, dict]):
+    """The generated module of :func:`model_ref` (imported once per process by runtime.core.loader)."""
+    path, values = ref
+    return bind(load_generated(path), values)
+
+
+def wave_data(wave: RingWave) -> dict:
+    """A RingWave as plain data (everything but its module), for an engine task."""
+    return {"n_cars": wave.n_cars, "p": wave.p, "f": np.array(wave.f), "v": wave.v, "h": wave.h, "a": wave.a,
+            "residual": wave.residual}
+
+
+def wave_from_data(mod, data: dict) -> RingWave:
+    """The RingWave of :func:`wave_data` (bit for bit the same numbers)."""
+    f = np.array(data["f"], dtype=float)
+    f.flags.writeable = False
+    return RingWave(mod, int(data["n_cars"]), int(data["p"]), f, float(data["v"]), float(data["h"]), float(data["a"]),
+                    float(data["residual"]))
+
+
+def _run(engine: Engine | None, fn, tasks: list, desc: str) -> list:
+    """[fn(t) for t in tasks] on the engine (None: in this process)."""
+    if engine is None:
+        with Engine(workers=0) as local:
+            return local.run(fn, tasks, progress=False, desc=desc)
+    return engine.run(fn, tasks, desc=desc, unit="task")
 
 
 def eps_of(mod, a: float) -> float:
@@ -145,12 +196,25 @@ class Binodal:
     seconds: float
 
 
+def converge_task(ref: tuple[str, dict], tol: float, m_max: int, min_rings: int, item: dict) -> BinodalPoint:
+    """One binodal point (an engine task): item {"a", "wave"}, the branch's wave at a as
+    :func:`wave_data`, or None to solve it directly at a (a ring of :func:`first_ring` cars)."""
+    mod = load_ref(ref)
+    if item["wave"] is None:
+        eps = eps_of(mod, item["a"])
+        wave = start(mod, eps, first_ring(eps))
+    else:
+        wave = wave_from_data(mod, item["wave"])
+    return converge_in_n(wave, tol=tol, m_max=m_max, min_rings=min_rings)
+
+
 def binodal(model, a_values=None, tol: float = 1e-12, m_max: int = 8192, min_rings: int = 2,
-            a_stop: float | None = None, progress=None) -> Binodal:
+            a_stop: float | None = None, progress=None, engine: Engine | None = None) -> Binodal:
     """The binodal at the drags a_values (default DEFAULT_A_OVER_AC a_c, down to where the branch ends).
 
     The branch is followed on BRANCH_N cars from a = a_c (1 - BRANCH_EPS^2) down to a_stop
-    (default 0.05 a_c) or to its end; each point of the table is then converged in N. Points
+    (default 0.05 a_c) or to its end; each point of the table is then converged in N, one
+    engine task per point (engine: an open :class:`Engine`; None, in this process). Points
     closer to a_c than the start are solved directly from runtime.traffic.travelling on a ring
     long enough for their wider kinks. tol, m_max, min_rings: see :func:`converge_in_n`.
     """
@@ -161,17 +225,13 @@ def binodal(model, a_values=None, tol: float = 1e-12, m_max: int = 8192, min_rin
     wave0 = start(mod, BRANCH_EPS, BRANCH_N)
     branch = follow(wave0, a_stop if a_stop is not None else 0.05 * mod.A_C,
                     targets=tuple(a for a in a_values if a < a_start), progress=progress)
-    points = []
-    for a in a_values:
-        if a >= a_start:
-            eps = eps_of(mod, a)
-            wave = start(mod, eps, first_ring(eps))
-        elif a in branch.at:
-            wave = branch.at[a]
-        else:
-            continue  # beyond the end of the branch
-        points.append(converge_in_n(wave, tol=tol, m_max=m_max, min_rings=min_rings))
-    return Binodal(points, branch, _collision(branch), time.perf_counter() - t0)
+    items = [{"a": a, "wave": None if a >= a_start else wave_data(branch.at[a])}
+             for a in a_values if a >= a_start or a in branch.at]  # none beyond the end of the branch
+    collision = _collision(branch)
+    # the far points (finer grids, longer rings) take longest: submitted first, so the workers finish together
+    points = _run(engine, partial(converge_task, model_ref(mod), tol, m_max, min_rings), items[::-1],
+                  f"{mod.MODEL['name']} binodal")[::-1]
+    return Binodal(points, branch, collision, time.perf_counter() - t0)
 
 
 def _collision(branch: Branch) -> dict | None:
@@ -231,7 +291,23 @@ def mean_headway_independence(wave: RingWave, fractions=(0.25, 0.75)) -> list[di
     return out
 
 
-def near_critical(model, eps_values=(0.05, 0.07, 0.1, 0.14, 0.2), tol: float = 1e-12, m_max: int = 8192) -> dict:
+def near_critical_row(ref: tuple[str, dict], tol: float, m_max: int, eps: float) -> dict:
+    """One row of :func:`near_critical` (an engine task): the exact plateaus at a = a_c (1 - eps^2)
+    and their deviations from eq. (coex)."""
+    mod = load_ref(ref)
+    a = mod.A_C * (1 - eps**2)
+    pt = converge_in_n(start(mod, eps, first_ring(eps)), tol=tol, m_max=m_max)
+    d_jam, d_free = pt.h_jam - pt.theory_h_jam, pt.h_free - pt.theory_h_free
+    return {"eps": eps, "a": a, "h_jam": pt.h_jam, "h_free": pt.h_free, "error": pt.error,
+            "delta_jam": d_jam, "delta_free": d_free, "centre": 0.5 * (d_jam + d_free),
+            "half_width": 0.5 * (d_free - d_jam),
+            "delta_a_jam": float(mod.coexistence_curve(pt.h_jam) - a),
+            "delta_a_free": float(mod.coexistence_curve(pt.h_free) - a),
+            "N": pt.ladder[-1]["N"], "p": pt.ladder[-1]["p"]}
+
+
+def near_critical(model, eps_values=(0.05, 0.07, 0.1, 0.14, 0.2), tol: float = 1e-12, m_max: int = 8192,
+                  engine: Engine | None = None) -> dict:
     """Deviation of the exact binodal from eq. (coex), h = h_c -+ A eps, as eps -> 0, and its power.
 
     delta_jam = h_jam - (h_c - A eps) and delta_free = h_free - (h_c + A eps) split into the
@@ -240,20 +316,16 @@ def near_critical(model, eps_values=(0.05, 0.07, 0.1, 0.14, 0.2), tol: float = 1
     (the power) and delta = c2 eps^2 + c3 eps^3 + c4 eps^4 (the coefficients). Also the
     deviation in the drag at the exact headways, a_coex(h) - a (one power higher, since
     d a_coex / d h = O(eps)). A part that vanishes identically (a symmetric model) has
-    power None.
+    power None. One engine task per eps (engine: an open :class:`Engine`; None, in this process).
     """
     mod = _module(model)
-    rows = []
-    for eps in eps_values:
-        a = mod.A_C * (1 - eps**2)
-        pt = converge_in_n(start(mod, eps, first_ring(eps)), tol=tol, m_max=m_max)
-        d_jam, d_free = pt.h_jam - pt.theory_h_jam, pt.h_free - pt.theory_h_free
-        rows.append({"eps": eps, "a": a, "h_jam": pt.h_jam, "h_free": pt.h_free, "error": pt.error,
-                     "delta_jam": d_jam, "delta_free": d_free, "centre": 0.5 * (d_jam + d_free),
-                     "half_width": 0.5 * (d_free - d_jam),
-                     "delta_a_jam": float(mod.coexistence_curve(pt.h_jam) - a),
-                     "delta_a_free": float(mod.coexistence_curve(pt.h_free) - a),
-                     "N": pt.ladder[-1]["N"], "p": pt.ladder[-1]["p"]})
+    rows = _run(engine, partial(near_critical_row, model_ref(mod), tol, m_max), [float(e) for e in eps_values],
+                f"{mod.MODEL['name']} near a_c")
+    return near_critical_fits(rows)
+
+
+def near_critical_fits(rows: list[dict]) -> dict:
+    """{"rows", "fits"} of :func:`near_critical` from its rows (:func:`near_critical_row`)."""
     eps = np.array([r["eps"] for r in rows])
     fits = {}
     for key in ("delta_jam", "delta_free", "centre", "half_width", "delta_a_jam", "delta_a_free"):
@@ -396,12 +468,39 @@ def density_sweep(model, a: float, h_values, n_cars: int = 100, t_run: float = 3
     return out, state
 
 
+def sweep_task(ref: tuple[str, dict], a: float, options: dict, item: dict) -> tuple[list[dict], tuple[np.ndarray, np.ndarray]]:
+    """One density sweep (an engine task): item {"h": headways in order, "seed", "state": the start
+    state (r, v) or None (the uniform flow)}; options: n_cars, t_run, noise, min_spread of
+    :func:`density_sweep`. Returns its rows and its end state."""
+    return density_sweep(load_ref(ref), a, np.asarray(item["h"], dtype=float), seed=item["seed"], state=item["state"],
+                         **options)
+
+
+def independent_sweeps(point: BinodalPoint, h_dense: float, spinodal_lo: float) -> bool:
+    """True when the down sweep may start from the uniform flow instead of the up sweep's end state.
+
+    The up sweep ends at its densest headway h_dense; below both the jam plateau (no jam exists
+    there on a long ring: outside the binodal) and the spinodal (the uniform flow is linearly
+    stable there) the uniform flow is the only state, and the up sweep's end is that flow plus
+    decaying perturbations, like the uniform flow plus the down sweep's own seeded perturbation.
+    (Measured on gov_paper at 0.8 a_c, 200 cars, 6000 per density: the same jammed ranges of
+    both sweeps either way; the number of coarsening jams and the fluxes differ, as for another
+    seed.)
+    """
+    return h_dense < min(point.h_jam, spinodal_lo)
+
+
 def fundamental_diagram(model, a: float, point: BinodalPoint, n_cars: int = 100, t_run: float = 3000.0,
-                        dh: float = 0.05, margin: float = 0.4, noise: float = 1e-4, seed: int = 0) -> dict:
+                        dh: float = 0.05, margin: float = 0.4, noise: float = 1e-4, seed: int = 0,
+                        engine: Engine | None = None) -> dict:
     """Uniform flux (with its stability), the jam line of the binodal point at a, and the two sweeps.
 
-    The sweeps run over h from point.h_free + margin down to point.h_jam - margin (density up)
-    and back (density down, from the end state of the first).
+    The sweeps run over h from point.h_free + margin down to point.h_jam - margin (density up,
+    seed) and back (density down, seed + 1). The down sweep starts from the uniform flow, in
+    parallel with the up sweep (two engine tasks; engine None: in this process), where
+    :func:`independent_sweeps` allows it, and from the end state of the up sweep otherwise; and
+    again from that end state if the up sweep did not end in the uniform flow after all (a jam
+    at its densest point).
     """
     mod = _module(model)
     h_lo, h_hi = max(0.05, point.h_jam - margin), point.h_free + margin
@@ -420,14 +519,24 @@ def fundamental_diagram(model, a: float, point: BinodalPoint, n_cars: int = 100,
     jam_line = {"rho": [1.0 / point.h_free, 1.0 / point.h_jam], "q": [float(w_free / point.h_free), float(w_jam / point.h_jam)]}
     sweep_h = np.round(np.arange(h_hi, h_lo - 1e-9, -dh), 10)
     t0 = time.perf_counter()
-    spread = 0.1 * (point.h_free - point.h_jam)
-    up, state = density_sweep(mod, a, sweep_h, n_cars=n_cars, t_run=t_run, noise=noise, seed=seed, min_spread=spread)
-    down, _ = density_sweep(mod, a, sweep_h[::-1], n_cars=n_cars, t_run=t_run, noise=noise, seed=seed + 1, state=state,
-                            min_spread=spread)
+    options = {"n_cars": n_cars, "t_run": t_run, "noise": noise, "min_spread": 0.1 * (point.h_free - point.h_jam)}
+    task = partial(sweep_task, model_ref(mod), a, options)
+    up_item = {"h": sweep_h, "seed": seed, "state": None}
+    down_item = {"h": sweep_h[::-1], "seed": seed + 1, "state": None}
+    name = mod.MODEL["name"]
+    start_down = "uniform" if independent_sweeps(point, float(sweep_h[-1]), s_lo) else "up_end"
+    if start_down == "uniform":
+        (up, state), (down, _) = _run(engine, task, [up_item, down_item], f"{name} density sweeps")
+        if up[-1]["jams"] > 0:  # the up sweep did not end in the uniform flow: the down sweep must start from it
+            start_down = "up_end (the up sweep ended jammed)"
+    else:
+        ((up, state),) = _run(engine, task, [up_item], f"{name} density sweep up")
+    if start_down != "uniform":
+        ((down, _),) = _run(engine, task, [{**down_item, "state": state}], f"{name} density sweep down")
     return {"a": a, "binodal": {"h_jam": point.h_jam, "h_free": point.h_free}, "spinodal": {"h_lo": s_lo, "h_hi": s_hi},
             "uniform": uniform, "jam_line": jam_line,
-            "sweep": {"n_cars": n_cars, "t_run": t_run, "noise": noise, "dh": dh, "seed": seed, "up": up, "down": down,
-                      "seconds": time.perf_counter() - t0},
+            "sweep": {"n_cars": n_cars, "t_run": t_run, "noise": noise, "dh": dh, "seed": seed, "seeds": [seed, seed + 1],
+                      "down_start": start_down, "up": up, "down": down, "seconds": time.perf_counter() - t0},
             "hysteresis": hysteresis(up, down, point)}
 
 
@@ -514,41 +623,94 @@ def _git_version() -> str:
     return done.stdout.strip() or "unknown"
 
 
+def independence_task(ref: tuple[str, dict], item: dict) -> dict:
+    """The mean-headway check (an engine task): the jam at item["a"] (item["wave"] as :func:`wave_data`,
+    or None to solve it directly) on a ring of at least 256 cars, made to fill 30 % and 70 % of it."""
+    mod = load_ref(ref)
+    a = item["a"]
+    if item["wave"] is None:
+        wave = start(mod, eps_of(mod, a), first_ring(eps_of(mod, a)))
+    else:
+        wave = wave_from_data(mod, item["wave"])
+    ring = wave if wave.n_cars >= 256 else resize(wave, 256)
+    return {"a": a, "N": ring.n_cars, "rows": mean_headway_independence(ring, fractions=(0.3, 0.7))}
+
+
+def check_task(ref: tuple[str, dict], tol: float, m_max: int, item: dict) -> dict:
+    """A task of the checks (one engine job for both kinds): {"kind": "independence", ...} or
+    {"kind": "near_critical", "eps": eps}."""
+    if item["kind"] == "independence":
+        return independence_task(ref, item)
+    return near_critical_row(ref, tol, m_max, item["eps"])
+
+
+def _check_inputs(name: str, workers, scheduler, seed) -> None:
+    """One-line errors for the engine's and the sweeps' arguments, before anything is computed."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
+        raise UsageError(f"{name}: workers = {workers!r}: need an integer >= 0 (0 or 1: in this process)")
+    if workers is not None and scheduler is not None:
+        raise UsageError(f"{name}: give workers (a local cluster) or scheduler (an existing one), not both")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise UsageError(f"{name}: seed = {seed!r}: need an integer >= 0")
+
+
 def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental: float | None = None,
                   sweep: dict | None = None, checks: bool = True, near_critical_eps=(0.05, 0.07, 0.1, 0.14, 0.2),
-                  tol: float = 1e-12, m_max: int = 8192, a_stop: float | None = None, progress=None) -> Path:
+                  tol: float = 1e-12, m_max: int = 8192, a_stop: float | None = None, progress=None,
+                  workers: int | None = None, scheduler: str | None = None, engine: Engine | None = None,
+                  force: bool = False) -> Path:
     """Compute the phase diagram of a generated model and write DIR/phase_diagram.json and figures.
 
     a_values: drags of the binodal table (default DEFAULT_A_OVER_AC a_c); a_fundamental: the
     drag of the fundamental diagram (default 0.8 a_c); sweep: keyword arguments of
-    :func:`fundamental_diagram` (default n_cars 200, t_run 6000); checks: also run
+    :func:`fundamental_diagram` (default n_cars 200, t_run 6000, seed 0); checks: also run
     :func:`near_critical` at near_critical_eps and :func:`mean_headway_independence`; tol, m_max: see :func:`converge_in_n`; a_stop:
     where the branch stops at the latest (default: 0.05 a_c without a_values, so the branch
-    goes as far as it goes, else just below the smallest of them).
+    goes as far as it goes, else just below the smallest of them); progress: called with each
+    point of the branch.
+
+    workers, scheduler: the backend of the independent tasks (:class:`runtime.core.engine.Engine`:
+    None every core, 0 or 1 in this process, K local workers; or an existing cluster's address),
+    or engine: an open Engine. The record is the same, bit for bit, on every backend.
+
+    out: the record's folder, checked before anything is computed: empty, missing, or holding a
+    phase diagram of the same model and mode (checks or quick), unless force. The files are
+    written into a staging folder and moved in only when all are complete, so an error or an
+    interrupt leaves the previous record as it was.
     """
     t0 = time.perf_counter()
     mod = _module(model)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    name = mod.MODEL["name"]
+    sweep = {"n_cars": 200, "t_run": 6000.0, "seed": 0, **(sweep or {})}
+    _check_inputs(name, workers, scheduler, sweep["seed"])
+    folder = check_output_folder(Path(out), name, not checks, force, record=RECORD, kind="phase diagram")
     a_fd = float(a_fundamental if a_fundamental is not None else 0.8 * mod.A_C)
     a_list = sorted({*(float(a) for a in (a_values or [x * mod.A_C for x in DEFAULT_A_OVER_AC])), a_fd}, reverse=True)
     if a_stop is None:
         a_stop = 0.05 * mod.A_C if a_values is None else 0.98 * min(a_list)
-    bn = binodal(mod, a_list, tol=tol, m_max=m_max, a_stop=a_stop, progress=progress)
-    fd_point = next((p for p in bn.points if p.a == a_fd), None)
-    if fd_point is None:
-        raise ValueError(f"{mod.MODEL['name']}: no jam at a = {a_fd:.6g} (the branch stopped: {bn.branch.stopped_by})")
-    sweep = {"n_cars": 200, "t_run": 6000.0, **(sweep or {})}
-    fd = fundamental_diagram(mod, a_fd, fd_point, **sweep)
-    t1 = time.perf_counter()
-    crossings = spinodal_crossings(mod, bn.branch)
-    independence, nc = None, None
-    if checks:
-        at_fd = bn.branch.at.get(a_fd) or start(mod, eps_of(mod, a_fd), first_ring(eps_of(mod, a_fd)))
-        ring = at_fd if at_fd.n_cars >= 256 else resize(at_fd, 256)
-        independence = {"a": a_fd, "N": ring.n_cars, "rows": mean_headway_independence(ring, fractions=(0.3, 0.7))}
-        nc = near_critical(mod, near_critical_eps, tol=tol, m_max=m_max)
-    t2 = time.perf_counter()
+    ref = model_ref(mod)
+    own = engine is None
+    engine = Engine(workers=workers, scheduler=scheduler) if own else engine
+    try:
+        bn = binodal(mod, a_list, tol=tol, m_max=m_max, a_stop=a_stop, progress=progress, engine=engine)
+        fd_point = next((p for p in bn.points if p.a == a_fd), None)
+        if fd_point is None:
+            raise UsageError(f"{name}: no jam at a = {a_fd:.6g} (the branch stopped: {bn.branch.stopped_by})")
+        fd = fundamental_diagram(mod, a_fd, fd_point, **sweep, engine=engine)
+        t1 = time.perf_counter()
+        crossings = spinodal_crossings(mod, bn.branch)
+        independence, nc = None, None
+        if checks:
+            at_fd = bn.branch.at.get(a_fd)
+            items = [{"kind": "independence", "a": a_fd, "wave": None if at_fd is None else wave_data(at_fd)}]
+            items += [{"kind": "near_critical", "eps": float(e)} for e in near_critical_eps]
+            independence, *rows = _run(engine, partial(check_task, ref, tol, m_max), items, f"{name} checks")
+            nc = near_critical_fits(rows)
+        t2 = time.perf_counter()
+        backend = {"backend": engine.backend, "workers": engine.n_workers}
+    finally:
+        if own:
+            engine.close()
     h_grid = np.linspace(max(0.02, min(p.h_jam for p in bn.points) - 0.3), max(p.h_free for p in bn.points) + 0.5, 300)
     data = {
         "binodal": [p.row() for p in bn.points],
@@ -560,26 +722,28 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
         "spinodal_crossings": crossings,
         "mean_headway_independence": independence,
         "near_critical": nc,
-        "metadata": {"model": mod.MODEL["name"], "sha256": mod.MODEL["sha256"],
-                     "generated_sha256": hashlib.sha256(Path(mod.__file__).read_bytes()).hexdigest(),
+        "quick": not checks,
+        "metadata": {"model": name, "sha256": mod.MODEL["sha256"], "generated_sha256": generated_sha256(mod),
+                     "bound_parameters": ref[1],
                      "parameters": {"a_values": a_list, "a_fundamental": a_fd, "tol": tol, "m_max": m_max, "a_stop": a_stop,
                                     "branch_eps": BRANCH_EPS, "branch_N": BRANCH_N, "sweep": sweep,
                                     "checks": checks, "near_critical_eps": list(near_critical_eps)},
+                     "seeds": {"sweep_up": sweep["seed"], "sweep_down": sweep["seed"] + 1},
+                     "engine": backend,
                      "constants": {"a_c": mod.A_C, "h_c": mod.H_C, "A": mod.AMPLITUDE},
                      "code_version": {"runtime": __version__, "phase": PHASE_VERSION, "git": _git_version()},
                      "seconds": {"binodal": bn.seconds, "sweeps": fd["sweep"]["seconds"], "checks": t2 - t1,
                                  "total": time.perf_counter() - t0}},
     }
-    path = out / "phase_diagram.json"
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=1, allow_nan=True))
-    tmp.replace(path)
-    (out / "phase_diagram.md").write_text(summary_markdown(data))
     from .phase_plots import plot_fundamental, plot_phase
 
-    plot_phase(data, out / "phase_diagram.png")
-    plot_fundamental(data, out / "fundamental_diagram.png")
-    return path
+    with staged_folder(folder, record=RECORD) as staging:
+        (staging / "phase_diagram.md").write_text(summary_markdown(data), encoding="utf-8")
+        plot_phase(data, staging / "phase_diagram.png")
+        plot_fundamental(data, staging / "fundamental_diagram.png")
+        data["metadata"]["files"] = record_files(staging, RECORD)
+        (staging / RECORD).write_text(json.dumps(data, indent=1, allow_nan=True), encoding="utf-8")
+    return folder / RECORD
 
 
 # --- command line -------------------------------------------------------------------------
@@ -600,7 +764,10 @@ def add_parser(sub):
                     help="skip the checks: the eps -> 0 deviation fit (about a minute) and the mean-headway independence")
     ph.add_argument("--tol", type=float, default=1e-12,
                     help="rings are doubled until the plateaus change by less than this (default 1e-12)")
-    ph.add_argument("--out", type=Path, required=True, help="output folder")
+    ph.add_argument("--seed", type=int, default=0,
+                    help="seed (>= 0) of the density sweeps' perturbations: SEED up, SEED + 1 down (default 0); recorded")
+    ph.add_argument("--out", type=Path, required=True,
+                    help="output folder (empty, or holding a phase diagram of the same model and mode)")
     return ph
 
 
@@ -611,10 +778,10 @@ def _floats(text: str) -> list[float]:
 def run_cli(args) -> str:
     """Run the ``phase-diagram`` subcommand; returns a one-line summary."""
     path = phase_diagram(args.model, a_values=args.a, out=args.out, a_fundamental=args.a_fundamental,
-                         sweep={"n_cars": args.sweep_n, "t_run": args.sweep_t}, tol=args.tol,
-                         checks=not args.quick)
+                         sweep={"n_cars": args.sweep_n, "t_run": args.sweep_t, "seed": args.seed}, tol=args.tol,
+                         checks=not args.quick, workers=args.workers, scheduler=args.scheduler, force=args.force)
     data = json.loads(path.read_text())
     rows = data["binodal"]
-    return (f"{path}: {data['metadata']['model']}, {len(rows)} binodal points, a = {rows[-1]['a']:.4g} .. {rows[0]['a']:.4g}; "
-            f"branch: {data['branch']['stopped_by']} ({data['metadata']['seconds']['total']:.0f} s)")
-
+    meta = data["metadata"]
+    return (f"{path}: {meta['model']}, {len(rows)} binodal points, a = {rows[-1]['a']:.4g} .. {rows[0]['a']:.4g}; "
+            f"branch: {data['branch']['stopped_by']} ({meta['seconds']['total']:.0f} s, {meta['engine']['backend']})")

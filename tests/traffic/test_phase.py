@@ -1,6 +1,7 @@
 """The exact phase diagram: the continued travelling waves, their N -> infinity plateaus (the
-binodal) against long RK4 runs and against eq. (coex) near a_c, the spinodal, and the
-hysteresis of adiabatic density sweeps."""
+binodal) against long RK4 runs and against eq. (coex) near a_c, the spinodal, the
+hysteresis of adiabatic density sweeps, the same record on every engine backend, and its
+output folder (refused when foreign, left as it was when a run fails)."""
 
 from __future__ import annotations
 
@@ -208,7 +209,7 @@ def test_cli_writes_phase_diagram(tmp_path):
     a_values = [0.8 * mod.A_C, 0.6 * mod.A_C]
     code = main(["phase-diagram", "ov_bando", "--a", ",".join(f"{a:.12g}" for a in a_values), "--a-fundamental",
                  f"{a_values[0]:.12g}", "--sweep-n", "40", "--sweep-t", "400", "--quick", "--tol", "1e-5",
-                 "--out", str(tmp_path)])
+                 "--workers", "0", "--out", str(tmp_path)])
     assert code == 0
     data = json.loads((tmp_path / "phase_diagram.json").read_text())
     assert [round(p["a"], 9) for p in data["binodal"]] == [round(a, 9) for a in a_values]
@@ -219,3 +220,94 @@ def test_cli_writes_phase_diagram(tmp_path):
     assert data["metadata"]["model"] == "ov_bando" and data["metadata"]["sha256"] == mod.MODEL["sha256"]
     for fig in ("phase_diagram.png", "fundamental_diagram.png"):
         assert (tmp_path / fig).stat().st_size > 10_000
+    meta = data["metadata"]
+    assert meta["engine"]["backend"] == "in-process" and meta["seeds"] == {"sweep_up": 0, "sweep_down": 1}
+    assert sorted(meta["files"]) == sorted(p.name for p in tmp_path.iterdir())  # and no staging folder left
+
+
+# --- engine and outputs ---------------------------------------------------------------------------
+
+QUICK_OV = {"sweep": {"n_cars": 40, "t_run": 400.0, "dh": 0.1}, "near_critical_eps": (0.14, 0.2), "tol": 1e-6}
+
+
+def _quick_ov(out, **kw):
+    """A small full phase diagram of ov_bando (two drags, short sweeps, two near-critical rows): ~3 s in-process."""
+    mod = load_generated("ov_bando")
+    return P.phase_diagram(mod, a_values=[0.8 * mod.A_C, 0.6 * mod.A_C], out=out, **{**QUICK_OV, **kw})
+
+
+def _without_timings(x):
+    """The record without its wall times and metadata (backend, seconds), as JSON text: floats as repr, so bitwise."""
+    def strip(v):
+        if isinstance(v, dict):
+            return {k: strip(w) for k, w in v.items() if k not in ("seconds", "metadata")}
+        return [strip(w) for w in v] if isinstance(v, list) else v
+    return json.dumps(strip(x))
+
+
+def test_record_is_bitwise_the_same_in_process_and_on_two_workers(tmp_path):
+    """Binodal points, near-critical rows, mean-headway check and both density sweeps as engine tasks:
+    in this process and on a LocalCluster of 2 workers, the same record bit for bit."""
+    here = json.loads(_quick_ov(tmp_path / "inproc", workers=0).read_text())
+    there = json.loads(_quick_ov(tmp_path / "local", workers=2).read_text())
+    assert here["metadata"]["engine"] == {"backend": "in-process", "workers": None}
+    assert there["metadata"]["engine"] == {"backend": "local", "workers": 2}
+    assert here["fundamental"]["sweep"]["down_start"] == "uniform"  # the two sweeps ran as two tasks
+    assert here["near_critical"]["rows"] and here["mean_headway_independence"]["rows"]
+    assert _without_timings(here) == _without_timings(there)
+
+
+def test_down_sweep_starts_from_the_uniform_flow_only_where_it_is_the_only_state():
+    """independent_sweeps: the densest headway must lie below both the jam plateau and the spinodal."""
+    pt = _binodal_at(PAPER, 0.8 * PAPER.A_C, tol=1e-8)
+    s_lo, _ = P.spinodal_headways(PAPER, 0.8 * PAPER.A_C)
+    assert s_lo < pt.h_jam  # gov_paper at 0.8 a_c: the spinodal reaches beyond the jam plateau
+    assert P.independent_sweeps(pt, s_lo - 0.01, s_lo)
+    assert not P.independent_sweeps(pt, 0.5 * (s_lo + pt.h_jam), s_lo)  # outside the binodal, but unstable
+    assert not P.independent_sweeps(pt, pt.h_jam + 0.01, s_lo)
+
+
+def test_failed_plotting_leaves_the_old_record_untouched(tmp_path, monkeypatch):
+    """An exception while the figures are drawn (after the whole computation): the previous record's files are
+    byte for byte as they were, and no staging folder or half-written file is left."""
+    from runtime.traffic import phase_plots
+
+    _quick_ov(tmp_path, workers=0, checks=False)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert set(before) == {"phase_diagram.json", "phase_diagram.md", "phase_diagram.png", "fundamental_diagram.png"}
+
+    def broken(data, path):
+        path.write_bytes(b"half a figure")
+        raise RuntimeError("the plotting failed")
+
+    monkeypatch.setattr(phase_plots, "plot_fundamental", broken)
+    with pytest.raises(RuntimeError, match="the plotting failed"):
+        _quick_ov(tmp_path, workers=0, checks=False, sweep={**QUICK_OV["sweep"], "seed": 7})
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_output_folder_is_checked_before_computing(tmp_path, capsys):
+    """A folder holding other files, another model's phase diagram, or a full one for a --quick run is refused
+    (exit 2, one line, nothing written) before anything is computed; --workers must be >= 0, and --workers
+    with --scheduler is refused by the parser."""
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "phase_diagram.json").write_text(json.dumps({"metadata": {"model": "gov_paper"}, "quick": False}))
+    full = tmp_path / "full"
+    full.mkdir()
+    (full / "phase_diagram.json").write_text(json.dumps({"metadata": {"model": "ov_bando"}, "quick": False}))
+    cases = [(foreign, [], "not a phase diagram record"), (other, [], "of 'gov_paper', not of 'ov_bando'"),
+             (full, ["--quick"], "full phase diagram"), (tmp_path / "new", ["--workers", "-1"], "workers = -1")]
+    for folder, extra, words in cases:
+        before = sorted(p.name for p in folder.iterdir()) if folder.exists() else None
+        assert main(["phase-diagram", "ov_bando", *extra, "--out", str(folder)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and words in err, err
+        assert (sorted(p.name for p in folder.iterdir()) if folder.exists() else None) == before
+    assert (foreign / "notes.txt").read_text() == "mine"
+    with pytest.raises(SystemExit) as stop:
+        main(["phase-diagram", "ov_bando", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1", "--out", str(foreign)])
+    assert stop.value.code == 2
