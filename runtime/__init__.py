@@ -18,7 +18,17 @@ file name: ``stepper``, ``validate``), ``analysis/``.
 
 from __future__ import annotations
 
+import os
 from importlib import import_module
+
+# One BLAS thread, as derive sets for itself. The engine runs one single-threaded worker process per
+# core; a threaded BLAS in each oversubscribes the cores (measured: the phase diagram's LU-bound
+# binodal tasks 3x slower on 2 workers), and the last bits of an LU depend on the thread count
+# (measured: the phase-diagram record of gov_paper, 1 against 2 threads), so the same result on
+# every backend and machine needs one thread everywhere. Set before numpy loads when the runtime is
+# imported first (the command line), and always for the worker processes. A value the user exported wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 __version__ = "0.1.0"
 

@@ -267,6 +267,23 @@ def test_down_sweep_starts_from_the_uniform_flow_only_where_it_is_the_only_state
     assert not P.independent_sweeps(pt, pt.h_jam + 0.01, s_lo)
 
 
+def test_down_sweep_continues_the_up_sweep_where_the_dense_end_may_jam(monkeypatch):
+    """Where independent_sweeps says no, the down sweep starts from the up sweep's end state (the
+    sequential protocol), exactly as density_sweep chained by hand."""
+    mod = load_generated("ov_bando")
+    a = 0.8 * mod.A_C
+    pt = _binodal_at(mod, a, tol=1e-6)
+    monkeypatch.setattr(P, "independent_sweeps", lambda *args: False)
+    fd = P.fundamental_diagram(mod, a, pt, n_cars=40, t_run=200.0, dh=0.2, seed=3)
+    assert fd["sweep"]["down_start"] == "up_end"
+    h = np.array([r["h"] for r in fd["sweep"]["up"]])
+    spread = 0.1 * (pt.h_free - pt.h_jam)
+    up, state = P.density_sweep(mod, a, h, n_cars=40, t_run=200.0, seed=3, min_spread=spread)
+    down, _ = P.density_sweep(mod, a, h[::-1], n_cars=40, t_run=200.0, seed=4, state=state, min_spread=spread)
+    assert _without_timings(fd["sweep"]["down"]) == _without_timings(down)
+    assert _without_timings(fd["sweep"]["up"]) == _without_timings(up)
+
+
 def test_failed_plotting_leaves_the_old_record_untouched(tmp_path, monkeypatch):
     """An exception while the figures are drawn (after the whole computation): the previous record's files are
     byte for byte as they were, and no staging folder or half-written file is left."""
