@@ -1,12 +1,13 @@
 """Compiling per-model code that numba can cache: templates rendered once per generated module.
 
 numba cannot cache a function that takes another jitted function as an argument, nor a
-closure (numba issues 2065, 2956, 6251). So, as JiTCODE does, a stepping scheme is kept as a
-template file (``*.py.in`` beside the family's stepper) and, for each generated module,
-rendered once into a small module in a cache folder that imports that model's kernels as
-globals; numba then caches it like any other function. The file name carries a hash of both
-the generated module and the template, so a regenerated model or a changed scheme gets new
-code, and compile time does not depend on N.
+closure (numba issues 2065, 2956, 6251). So, as JiTCODE does, a stepping scheme is kept as
+template files (``*.py.in``) and, for each generated module, rendered once into a small module
+in a cache folder that imports that model's kernels as globals; numba then caches it like any
+other function. The file name carries a hash of both the generated module and the rendered
+text, so a regenerated model or a changed scheme gets new code, and compile time does not
+depend on N. A module is rendered per generated *file*: the values of a parametric model's
+parameters are arguments of the compiled code, not part of it (:mod:`runtime.core.rk4`).
 """
 
 from __future__ import annotations
@@ -32,17 +33,22 @@ def cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "hn-runtime"
 
 
+def template_fields(mod: ModuleType) -> dict[str, str]:
+    """The names a template may use: the generated module's file name and import name."""
+    source_path = Path(mod.__file__)
+    return {"generated": source_path.name, "module": module_name(source_path)}
+
+
 def render_template(template: str, mod: ModuleType) -> str:
     """The template with the generated module's file and import names filled in."""
-    source_path = Path(mod.__file__)
-    return template.format(generated=source_path.name, module=module_name(source_path))
+    return template.format(**template_fields(mod))
 
 
-def compiled_template(template: str, mod: ModuleType, prefix: str) -> ModuleType:
-    """Write ``template`` (formatted with the generated module's file and import names) once
-    to the cache folder and import it; the name hashes the generated file and the template."""
+def compiled_source(source: str, mod: ModuleType, prefix: str) -> ModuleType:
+    """Write rendered ``source`` once to the cache folder and import it; the module's name hashes the
+    generated file and the source, so it is compiled (and cached by numba) once per generated file."""
     source_path = Path(mod.__file__)
-    digest = hashlib.sha256(source_path.read_bytes() + template.encode()).hexdigest()[:16]
+    digest = hashlib.sha256(source_path.read_bytes() + source.encode()).hexdigest()[:16]
     name = f"{prefix}_{source_path.stem}_{digest}"
     if name in sys.modules:
         return sys.modules[name]
@@ -51,5 +57,10 @@ def compiled_template(template: str, mod: ModuleType, prefix: str) -> ModuleType
     path = folder / f"{name}.py"
     if not path.exists():
         with atomic_file(path) as tmp:
-            Path(tmp).write_text(render_template(template, mod), encoding="utf-8")
+            Path(tmp).write_text(source, encoding="utf-8")
     return import_file(path, name)
+
+
+def compiled_template(template: str, mod: ModuleType, prefix: str) -> ModuleType:
+    """:func:`compiled_source` of ``template`` rendered with :func:`render_template`."""
+    return compiled_source(render_template(template, mod), mod, prefix)

@@ -39,7 +39,8 @@ import numpy as np
 from ..core import checks, signals
 from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
 from ..core.errors import UsageError
-from .stepper import noisy_stepper
+from ..core.pcg_lanes import pcg64_lanes, restore_pcg64
+from .stepper import new_workspace, noisy_stepper
 
 NOISE_KINDS = ("uniform", "gaussian")
 #: At most this many particle-steps per compiled call (Python, and so a signal handler, runs between calls).
@@ -99,7 +100,7 @@ class NoisySetup:
     @property
     def run_bytes(self) -> float:
         """Bytes one run holds: its sampled series and the particles' state and scratch."""
-        return 8.0 * self.n_samples * (4 + 2 * len(self.modes)) + 8.0 * 13 * self.N
+        return 8.0 * self.n_samples * (4 + 2 * len(self.modes)) + 8.0 * 15 * self.N
 
     @property
     def steps_per_sample(self) -> int:
@@ -144,16 +145,18 @@ def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random
     out = {"rho": np.empty(ns), "mean_h": np.empty(ns), "modes": np.empty((ns, len(setup.modes)), dtype=complex),
            "detector": np.empty(ns), "x_cm": np.empty(ns)}
     temperature = mod.T_C * (1.0 - setup.mu)
-    work, modes = np.empty((9, n)), np.asarray(setup.modes, dtype=np.int64)
+    work, modes = new_workspace(n), np.asarray(setup.modes, dtype=np.int64)
     sps = setup.steps_per_sample
     per_call = max(1, WORK // (n * sps))
     done = 0
     while done < ns:
         k = min(per_call, ns - done)
         with signals.deferred():
-            status, step, where = advance(h, v, state, mod.ZETA, temperature, setup.dt, k, sps, rng, setup.X,
+            lanes = pcg64_lanes(rng) if setup.noise == "uniform" else np.empty(0, dtype=np.uint64)
+            status, step, where = advance(h, v, state, mod.ZETA, temperature, setup.dt, k, sps, rng, lanes, setup.X,
                                           setup.noise == "gaussian", setup.conserve, work, modes, setup.detector_width,
                                           *(out[key][done:done + k] for key in ("rho", "mean_h", "modes", "detector", "x_cm")))
+            restore_pcg64(rng, lanes)
         if status != 0:
             what = {STATUS_NONFINITE: "a non-finite value", STATUS_COLLISION: "a collision (headway <= 0)"}[status]
             step += done * sps

@@ -11,11 +11,16 @@ from __future__ import annotations
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
+
+from ..core.aligned import aligned_rows
 from ..core.compile import compiled_template
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 
 TEMPLATE = (Path(__file__).parent / "stepper.py.in").read_text(encoding="utf-8")
+#: Rows of the scratch array: y, U~, phi', k1, k2, k3, noise, observation scratch, tanh values, h and v.
+WORK_ROWS = 11
 
 
 def noisy_stepper(model: str | Path | ModuleType):
@@ -32,3 +37,8 @@ def check_family(mod: ModuleType) -> None:
         name = mod.MODEL.get("name")
         hint = f"; run it with `python -m runtime simulate {name} ...`" if family == "traffic" else ""
         raise UsageError(f"{name}: not a granular model (family {family!r}); the noisy simulation needs U and phi{hint}")
+
+
+def new_workspace(n: int) -> np.ndarray:
+    """Scratch space for the noisy stepper, as 64-byte aligned rows (:func:`runtime.core.aligned.aligned_rows`)."""
+    return aligned_rows(WORK_ROWS, n)

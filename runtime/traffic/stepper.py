@@ -18,6 +18,20 @@ on the fourth stage's cheap pass. Against ``rhs`` plus separate stage updates th
 is about half the loads and stores. The arithmetic is the textbook scheme's, operation
 for operation up to fused multiply-adds (the tests compare it with RK4 on
 ``rhs_reference``).
+
+Subnormal numbers. The headway of a stage is formed as h + r, rounded to the spacing of h
+(2.2e-16 at h ~ 1.6), so in a relaxed plateau neighbouring cars soon have bit-identical
+headways; then g_(i+1) - g_i is exactly 0, dv_i/dt = -a v_i, and v, its slopes k and the
+stage velocities decay by ~e^(-a) per unit time, through 2.2e-308 into subnormal numbers, on
+which x86 arithmetic is many times slower (4096 cars at eps = 1/16 from the paper's profile:
+half the velocities subnormal by t = 2000, a step 10-15x slower). r does not decay with them: it
+only moves by the vanishing velocities and stops at its plateau value. So the update pass sets
+v to 0 below TINY = 1e-250 (a compare and a blend). From |v| >= TINY or 0, every value of the
+next step is 0 or above TINY dt 2^-53 / 6 ~ 1e-270, never subnormal; differences of the O(1)
+headways and products are multiples of 2^-53 or more, never subnormal either. The flushed
+values are 250 orders of magnitude below any physical scale, and the results do not depend on
+the machine's floating-point mode (the alternative, the FTZ/DAZ bits of MXCSR set around the
+call, is x86-only and changes the arithmetic of the whole thread).
 """
 
 from __future__ import annotations
@@ -28,12 +42,13 @@ from types import ModuleType
 
 import numpy as np
 
+from ..core.aligned import aligned_rows
 from ..core.compile import compiled_template
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 
 TEMPLATE = (Path(__file__).parent / "stepper.py.in").read_text(encoding="utf-8")
-WORK_ROWS = 5  # rows of the scratch array: headways y, products g, slopes k1, k2, k3
+WORK_ROWS = 7  # rows of the scratch array: headways y, products g, slopes k1, k2, k3, and r and v
 
 
 @dataclass(frozen=True)
@@ -64,5 +79,6 @@ def check_family(mod: ModuleType) -> None:
 
 
 def new_workspace(n: int) -> np.ndarray:
-    """Scratch space for :func:`advance` (allocated once per run, never inside the loop)."""
-    return np.empty((WORK_ROWS, n))
+    """Scratch space for the stepper (allocated once per run, never inside the loop): 64-byte aligned rows
+    (:func:`runtime.core.aligned.aligned_rows`)."""
+    return aligned_rows(WORK_ROWS, n)
