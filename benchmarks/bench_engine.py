@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 from runtime.core.engine import Engine  # noqa: E402
 from runtime.granular.ensemble import SERIES, _run_one, run_ensemble  # noqa: E402
 from runtime.granular.run import NoisySetup  # noqa: E402
-from runtime.granular.stepper import noisy_stepper  # noqa: E402
+from runtime.granular.stepper import stepper_for  # noqa: E402
 
 MODEL = str(ROOT / "generated" / "granular_paper.py")
 
@@ -113,7 +113,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"cores: {os.cpu_count()}, load average at start: {os.getloadavg()[0]:.2f}")
     setup = NoisySetup()
-    noisy_stepper(MODEL)  # compile (or load) once, outside the timings
+    stepper_for(MODEL)  # compile (or load) once, outside the timings
     starts, closes = start_up(args.repeat)
     print("engine start-up (LocalCluster, 2 workers, to the first result): "
           f"{', '.join(f'{s:.2f}' for s in starts)} s; close {', '.join(f'{s:.2f}' for s in closes)} s")

@@ -170,7 +170,7 @@ class Traffic:
 def traffic_problem(eps: float) -> Traffic:
     stepper = stepper_for(load_generated(TRAFFIC))
     mod = stepper.model
-    return Traffic(stepper, mod.A_C * (1.0 - eps * eps), mod.H_C, eps, stepper.advance_steps.py_func.__module__)
+    return Traffic(stepper, mod.A_C * (1.0 - eps * eps), mod.H_C, eps, stepper.compiled.__name__)
 
 
 def ours_traffic(p: Traffic, r0: np.ndarray, v0: np.ndarray, t: float, reps: int) -> tuple[float, np.ndarray, np.ndarray]:

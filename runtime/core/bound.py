@@ -31,6 +31,28 @@ def parameter_values(mod: ModuleType) -> tuple[float, ...]:
     return tuple(float(v) for v in getattr(mod, "PARAMETERS", {}).values())
 
 
+def kernel(mod: ModuleType, name: str):
+    """The kernel ``name`` of a plain or bound generated module as a function of its own arguments: the
+    trailing parameters of a parametric kernel filled in with :func:`parameter_values` (the defaults of a
+    plain module, the bound values of a bound one); any other kernel as it is."""
+    obj = getattr(mod, name)
+    if hasattr(obj, "unbound"):
+        return obj  # a bound module's wrapper fills them in already
+    values = parameter_values(mod)
+    if not values or not _takes_parameters(obj):
+        return obj
+    return lambda *args: obj(*args, *values)
+
+
+def _takes_parameters(obj) -> bool:
+    func = getattr(obj, "py_func", obj)
+    try:
+        names = list(inspect.signature(func).parameters)
+    except (TypeError, ValueError):
+        return False
+    return bool(names) and names[-1].startswith("p_")
+
+
 def parse_settings(mod: ModuleType, settings: list[str] | dict | None) -> dict[str, float]:
     """``--set f0=0.6`` items (or a dict) as {name: value}, checked against the module's PARAMETERS."""
     name = mod.MODEL.get("name")

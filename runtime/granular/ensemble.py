@@ -24,7 +24,7 @@ from ..core.errors import UsageError
 from ..core.loader import generated_sha256
 from ..core.results import load_npz, save_npz
 from .run import NoisyRunError, NoisySetup, run_noisy
-from .stepper import noisy_stepper
+from .stepper import stepper_for
 
 #: The per-run series an ensemble keeps, shape (runs, samples) (modes: (runs, samples, len(setup.modes))).
 SERIES = ("rho", "mean_h", "modes", "detector", "x_cm")
@@ -105,7 +105,7 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
     Ensemble
         the series, stacked by run, with metadata (model, hashes, setup, seed rule, backend, version).
     """
-    mod, _ = noisy_stepper(model)  # compile (or load from cache) once here, so local workers only load it
+    mod = stepper_for(model).model  # compile (or load from cache) once here, so local workers only load it
     name = mod.MODEL["name"]
     workers = check_ensemble(name, setup, runs, seed, workers)
     seeds = np.random.SeedSequence(seed).spawn(runs)

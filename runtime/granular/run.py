@@ -40,7 +40,7 @@ from ..core import checks, signals
 from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
 from ..core.errors import UsageError
 from ..core.pcg_lanes import pcg64_lanes, restore_pcg64
-from .stepper import new_workspace, noisy_stepper
+from .stepper import stepper_for
 
 NOISE_KINDS = ("uniform", "gaussian")
 #: At most this many particle-steps per compiled call (Python, and so a signal handler, runs between calls).
@@ -132,7 +132,8 @@ def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random
     compiled loop is called for chunks of at most WORK particle-steps (the same numbers as one call:
     the generator, the state and the scratch carry over), so a signal is noticed within a chunk.
     """
-    mod, advance = noisy_stepper(model)
+    stepper = stepper_for(model)
+    mod = stepper.model
     setup.check(mod.MODEL["name"])
     if not isinstance(seed, np.random.SeedSequence):
         seed = np.random.SeedSequence(checks.seed_value(mod.MODEL["name"], seed, allow_none=False))
@@ -145,26 +146,30 @@ def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random
     out = {"rho": np.empty(ns), "mean_h": np.empty(ns), "modes": np.empty((ns, len(setup.modes)), dtype=complex),
            "detector": np.empty(ns), "x_cm": np.empty(ns)}
     temperature = mod.T_C * (1.0 - setup.mu)
-    work, modes = new_workspace(n), np.asarray(setup.modes, dtype=np.int64)
+    work, modes = stepper.workspace(n), np.asarray(setup.modes, dtype=np.int64)
     sps = setup.steps_per_sample
-    per_call = max(1, WORK // (n * sps))
-    done = 0
-    while done < ns:
-        k = min(per_call, ns - done)
+    total = ns * sps
+    limit = max(1, WORK // n)
+    if limit >= sps:
+        limit -= limit % sps  # whole samples when a sample is cheap
+    first = 0
+    while first < total:
+        steps = min(limit, total - first)
         with signals.deferred():
             lanes = pcg64_lanes(rng) if setup.noise == "uniform" else np.empty(0, dtype=np.uint64)
-            status, step, where = advance(h, v, state, mod.ZETA, temperature, setup.dt, k, sps, rng, lanes, setup.X,
-                                          setup.noise == "gaussian", setup.conserve, work, modes, setup.detector_width,
-                                          *(out[key][done:done + k] for key in ("rho", "mean_h", "modes", "detector", "x_cm")))
+            status, step, where = stepper.advance_steps(h, v, state, mod.ZETA, temperature, setup.dt, steps, first, sps,
+                                                        rng, lanes, setup.X, setup.noise == "gaussian", setup.conserve,
+                                                        work, modes, setup.detector_width,
+                                                        *(out[key] for key in ("rho", "mean_h", "modes", "detector", "x_cm")))
             restore_pcg64(rng, lanes)
         if status != 0:
             what = {STATUS_NONFINITE: "a non-finite value", STATUS_COLLISION: "a collision (headway <= 0)"}[status]
-            step += done * sps
+            step += first
             value = _plain(h[where]) if where >= 0 else "nan"
             raise NoisyRunError(f"{mod.MODEL['name']}: {what} at t = {step * setup.dt:g} (step {step}), particle {where}, "
                                 f"value h = {value} (the noise X = {_plain(setup.X)} or the step dt = {_plain(setup.dt)} "
                                 "may be too large)")
-        done += k
+        first += steps
     out["t"] = setup.sample_interval * np.arange(1, ns + 1)
     out["h_final"], out["v_final"] = h, v
     return out

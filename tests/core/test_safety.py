@@ -19,7 +19,7 @@ from runtime.core.loader import load_generated
 from runtime.core.outputs import check_output_file, check_output_folder, staged_folder
 from runtime.granular.run import NoisySetup, run_noisy
 from runtime.traffic.simulate import resume, simulate
-from runtime.traffic.stepper import Stepper, stepper_for
+from runtime.traffic.stepper import stepper_for
 from tests.conftest import ROOT
 
 PAPER = ROOT / "generated" / "gov_paper.py"
@@ -49,14 +49,17 @@ def test_an_interrupt_checkpoints_inside_a_sample_and_resumes_bitwise(monkeypatc
     real = stepper_for(PAPER)
     calls = []
 
-    def advance_steps(*args):
-        out = real.advance_steps(*args)
-        calls.append(1)
-        if len(calls) == 40:
-            os.kill(os.getpid(), signal.SIGINT)
-        return out
+    class Interrupting:  # the real stepper, and a SIGINT from inside its 40th call
+        model = real.model
 
-    monkeypatch.setattr(sim, "stepper_for", lambda model: Stepper(real.model, real.advance, advance_steps))
+        def advance_steps(self, *args):
+            out = real.advance_steps(*args)
+            calls.append(1)
+            if len(calls) == 40:
+                os.kill(os.getpid(), signal.SIGINT)
+            return out
+
+    monkeypatch.setattr(sim, "stepper_for", lambda model: Interrupting())
     ck = tmp_path / "ck.npz"
     with pytest.raises(Interrupted) as err, signals.interruptible():
         simulate(PAPER, 32, eps=0.5, t_max=40.0, snapshot_interval=10.0, checkpoint=ck, checkpoint_interval=20.0)

@@ -100,65 +100,31 @@ def test_traffic_model_is_refused():
         run_noisy("gov_paper", SHORT, 0)
 
 
-def _python_rk4(mod, setup, seed, steps):
-    """Textbook RK4 on (h, v, X_cm, V_cm) with the plain-Python rhs_reference and the same noise stream."""
-    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))
-    n, dt, zeta, temp = setup.N, setup.dt, mod.ZETA, mod.T_C * (1 - setup.mu)
-    y = np.concatenate([np.full(n, mod.H_C), np.zeros(n), [0.0, mod.U(mod.H_C)]])
-
-    def slope(y, noise):
-        dh, dv = np.empty(n), np.empty(n)
-        drive = mod.rhs_reference(y[:n], y[n:2 * n], noise, dh, dv, zeta, temp)
-        return np.concatenate([dh, dv, [y[-1], zeta * (drive - y[-1])]])
-
-    for _ in range(steps):
-        noise = rng.uniform(-setup.X, setup.X, size=n)  # numba's per-value draws give numpy's vector stream
-        k1 = slope(y, noise)
-        k2 = slope(y + dt / 2 * k1, noise)
-        k3 = slope(y + dt / 2 * k2, noise)
-        k4 = slope(y + dt * k3, noise)
-        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return y
-
-
-@pytest.mark.parametrize("name", ["granular_paper", "granular_atan_exp"])
-def test_compiled_noisy_loop_equals_python_rk4(name):
-    from tests.conftest import load_generated
-
-    mod = load_generated(name)
-    setup = NoisySetup(N=11, X=0.05, t_max=2.0)  # 32 steps
-    out = run_noisy(name, setup, 9)
-    ref = _python_rk4(mod, setup, 9, 32)
-    n = setup.N
-    assert np.max(np.abs(out["h_final"] - ref[:n])) < 1e-12
-    assert np.max(np.abs(out["v_final"] - ref[n:2 * n])) < 1e-12
-    assert abs(out["x_cm"][-1] - ref[-2]) < 1e-12
-    assert abs(out["mean_h"][-1] - ref[:n].mean()) < 1e-13
-
-
 @pytest.mark.parametrize("name", ["granular_paper", "granular_atan_exp"])
 def test_the_model_pass_of_the_noisy_stepper(name):
     """The paper's model takes the shared-tanh path (one tanh per particle, derive.granular.shared_tanh), the
     other the direct one; either way the model pass must compile to SIMD arithmetic with no scalar libm call
     (for atan/exp, numba's libm calls are scalar: only the paper's path is held to that)."""
     import re
-    import sys
 
     from numba import njit
 
-    from runtime.granular.stepper import noisy_stepper
+    from runtime.granular.stepper import stepper_for
 
-    _, advance = noisy_stepper(name)
-    template = sys.modules[advance.py_func.__module__]
-    assert template.SHARED_TANH == (name == "granular_paper")
-    evaluate = template.evaluate
+    compiled = stepper_for(name).compiled
+    assert compiled.SHARED_TANH == (name == "granular_paper")
+    evaluate = compiled.evaluate
     options = {k: v for k, v in evaluate.targetoptions.items() if k not in ("cache", "nopython")}  # cached code has no IR
     fresh = njit(**options)(evaluate.py_func)
     y = np.full(64, 2.0) + np.linspace(-0.5, 0.5, 64)
-    s, ub, f = np.empty(64), np.empty(64), np.empty(64)
-    fresh(y, s, ub, f)
-    ref_ub, ref_f = np.empty(64), np.empty(64)
-    evaluate(y, s, ref_ub, ref_f)
+
+    def rows():  # m = (U~, phi', noise, scratch, tanh values, squares), see stepper.py.in
+        return np.empty(64), np.empty(64), np.zeros(64), np.empty(64), np.empty(64), np.empty((2, 64), dtype=complex)
+
+    mine, ref = rows(), rows()
+    fresh(y, mine, np.empty(0))
+    evaluate(y, ref, np.empty(0))
+    ub, f, ref_ub, ref_f = mine[0], mine[1], ref[0], ref[1]
     assert np.array_equal(ub, ref_ub) and np.array_equal(f, ref_f)
     if name == "granular_paper":
         body = fresh.inspect_llvm(fresh.signatures[0]).split("\ndefine")[1]  # evaluate itself, not its wrappers

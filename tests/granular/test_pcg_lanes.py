@@ -2,21 +2,17 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
 
 from runtime.core.pcg_lanes import pcg64_lanes, restore_pcg64
-from runtime.granular.stepper import new_workspace as noisy_workspace
-from runtime.granular.stepper import noisy_stepper
+from runtime.granular.stepper import new_workspace, stepper_for
 
 X = 9 / 1024
 
 
 def _template():
-    _, advance = noisy_stepper("granular_paper")
-    return sys.modules[advance.py_func.__module__]
+    return stepper_for("granular_paper").compiled
 
 
 @pytest.mark.parametrize("n", [1, 3, 4, 13, 256])
@@ -38,7 +34,8 @@ def test_other_bit_generators_draw_through_the_generator():
 
 @pytest.mark.parametrize("conserve", [False, True])
 def test_a_run_with_lanes_equals_a_run_drawing_through_numba(conserve):
-    mod, advance = noisy_stepper("granular_paper")
+    stepper = stepper_for("granular_paper")
+    mod = stepper.model
     n, samples = 37, 8
     results = []
     for lanes_of in (pcg64_lanes, lambda _rng: np.empty(0, dtype=np.uint64)):
@@ -47,8 +44,8 @@ def test_a_run_with_lanes_equals_a_run_drawing_through_numba(conserve):
         h, v, state = np.full(n, mod.H_C), np.zeros(n), np.array([0.0, mod.U(mod.H_C)])
         out = (np.empty(samples), np.empty(samples), np.empty((samples, 2), dtype=complex), np.empty(samples),
                np.empty(samples))
-        status = advance(h, v, state, mod.ZETA, mod.T_C, 2.0**-4, samples, 16, rng, lanes, 0.05, False, conserve,
-                         noisy_workspace(n), np.array([1, 3], dtype=np.int64), 8.0, *out)
+        status = stepper.advance_steps(h, v, state, mod.ZETA, mod.T_C, 2.0**-4, samples * 16, 0, 16, rng, lanes, 0.05,
+                                       False, conserve, new_workspace(n), np.array([1, 3], dtype=np.int64), 8.0, *out)
         restore_pcg64(rng, lanes)
         results.append((status, h, v, state, *out, rng.bit_generator.state["state"]))
     (status, *one), (_, *other) = results

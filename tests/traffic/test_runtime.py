@@ -1,10 +1,9 @@
-"""The RK4 simulator: order of accuracy, the compiled loop against plain Python, invariants,
+"""The RK4 simulator: order of accuracy, invariants (the compiled loop against plain Python: tests/core/test_contract.py),
 results on disk, seeding, blow-up reports, bad input, and a short validation against theory."""
 
 from __future__ import annotations
 
 import re
-import sys
 
 import numpy as np
 import pytest
@@ -38,42 +37,6 @@ def test_rk4_error_scales_as_dt_to_the_fourth():
         assert 12 < ratio < 20, ratios  # 2^4 = 16 for a fourth-order method
 
 
-def _python_rk4(mod, r, v, a, h, dt, steps):
-    """A slow, plain statement of classical RK4 on rhs_reference."""
-    def f(r, v):
-        dr, dv = np.empty_like(r), np.empty_like(v)
-        mod.rhs_reference(r, v, dr, dv, a, h)
-        return dr, dv
-
-    for _ in range(steps):
-        k1 = f(r, v)
-        k2 = f(r + dt / 2 * k1[0], v + dt / 2 * k1[1])
-        k3 = f(r + dt / 2 * k2[0], v + dt / 2 * k2[1])
-        k4 = f(r + dt * k3[0], v + dt * k3[1])
-        r = r + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        v = v + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-    return r, v
-
-
-@pytest.mark.parametrize("name", ["gov_paper", "ov_bando", "gov_exp_back"])
-def test_compiled_loop_equals_plain_python(name):
-    mod = load_generated(name)
-    stepper = stepper_for(mod)
-    rng = np.random.default_rng(7)
-    n, dt, steps = 12, 2.0**-4, 5
-    r0 = rng.uniform(-0.3, 0.3, n)
-    r0 -= r0.mean()
-    v0 = rng.uniform(-0.1, 0.1, n)
-    r, v = r0.copy(), v0.copy()
-    hmax, hmin = np.empty(1), np.empty(1)
-    status, step, _ = stepper.advance(r, v, mod.A_C * 0.9, mod.H_C, dt, 1, steps, new_workspace(n), hmax, hmin)
-    assert (status, step) == (0, steps)
-    r_ref, v_ref = _python_rk4(mod, r0, v0, mod.A_C * 0.9, mod.H_C, dt, steps)
-    np.testing.assert_allclose(r, r_ref, rtol=0, atol=1e-13)
-    np.testing.assert_allclose(v, v_ref, rtol=0, atol=1e-13)
-    assert hmax[0] == pytest.approx(mod.H_C + r.max()) and hmin[0] == pytest.approx(mod.H_C + r.min())
-
-
 def test_blow_up_is_reported_by_step_and_car():
     """A non-finite value stops the run after the step that produced it (status 1, first bad car);
     a headway <= 0 does too (status 2), and the state is left as it was after that step."""
@@ -95,13 +58,12 @@ def test_blow_up_is_reported_by_step_and_car():
 def test_the_model_pass_of_the_stepper_is_vectorised():
     """The pass that evaluates the model (a tanh per car) must compile to SIMD arithmetic: a scalar
     libm call or a branch in the emitted _tanh would quietly make every run several times slower."""
-    stepper = stepper_for(load_generated("gov_paper"))
-    products = sys.modules[stepper.advance.py_func.__module__].products
-    options = {k: v for k, v in products.targetoptions.items() if k not in ("cache", "nopython")}  # cached code has no IR to show
-    fresh = njit(**options)(products.py_func)
+    evaluate = stepper_for(load_generated("gov_paper")).compiled.evaluate
+    options = {k: v for k, v in evaluate.targetoptions.items() if k not in ("cache", "nopython")}  # cached code has no IR to show
+    fresh = njit(**options)(evaluate.py_func)
     y, g = np.full(64, 1.6), np.empty(64)
-    fresh(y, g)
-    body = fresh.inspect_llvm(fresh.signatures[0]).split("\ndefine")[1]  # products itself, not its wrappers
+    fresh(y, (g,), np.empty(0))
+    body = fresh.inspect_llvm(fresh.signatures[0]).split("\ndefine")[1]  # evaluate itself, not its wrappers
     assert re.search(r"fdiv [^\n]*<\d+ x double>", body), "the tanh division is not vectorised"
     assert not re.search(r"call [^\n]*double @(?!llvm\.)", body), "a scalar function call is left in the model pass"
 

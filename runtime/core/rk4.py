@@ -1,0 +1,103 @@
+"""One RK4 ring skeleton for every family: the template ``rk4.py.in`` and its compiled steppers.
+
+Both lattices of the paper are second-order rings, x_i'' = F_i(x, x') with x_i' = v_i: the
+traffic lattice in the headway deviations r (eq. rOV2), the granular one in the headways h
+(eq. 1d_powder). The state maps differ, the scheme does not. So the classical RK4 step (the
+four stages and their slopes, the update with the weights 1/6, 1/3, 1/3, 1/6, the flush of
+vanishing velocities, the health check and its status codes, the steps of a chunk that may
+begin and end inside a sample, the copy into aligned rows) is written once, in ``rk4.py.in``,
+and each family supplies its part as a template of its own (``runtime/<family>/stepper.py.in``):
+the model pass per stage, the slope of a site, the headway of a state, the noise of a step, an
+auxiliary pair riding along (the granular centre of mass) and the observables of a sample. The
+family part is inserted into the skeleton; the rendered module is one file per generated
+module, compiled and cached by numba (:mod:`runtime.core.compile`), and plain Python that a
+linter reads (``ruff check --select F,E9`` on every rendered stepper is a test).
+
+Parameters of a parametric model (``PARAMETERS = {'f0': 0.5}``, kernels ``site(y, p_f0)``) are
+not rendered as numbers: the family part calls its kernels with ``{param_args}`` (``, p_f0``)
+after ``{unpack_params}`` (``p_f0 = params[0]``) read them from the float64 ``params`` argument,
+so one compiled stepper serves every value (:func:`runtime.core.bound.parameter_values`), and a
+model without parameters gets exactly the code it had before (an unused, empty ``params``).
+
+Why the steppers do not call the generated ``rhs`` four times per step: dx/dt = v, so RK4's
+position slopes are the stage velocities v + c k, which need not be stored; each stage is then
+one model pass (the expensive part: a tanh per site) and one cheap pass that forms the slopes
+and the next stage's headways, and the update and the health check ride on the fourth stage's
+cheap pass. Against ``rhs`` plus separate stage updates that is about half the loads and
+stores. The arithmetic is the textbook scheme's, operation for operation up to fused
+multiply-adds; the tests compare every family's stepper with RK4 on the generated
+``rhs_reference``, the plain-Python oracle.
+
+Subnormal numbers. Where neighbouring headways are bit-identical (a relaxed plateau of eq.
+rOV2, whose stage headways h + r round to the spacing of h; a quiet granular ring), the slopes
+reduce to -rate v and the velocities decay by ~e^(-rate) per unit time, through 2.2e-308 into
+subnormal numbers, on which x86 arithmetic is many times slower (4096 cars at eps = 1/16 from
+the paper's profile: half the velocities subnormal by t = 2000, a step 10-15x slower). The
+update pass sets v to 0 below TINY = 1e-250 (a compare and a blend). From |v| >= TINY or 0,
+every value of the next step is 0 or above TINY dt 2^-53 / 6 ~ 1e-270, never subnormal;
+differences of the O(1) headways are multiples of 2^-53 or more. x is not flushed: it only
+moves by the vanishing velocities and stops at its plateau value. The flushed values are 250
+orders of magnitude below any physical scale, and the results do not depend on the machine's
+floating-point mode (the alternative, FTZ/DAZ in MXCSR around the call, is x86-only and
+changes the arithmetic of the whole thread).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+from .aligned import aligned_rows
+from .bound import parameter_values
+from .compile import compiled_source, template_fields
+
+SKELETON = (Path(__file__).parent / "rk4.py.in").read_text(encoding="utf-8")
+CORE_ROWS = 6  # x, v, y, k1, k2, k3 (rk4.py.in)
+
+
+def parameter_fields(mod: ModuleType) -> dict[str, str]:
+    """The template's parameter fields: ``param_args`` (the trailing arguments of a kernel call, ``, p_f0``)
+    and ``unpack_params`` (one statement reading them from ``params``, or a comment without parameters)."""
+    names = [f"p_{name}" for name in getattr(mod, "PARAMETERS", {})]
+    if not names:
+        return {"param_args": "", "unpack_params": "# the model has no parameters"}
+    values = ", ".join(f"params[{j}]" for j in range(len(names)))
+    return {"param_args": "".join(f", {n}" for n in names), "unpack_params": f"{', '.join(names)} = {values}"}
+
+
+def render(family: str, template: Path, mod: ModuleType) -> str:
+    """The stepper module of a generated module: the family's part (``template``) inside the skeleton."""
+    fields = {**template_fields(mod), **parameter_fields(mod)}
+    part = template.read_text(encoding="utf-8").format(**fields).strip("\n")
+    return SKELETON.format(family=part, family_name=family, family_template=f"runtime/{family}/{template.name}", **fields)
+
+
+@dataclass(frozen=True)
+class RingStepper:
+    """A generated module and its compiled RK4 ring stepper (the family classes add typed calls).
+
+    ``compiled.advance_steps(x, v, aux, base, coef, dt, n_steps, first_step, steps_per_sample, work,
+    params, forcing, obs)`` is the compiled call (rk4.py.in); ``params`` holds the model's parameter
+    values (:func:`~runtime.core.bound.parameter_values`, empty without parameters)."""
+
+    model: ModuleType
+    compiled: ModuleType
+    params: np.ndarray = field(repr=False)
+
+    @property
+    def work_rows(self) -> int:
+        return self.compiled.WORK_ROWS
+
+    def workspace(self, n: int) -> np.ndarray:
+        """The scratch rows of a call on n sites (allocate once per run, never per call)."""
+        return aligned_rows(self.work_rows, n)
+
+
+def compile_stepper(cls: type[RingStepper], family: str, template: Path, mod: ModuleType, prefix: str) -> RingStepper:
+    """The family's stepper ``cls`` for the generated module ``mod`` (a plain or a bound one): rendered and
+    compiled once per generated file, and given the parameter values ``mod`` stands for."""
+    compiled = compiled_source(render(family, template, mod), mod, prefix)
+    return cls(mod, compiled, np.array(parameter_values(mod), dtype=np.float64))
