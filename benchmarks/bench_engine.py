@@ -129,7 +129,7 @@ def main() -> None:
     t = time.perf_counter()
     cold = run_ensemble(MODEL, setup, args.runs, seed=1, workers=2)
     rates["LocalCluster 2 workers, start-up included"] = args.runs / (time.perf_counter() - t)
-    same["cold"] = all(np.array_equal(ref.series[k], cold.series[k]) for k in SERIES)
+    same["cold"] = all(np.array_equal(ref[k], cold[k]) for k in SERIES)
     warm_rates, pool_rates = [], []
     with Engine(workers=2) as engine:
         engine.run(partial(_run_one, MODEL, setup, 1, 0), list(enumerate(seeds[:2])), chunksize=1)  # start it and warm both workers
@@ -144,8 +144,8 @@ def main() -> None:
             pool_rates.append(args.runs / (time.perf_counter() - t))
         parent_cpu = (time.process_time() - c) / (args.runs * args.repeat)  # includes the pool's parent share
         rows = engine.run(partial(timed_run, partial(_run_one, MODEL, setup, 1, 0)), list(enumerate(seeds)), chunksize=1)
-    same["warm"] = all(np.array_equal(ref.series[k], warm.series[k]) for k in SERIES)
-    same["pool"] = all(np.array_equal(ref.series[k], old[k]) for k in SERIES)
+    same["warm"] = all(np.array_equal(ref[k], warm[k]) for k in SERIES)
+    same["pool"] = all(np.array_equal(ref[k], old[k]) for k in SERIES)
     rates["LocalCluster 2 workers, running (best of --repeat)"] = max(warm_rates)
     rates["previous engine (fork pool, 2 processes; best of --repeat)"] = max(pool_rates)
     t, c = time.perf_counter(), time.process_time()

@@ -55,7 +55,7 @@ def main() -> None:
         start = time.perf_counter()
         ens = run_ensemble(MODEL, setup, args.runs, seed=1, workers=workers)
         rates[workers] = args.runs / (time.perf_counter() - start)
-        arrays[workers] = ens.series["rho"]
+        arrays[workers] = ens["rho"]
     same = np.array_equal(arrays[1], arrays[2])
     print(f"ensemble of {args.runs} runs: {rates[1]:.2f} runs/s on 1 worker, {rates[2]:.2f} runs/s on 2 workers "
           f"(scaling {rates[2] / rates[1]:.2f}x); results identical: {same}")

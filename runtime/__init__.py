@@ -3,17 +3,22 @@
 The public API (imported on first use, so ``python -m runtime`` starts fast):
 
 * :func:`load_generated` (:mod:`runtime.core.loader`): import a generated module (checked first);
+  :func:`bind` (:mod:`runtime.core.bound`): a parametric module at other parameter values;
 * :class:`UsageError` (every input check raises one; a ValueError) and :class:`Interrupted`
   (SIGINT/SIGTERM under the command line) (:mod:`runtime.core.errors`);
-* traffic (:mod:`runtime.traffic`): :func:`simulate`, :func:`resume`, :class:`Result`,
-  :class:`SimulationError`, :func:`travelling_wave`, :class:`TravellingWave`;
+* :class:`Result` (:mod:`runtime.core.results`): the one result type (arrays and metadata, one
+  ``.npz`` reader and writer) of simulations, noisy runs and ensembles;
+* traffic (:mod:`runtime.traffic`): :func:`simulate`, :class:`SimulationError`,
+  :func:`travelling_wave`, :class:`TravellingWave`;
 * granular (:mod:`runtime.granular`): :class:`NoisySetup`, :func:`run_noisy`,
-  :class:`NoisyRunError`, :func:`run_ensemble`, :class:`Ensemble`;
-* both: :func:`validate` (looks the family up in :mod:`runtime.families`);
+  :class:`NoisyRunError`, :func:`run_ensemble`, :func:`load_ensemble` (``Ensemble`` is Result);
+* both: :func:`resume` (a checkpoint of either family) and :func:`validate` (each looks the family
+  up in :mod:`runtime.families`);
 * :func:`ensemble_periodogram`, :func:`fit_exponent` (:mod:`runtime.analysis.spectrum`).
 
-Layout: ``core/`` (shared), ``traffic/`` and ``granular/`` (the same role under the same
-file name: ``stepper``, ``validate``), ``analysis/``.
+Layout: ``core/`` (shared: the RK4 ring skeleton, runs and checkpoints, results, loader,
+engine, signals), ``traffic/`` and ``granular/`` (the same role under the same file name:
+``stepper``, ``validate``), ``analysis/``.
 """
 
 from __future__ import annotations
@@ -24,11 +29,11 @@ __version__ = "0.1.0"
 
 _API = {
     "load_generated": "runtime.core.loader",
+    "bind": "runtime.core.bound",
     "UsageError": "runtime.core.errors",
     "Interrupted": "runtime.core.errors",
+    "Result": "runtime.core.results",
     "simulate": "runtime.traffic.simulate",
-    "resume": "runtime.traffic.simulate",
-    "Result": "runtime.traffic.simulate",
     "SimulationError": "runtime.traffic.simulate",
     "travelling_wave": "runtime.traffic.travelling",
     "TravellingWave": "runtime.traffic.travelling",
@@ -36,19 +41,62 @@ _API = {
     "run_noisy": "runtime.granular.run",
     "NoisyRunError": "runtime.granular.run",
     "run_ensemble": "runtime.granular.ensemble",
+    "load_ensemble": "runtime.granular.ensemble",
     "Ensemble": "runtime.granular.ensemble",
     "ensemble_periodogram": "runtime.analysis.spectrum",
     "fit_exponent": "runtime.analysis.spectrum",
 }
 
-__all__ = [*_API, "validate"]
+__all__ = [*_API, "resume", "validate"]
+
+
+def resume(checkpoint, progress: bool = False):
+    """Continue a checkpoint of either family to its end (bitwise the result of an uninterrupted run).
+
+    Parameters
+    ----------
+    checkpoint : str or Path
+        A checkpoint written by :func:`simulate` or :func:`run_noisy` (its generated module unchanged).
+    progress : bool
+        A progress bar on stderr.
+
+    Returns
+    -------
+    Result
+        The run's result, as the function that started it returns it.
+    """
+    from .core.results import read_metadata
+    from .families import family_named
+
+    info = read_metadata(checkpoint) or {}
+    return family_named(info.get("family", "traffic"), str(checkpoint)).resume(checkpoint, progress=progress)
 
 
 def validate(model, quick: bool = False, out=None, progress: bool = False, runs: int | None = None,
              workers: int | None = None, force: bool = False, scheduler: str | None = None):
-    """Validate a generated model (module, path or name) with its family's validator; returns the report path.
+    """Validate a generated model with its family's validator (looked up in :mod:`runtime.families`).
 
-    The output folder must be empty or hold a record of the same model and mode, unless force."""
+    Parameters
+    ----------
+    model : module, str or Path
+        A generated module, its path or its name.
+    quick : bool
+        The short validation (a minute or so) instead of the full one.
+    out : str or Path, optional
+        The record's folder (default validation/MODEL): empty, or holding a record of the same model
+        and mode, unless force.
+    progress : bool
+        Progress bars on stderr.
+    runs, workers, scheduler
+        Granular models: runs per case, local worker processes, or an existing Dask scheduler's address.
+    force : bool
+        Replace a folder that holds something else.
+
+    Returns
+    -------
+    Path
+        The report (report.md in the record's folder).
+    """
     from .core.loader import load_generated
     from .families import family_of
 

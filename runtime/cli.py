@@ -76,8 +76,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="time between checkpoints, a whole number of sample intervals (default 1e5)")
     _common(sim)
     res = sub.add_parser("resume", help="continue a checkpointed run to its end (bitwise the same result)",
-                         description="Continue a run saved with --checkpoint; the generated module must be unchanged.")
-    res.add_argument("checkpoint", type=Path, help="checkpoint .npz written by simulate --checkpoint")
+                         description="Continue a run saved with a checkpoint (simulate --checkpoint, or a noisy run of "
+                                     "the Python API); the generated module must be unchanged.")
+    res.add_argument("checkpoint", type=Path, help="checkpoint .npz (simulate --checkpoint, or run_noisy(checkpoint=...))")
     res.add_argument("--out", type=Path, required=True, help="output .npz of the completed run")
     _common(res)
     val = sub.add_parser("validate", help="hold simulation against theory (Figs. 1 and 2, velocity, extrapolation)",
@@ -153,11 +154,13 @@ def _fail(args, line: str, status: int) -> int:
 
 
 def _simulate(args) -> int:
-    from .traffic.simulate import resume, simulate
+    from .traffic.simulate import simulate
 
     out = check_output_file(args.out, args.force)
     if args.command == "resume":
-        result = resume(args.checkpoint, progress=True)
+        from . import resume
+
+        result = resume(args.checkpoint, progress=True)  # a checkpoint of either family
     else:
         if args.checkpoint is not None:
             check_output_file(args.checkpoint, args.force, option="--checkpoint")
@@ -168,9 +171,15 @@ def _simulate(args) -> int:
                           sample_interval=args.sample_interval, progress=True,
                           checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval)
     path = result.save(out)
-    p = result.metadata["parameters"]
-    print(f"{path}: {result.metadata['model']} N = {p['N']}, a = {p['a']:.6g}, h = {p['h']:.6g}, t = {p['t_max']:g}; "
-          f"final h_max = {result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({result.metadata['wall_seconds']:.2f} s)")
+    meta = result.metadata
+    if meta.get("family") == "granular":
+        s = meta["setup"]
+        print(f"{path}: {meta['model']} noisy run, N = {s['N']}, mu = {s['mu']:g}, t = {s['t_max']:g} "
+              f"({meta['wall_seconds']:.2f} s)")
+        return EXIT_OK
+    p = meta["parameters"]
+    print(f"{path}: {meta['model']} N = {p['N']}, a = {p['a']:.6g}, h = {p['h']:.6g}, t = {p['t_max']:g}; "
+          f"final h_max = {result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({meta['wall_seconds']:.2f} s)")
     return EXIT_OK
 
 

@@ -1,8 +1,11 @@
-"""Result files: ``.npz`` archives of arrays plus one JSON metadata entry, written atomically.
+"""Results and their files: ``.npz`` archives of arrays plus one JSON metadata entry, written atomically.
 
-Every result, checkpoint and ensemble of the runtime is stored this way, loadable with
-``allow_pickle=False``; the metadata records the model, its SHA-256, the generated file's
-SHA-256 (``generated_sha256``), the parameters, the seed and the code version.
+:class:`Result` is the one result type of the runtime: a traffic simulation, a noisy granular run
+and an ensemble of noisy runs are each a Result, its named arrays (``res.r``, ``res["rho"]``)
+and its metadata (``kind``, ``family``, the model, its SHA-256, the generated file's SHA-256
+``generated_sha256``, the model's parameter values, the run's parameters, the seed and the code
+version). Every result, checkpoint (:mod:`runtime.core.runs`) and ensemble is stored through
+:func:`save_npz` and read through :func:`load_npz`, loadable with ``allow_pickle=False``.
 
 :func:`atomic_file` is the one writer of the runtime: a temporary file in the target's folder
 with the permissions a plain ``open`` would give (0666 less the umask; ``mkstemp`` alone gives
@@ -19,6 +22,7 @@ import tempfile
 import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -75,7 +79,7 @@ def read_metadata(path: str | Path) -> dict | None:
 
 def load_npz(path: str | Path, names, what: str = "readable result of this runtime", error: type = UsageError
              ) -> tuple[dict[str, np.ndarray], dict]:
-    """The named arrays and the metadata of a file written by :func:`save_npz`.
+    """The named arrays (every array for ``names=None``) and the metadata of a file written by :func:`save_npz`.
 
     Raises ``error`` ("PATH: not a WHAT (why)", a :class:`UsageError` subclass) on an unusable file,
     without numpy's own text (which suggests loading pickled data)."""
@@ -96,6 +100,8 @@ def load_npz(path: str | Path, names, what: str = "readable result of this runti
             if "metadata" not in data.files:
                 refuse("no metadata entry")
             info = json.loads(str(data["metadata"]))
+            if names is None:
+                names = [k for k in data.files if k != "metadata"]
             missing = [k for k in names if k not in data.files]
             if missing:
                 refuse(f"no {', '.join(missing)} array")
@@ -108,3 +114,72 @@ def load_npz(path: str | Path, names, what: str = "readable result of this runti
         refuse("unreadable metadata")
     except (OSError, ValueError, KeyError):
         refuse("an entry that is not a plain array")
+
+
+@dataclass
+class Result:
+    """The arrays and the metadata of a run (or of an ensemble of runs, its arrays stacked by run).
+
+    Arrays read as attributes or items (``res.h_max``, ``res["rho"]``); ``res.arrays`` is the dict.
+    """
+
+    arrays: dict[str, np.ndarray]
+    metadata: dict = field(default_factory=dict)
+
+    def __getattr__(self, name: str):
+        arrays = self.__dict__.get("arrays")
+        if arrays is not None and name in arrays:
+            return arrays[name]
+        raise AttributeError(f"{type(self).__name__} has no array or attribute {name!r}")
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.arrays
+
+    def __iter__(self):
+        return iter(self.arrays)
+
+    def keys(self):
+        return self.arrays.keys()
+
+    def save(self, path: str | Path) -> Path:
+        """Write atomically to ``path`` (.npz): an interrupted save leaves any old file intact.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file (written through a temporary file in its folder).
+
+        Returns
+        -------
+        Path
+            ``path``.
+        """
+        save_npz(Path(path), self.arrays, self.metadata)
+        return Path(path)
+
+    @classmethod
+    def load(cls, path: str | Path, names=None, what: str = "readable result of this runtime",
+             error: type = UsageError) -> Result:
+        """A result written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file.
+        names : sequence of str, optional
+            Arrays it must hold (default: take whatever it holds).
+        what, error
+            The message and the exception (a :class:`UsageError` subclass) of an unusable file.
+
+        Returns
+        -------
+        Result
+        """
+        arrays, metadata = load_npz(path, None, what=what, error=error)
+        missing = [k for k in names or () if k not in arrays]
+        if missing:
+            raise error(f"{path}: not a {what} (no {', '.join(missing)} array)")
+        return cls(arrays, metadata)

@@ -11,60 +11,50 @@ On an interrupt the engine cancels the outstanding runs and stops the workers.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
 from ..core import checks
+from ..core.bound import bind
 from ..core.engine import Engine, TaskError
 from ..core.errors import UsageError
-from ..core.loader import generated_sha256
-from ..core.results import load_npz, save_npz
-from .run import NoisyRunError, NoisySetup, run_noisy
+from ..core.loader import load_generated
+from ..core.results import Result
+from ..core.runs import model_parameters, result_metadata
+from .run import SERIES, NoisyRunError, NoisySetup, run_noisy
 from .stepper import stepper_for
 
-#: The per-run series an ensemble keeps, shape (runs, samples) (modes: (runs, samples, len(setup.modes))).
-SERIES = ("rho", "mean_h", "modes", "detector", "x_cm")
+#: An ensemble is a :class:`~runtime.core.results.Result` whose series are stacked by run: shape (runs, samples)
+#: (modes: (runs, samples, len(setup.modes))), with the sample times ``t``.
+Ensemble = Result
 
 
 class EnsembleError(UsageError):
     """An unreadable ensemble file."""
 
 
-@dataclass
-class Ensemble:
-    """The sampled observables of ``runs`` independent runs and how they were made."""
-
-    t: np.ndarray
-    series: dict[str, np.ndarray]
-    metadata: dict = field(default_factory=dict)
-
-    @property
-    def setup(self) -> NoisySetup:
-        s = dict(self.metadata["setup"])
-        s["modes"] = tuple(s["modes"])
-        return NoisySetup(**s)
-
-    def save(self, path: str | Path) -> Path:
-        """Write atomically (.npz with a JSON metadata entry; load with allow_pickle=False)."""
-        save_npz(Path(path), {"t": self.t, **self.series}, self.metadata)
-        return Path(path)
-
-    @classmethod
-    def load(cls, path: str | Path) -> Ensemble:
-        arrays, metadata = load_npz(path, ("t", *SERIES), what="readable ensemble file", error=EnsembleError)
-        return cls(arrays.pop("t"), arrays, metadata)
+def load_ensemble(path: str | Path) -> Result:
+    """An ensemble written by ``run_ensemble(...).save(path)`` (an :class:`EnsembleError` if it is not one)."""
+    return Result.load(path, ("t", *SERIES), what="readable ensemble file", error=EnsembleError)
 
 
-def _run_one(model_path: str, setup: NoisySetup, root_seed: int, runs: int,
+def setup_of(result: Result) -> NoisySetup:
+    """The setup a noisy run or an ensemble was made with (from its metadata)."""
+    return NoisySetup.from_dict(result.metadata["setup"])
+
+
+def _run_one(model_path: str, values: dict[str, float], setup: NoisySetup, root_seed: int, runs: int,
              task: tuple[int, np.random.SeedSequence]) -> dict[str, np.ndarray]:
-    """Run i of the ensemble, an engine task (a worker loads the generated module from its path once)."""
+    """Run i of the ensemble, an engine task (a worker loads the generated module from its path once, and
+    binds it to the ensemble's parameter values)."""
     i, seq = task
+    mod = load_generated(model_path)
+    if values:
+        mod = bind(mod, values)
     try:
-        r = run_noisy(model_path, setup, seq)
+        r = run_noisy(mod, setup, seq)
     except NoisyRunError as exc:
         raise NoisyRunError(f"run {i} (seed SeedSequence({root_seed}).spawn({runs})[{i}]): {exc}") from None
     return {k: r[k] for k in SERIES}
@@ -86,30 +76,40 @@ def check_ensemble(name: str, setup: NoisySetup, runs, seed, workers) -> int | N
 
 
 def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0, workers: int | None = None,
-                 progress: bool | None = None, scheduler: str | None = None, engine: Engine | None = None) -> Ensemble:
+                 progress: bool | None = None, scheduler: str | None = None, engine: Engine | None = None) -> Result:
     """``runs`` independent runs of ``setup``.
 
     Parameters
     ----------
-    model : a generated granular module, its path or its name.
-    setup : the run (:class:`~runtime.granular.run.NoisySetup`).
-    runs : the number of runs; run i uses ``SeedSequence(seed).spawn(runs)[i]`` whatever the backend.
-    seed : the root seed (an integer >= 0).
-    workers : 0 or 1 in-process; K a LocalCluster of at most K processes; None every core.
-    progress : a bar on stderr when it is a terminal (None: automatic).
-    scheduler : the address of an existing Dask scheduler (``tcp://host:8786``) instead of a local cluster.
-    engine : an open :class:`~runtime.core.engine.Engine` (several ensembles on one cluster).
+    model : module, str or Path
+        A generated granular module (plain, or bound to parameter values: the workers bind it the same
+        way), its path or its name.
+    setup : NoisySetup
+        The run (:class:`~runtime.granular.run.NoisySetup`).
+    runs : int
+        The number of runs; run i uses ``SeedSequence(seed).spawn(runs)[i]`` whatever the backend.
+    seed : int
+        The root seed (an integer >= 0).
+    workers : int, optional
+        0 or 1 in-process; K a LocalCluster of at most K processes; None every core.
+    progress : bool, optional
+        A bar on stderr when it is a terminal (None: automatic).
+    scheduler : str, optional
+        The address of an existing Dask scheduler (``tcp://host:8786``) instead of a local cluster.
+    engine : Engine, optional
+        An open :class:`~runtime.core.engine.Engine` (several ensembles on one cluster).
 
     Returns
     -------
-    Ensemble
-        the series, stacked by run, with metadata (model, hashes, setup, seed rule, backend, version).
+    Result
+        The series, stacked by run, and ``t``; metadata: model, hashes, parameter values, setup, seed rule,
+        backend, version.
     """
     mod = stepper_for(model).model  # compile (or load from cache) once here, so local workers only load it
     name = mod.MODEL["name"]
     workers = check_ensemble(name, setup, runs, seed, workers)
     seeds = np.random.SeedSequence(seed).spawn(runs)
-    task = partial(_run_one, str(Path(mod.__file__).resolve()), setup, seed, runs)
+    task = partial(_run_one, str(Path(mod.__file__).resolve()), model_parameters(mod), setup, seed, runs)
     start = time.perf_counter()
     own = engine is None
     engine = Engine(workers=workers, scheduler=scheduler) if own else engine
@@ -128,11 +128,8 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
         engine.close()
     series = {k: np.stack([r[k] for r in results]) for k in SERIES}
     metadata = {
-        "model": name,
-        "model_sha256": mod.MODEL["sha256"],
-        "generated_file": Path(mod.__file__).name,
-        "generated_sha256": generated_sha256(mod),
-        "setup": {**asdict(setup), "modes": list(setup.modes)},
+        **result_metadata(mod, "ensemble"),
+        "setup": setup.as_dict(),
         "T": float(mod.T_C * (1 - setup.mu)),
         "noise_intensity": setup.noise_intensity,
         "runs": runs,
@@ -140,7 +137,6 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
         "seeding": "run i uses numpy PCG64(SeedSequence(seed).spawn(runs)[i])",
         "workers": n_workers if backend == "local" else (1 if backend == "in-process" else None),
         "backend": backend,
-        "runtime_version": __version__,
         "wall_seconds": time.perf_counter() - start,
     }
-    return Ensemble(setup.sample_interval * np.arange(1, setup.n_samples + 1), series, metadata)
+    return Result({"t": setup.sample_interval * np.arange(1, setup.n_samples + 1), **series}, metadata)

@@ -30,21 +30,27 @@ RK4 stages.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 
-from ..core import checks, signals
+from ..core import checks
+from ..core.bound import kernel
 from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
 from ..core.errors import UsageError
 from ..core.pcg_lanes import pcg64_lanes, restore_pcg64
-from .stepper import stepper_for
+from ..core.results import Result
+from ..core.runs import Run, checkpoint_module, result_metadata, run_meta
+from ..core.runs import advance as advance_run
+from .stepper import check_family, stepper_for
 
 NOISE_KINDS = ("uniform", "gaussian")
-#: At most this many particle-steps per compiled call (Python, and so a signal handler, runs between calls).
-WORK = 1 << 22
+#: The sampled observables of a run, one value per sample (modes: one per requested mode).
+SERIES = ("rho", "mean_h", "modes", "detector", "x_cm")
+#: A run's arrays in its checkpoints: the particles, the centre of mass [X_cm, V_cm] and the series.
+STATE_ARRAYS = ("h", "v", "state", *SERIES)
 
 
 class NoisyRunError(UsageError):
@@ -97,6 +103,15 @@ class NoisySetup:
             bad("detector_width", "must be a finite number > 0")
         checks.memory(model, self.run_bytes, f"N = {self.N}, {self.n_samples:g} samples per run")
 
+    def as_dict(self) -> dict:
+        """The setup as JSON (what results and checkpoints record); :meth:`from_dict` reads it back."""
+        return {**asdict(self), "modes": list(self.modes)}
+
+    @classmethod
+    def from_dict(cls, values: dict) -> NoisySetup:
+        """The setup a result or checkpoint recorded (:meth:`as_dict`)."""
+        return cls(**{**values, "modes": tuple(values["modes"])})
+
     @property
     def run_bytes(self) -> float:
         """Bytes one run holds: its sampled series and the particles' state and scratch."""
@@ -125,51 +140,119 @@ def _plain(x) -> str:
     return repr(x)
 
 
-def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random.SeedSequence | int) -> dict[str, np.ndarray]:
-    """One run from the uniform state h_n = h_c, h_n' = 0 (the paper's start); returns the sampled observables.
+def seed_record(seq: np.random.SeedSequence) -> dict:
+    """A SeedSequence as JSON: its entropy and spawn key (run i of an ensemble: SeedSequence(s).spawn(runs)[i])."""
+    return {"entropy": int(seq.entropy), "spawn_key": [int(k) for k in seq.spawn_key]}
+
+
+def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random.SeedSequence | int,
+              checkpoint: str | Path | None = None, checkpoint_interval: float | None = None,
+              progress: bool = False) -> Result:
+    """One noisy run of eq. (1d_powder) from the uniform state h_n = h_c, h_n' = 0 (the paper's start).
 
     The centre of mass starts at X_cm = 0 moving at V_cm = U~(h_c), the uniform flow's speed. The
-    compiled loop is called for chunks of at most WORK particle-steps (the same numbers as one call:
-    the generator, the state and the scratch carry over), so a signal is noticed within a chunk.
+    compiled loop is called for chunks of at most :data:`runtime.core.runs.WORK` particle-steps (the
+    same numbers as one call: the generator, the state and the scratch carry over), so a signal is
+    noticed within a chunk; with a checkpoint path the run is saved there every checkpoint_interval
+    time units and on an interrupt, the generator's state included, and :func:`resume` continues it
+    to bitwise the numbers of an uninterrupted run.
+
+    Parameters
+    ----------
+    model : module, str or Path
+        A generated granular module (plain or bound to parameter values), its path or its name.
+    setup : NoisySetup
+        The run (checked before anything is allocated).
+    seed : SeedSequence or int
+        The run's seed (an integer >= 0, or a SeedSequence such as one of ``SeedSequence(s).spawn(k)``).
+    checkpoint : str or Path, optional
+        Where to save the run as it goes.
+    checkpoint_interval : float, optional
+        Time between checkpoints, a whole number of sample intervals (needed with checkpoint).
+    progress : bool
+        A progress bar on stderr.
+
+    Returns
+    -------
+    Result
+        Arrays ``t`` (sample times), ``rho``, ``mean_h``, ``modes`` (samples x modes, complex),
+        ``detector``, ``x_cm`` and the final ``h_final``, ``v_final``; metadata: the model, its hashes
+        and parameter values, the setup, the seed, T, the noise intensity, the code version.
     """
     stepper = stepper_for(model)
     mod = stepper.model
-    setup.check(mod.MODEL["name"])
+    name = mod.MODEL["name"]
+    setup.check(name)
     if not isinstance(seed, np.random.SeedSequence):
-        seed = np.random.SeedSequence(checks.seed_value(mod.MODEL["name"], seed, allow_none=False))
-    seq = seed
-    rng = np.random.Generator(np.random.PCG64(seq))
+        seed = np.random.SeedSequence(checks.seed_value(name, seed, allow_none=False))
+    if checkpoint is not None:
+        checks.whole_multiple(name, "checkpoint_interval", checkpoint_interval, "sample interval", setup.sample_interval)
     n, ns = setup.N, setup.n_samples
-    h = np.full(n, mod.H_C)
-    v = np.zeros(n)
-    state = np.array([0.0, mod.U(mod.H_C)])
-    out = {"rho": np.empty(ns), "mean_h": np.empty(ns), "modes": np.empty((ns, len(setup.modes)), dtype=complex),
-           "detector": np.empty(ns), "x_cm": np.empty(ns)}
+    arrays = {"h": np.full(n, mod.H_C), "v": np.zeros(n), "state": np.array([0.0, kernel(mod, "U")(mod.H_C)]),
+              "rho": np.empty(ns), "mean_h": np.empty(ns), "modes": np.empty((ns, len(setup.modes)), dtype=complex),
+              "detector": np.empty(ns), "x_cm": np.empty(ns)}
+    run = Run("granular", setup.as_dict(), run_meta(mod, checkpoint_interval), arrays, ns, setup.steps_per_sample,
+              extra={"seed": seed_record(seed)}, rng=np.random.Generator(np.random.PCG64(seed)))
+    return _run(stepper, run, None if checkpoint is None else Path(checkpoint), progress)
+
+
+def resume(checkpoint: str | Path, progress: bool = False) -> Result:
+    """Continue a checkpointed noisy run to its end: bitwise the result of the run without interruption.
+
+    Parameters
+    ----------
+    checkpoint : str or Path
+        A checkpoint written by :func:`run_noisy` (its generated module unchanged since).
+    progress : bool
+        A progress bar on stderr.
+
+    Returns
+    -------
+    Result
+        As :func:`run_noisy` returns it.
+    """
+    run = Run.load(checkpoint, STATE_ARRAYS, "granular")
+    if run.rng is None:
+        raise UsageError(f"{checkpoint}: not a usable checkpoint (no generator state)")
+    mod = checkpoint_module(checkpoint, run, check_family)
+    setup = NoisySetup.from_dict(run.problem)
+    setup.check(mod.MODEL["name"])
+    if len(run.arrays["h"]) != setup.N or len(run.arrays["rho"]) != setup.n_samples:
+        raise UsageError(f"{checkpoint}: not a usable checkpoint (inconsistent sizes)")
+    return _run(stepper_for(mod), run, Path(checkpoint), progress)
+
+
+def _run(stepper, run: Run, checkpoint: Path | None, progress: bool) -> Result:
+    """Advance a noisy run to its end (shared by run_noisy and resume) and make its result."""
+    mod = stepper.model
+    name = mod.MODEL["name"]
+    setup = NoisySetup.from_dict(run.problem)
+    arrays = run.arrays
+    h, v, state = arrays["h"], arrays["v"], arrays["state"]
     temperature = mod.T_C * (1.0 - setup.mu)
-    work, modes = stepper.workspace(n), np.asarray(setup.modes, dtype=np.int64)
-    sps = setup.steps_per_sample
-    total = ns * sps
-    limit = max(1, WORK // n)
-    if limit >= sps:
-        limit -= limit % sps  # whole samples when a sample is cheap
-    first = 0
-    while first < total:
-        steps = min(limit, total - first)
-        with signals.deferred():
-            lanes = pcg64_lanes(rng) if setup.noise == "uniform" else np.empty(0, dtype=np.uint64)
-            status, step, where = stepper.advance_steps(h, v, state, mod.ZETA, temperature, setup.dt, steps, first, sps,
-                                                        rng, lanes, setup.X, setup.noise == "gaussian", setup.conserve,
-                                                        work, modes, setup.detector_width,
-                                                        *(out[key] for key in ("rho", "mean_h", "modes", "detector", "x_cm")))
-            restore_pcg64(rng, lanes)
+    work, modes = stepper.workspace(setup.N), np.asarray(setup.modes, dtype=np.int64)
+    series = tuple(arrays[key] for key in SERIES)
+    uniform = setup.noise == "uniform"
+
+    def chunk(first: int, steps: int) -> None:
+        lanes = pcg64_lanes(run.rng) if uniform else np.empty(0, dtype=np.uint64)
+        status, step, where = stepper.advance_steps(h, v, state, mod.ZETA, temperature, setup.dt, steps, first,
+                                                    run.steps_per_sample, run.rng, lanes, setup.X, not uniform,
+                                                    setup.conserve, work, modes, setup.detector_width, *series)
+        restore_pcg64(run.rng, lanes)
         if status != 0:
             what = {STATUS_NONFINITE: "a non-finite value", STATUS_COLLISION: "a collision (headway <= 0)"}[status]
             step += first
             value = _plain(h[where]) if where >= 0 else "nan"
-            raise NoisyRunError(f"{mod.MODEL['name']}: {what} at t = {step * setup.dt:g} (step {step}), particle {where}, "
+            raise NoisyRunError(f"{name}: {what} at t = {step * setup.dt:g} (step {step}), particle {where}, "
                                 f"value h = {value} (the noise X = {_plain(setup.X)} or the step dt = {_plain(setup.dt)} "
                                 "may be too large)")
-        first += steps
-    out["t"] = setup.sample_interval * np.arange(1, ns + 1)
-    out["h_final"], out["v_final"] = h, v
-    return out
+
+    per_checkpoint = 0
+    if checkpoint is not None:
+        per_checkpoint = round(run.meta["checkpoint_interval"] / setup.sample_interval)
+    advance_run(run, chunk, setup.N, checkpoint, per_checkpoint, progress=progress)
+    metadata = {**result_metadata(mod, "noisy run"), "setup": setup.as_dict(), "T": float(temperature),
+                "noise_intensity": setup.noise_intensity, "seed": run.extra["seed"], "wall_seconds": run.wall}
+    return Result({"t": setup.sample_interval * np.arange(1, setup.n_samples + 1),
+                   **{key: arrays[key] for key in SERIES}, "h_final": h, "v_final": v}, metadata)

@@ -35,7 +35,7 @@ from ..core.engine import Engine
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.outputs import check_output_folder, record_files, staged_folder
-from .ensemble import Ensemble, check_ensemble, run_ensemble
+from .ensemble import Ensemble, check_ensemble, run_ensemble, setup_of
 from .run import NoisySetup
 from .stepper import check_family
 from .theory import local_exponent
@@ -60,10 +60,10 @@ class ExponentRow:
 
 def observables(ens: Ensemble) -> dict[str, np.ndarray]:
     """The series whose spectra are studied, each (runs, samples)."""
-    s = ens.series
+    s = ens.arrays
     out = {"rho": s["rho"], "mean_h": s["mean_h"], "rho - 1/mean_h": s["rho"] - 1.0 / s["mean_h"],
            "detector": s["detector"]}
-    modes = list(ens.setup.modes)
+    modes = list(setup_of(ens).modes)
     for m in SHOWN_MODES:
         if m in modes:
             out[f"rho_m{m}"] = s["modes"][:, :, modes.index(m)]
@@ -73,16 +73,17 @@ def observables(ens: Ensemble) -> dict[str, np.ndarray]:
 def exponents(ens: Ensemble, n_boot: int = 1000, seed: int = 0) -> tuple[list[ExponentRow], dict[str, Spectrum]]:
     """Fitted exponents of every observable and estimator over FIT_RANGES, and the spectra."""
     rows, spectra = [], {}
-    mu, case = ens.setup.mu, case_label(ens.setup)
+    setup = setup_of(ens)
+    mu, case = setup.mu, case_label(setup)
     for name, series in observables(ens).items():
         estimators = ESTIMATORS if name == "rho" else {"hann": ESTIMATORS["hann"]}
         ranges = list(FIT_RANGES)
         if name.startswith("rho_m"):  # above the carrier peak of the mode (see carrier_index)
             lo = int(np.ceil(4 * carrier_index(ens, int(name[5:]))))
-            if lo * 3 <= min(1000, ens.setup.n_samples // 2):
+            if lo * 3 <= min(1000, setup.n_samples // 2):
                 ranges.append((lo, 1000))
         for est, (window, detrend) in estimators.items():
-            spec = ensemble_periodogram(series, dt=ens.setup.sample_interval, window=window, detrend=detrend)
+            spec = ensemble_periodogram(series, dt=setup.sample_interval, window=window, detrend=detrend)
             spectra[f"{name} [{est}]"] = spec
             for fr in ranges:
                 if fr[1] <= spec.f_index[-1]:
@@ -106,9 +107,9 @@ def case_label(setup: NoisySetup) -> str:
 def carrier_index(ens: Ensemble, m: int) -> float:
     """The frequency (cycles per record) at which mode m of the lab-frame density rotates: the particles drift
     at V_cm, so rho_m ~ exp(2 pi i m V_cm t / L) and its spectrum peaks at m V_cm t_max / L."""
-    s = ens.series
+    s = ens.arrays
     v_cm = float(np.mean(s["x_cm"][:, -1] / ens.t[-1]))
-    length = float(np.mean(s["mean_h"])) * ens.setup.N
+    length = float(np.mean(s["mean_h"])) * setup_of(ens).N
     return m * v_cm * ens.t[-1] / length
 
 
@@ -174,7 +175,7 @@ def _study(mod, model, runs: int, seed: int, engine: Engine, mus, base: NoisySet
         label = case_label(setup_i)
         all_spectra[label] = spectra
         metas[label] = ens.metadata
-        variances[label] = float(np.mean(np.var(ens.series["rho"], axis=1)))
+        variances[label] = float(np.mean(np.var(ens["rho"], axis=1)))
     f_theory = np.geomspace(1, base.n_samples // 2, 60)
     theory = {m: theory_curve(mod, replace(base, mu=mus[0]), m, f_theory) for m in SHOWN_MODES}
     figures = _figures(name, all_spectra, theory, out)

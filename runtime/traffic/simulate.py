@@ -2,27 +2,30 @@
 
 :func:`simulate` takes the problem (model, drag a or eps, mean headway h, N cars, initial
 condition), integrates it with fixed-step RK4 (:mod:`runtime.traffic.stepper`) in compiled chunks
-and returns a :class:`Result`: observation times, the headway extremes, the final state and
-metadata (model, its SHA-256, parameters, seed, code version). Results are saved as
-``.npz`` with the metadata as a JSON string, loadable with ``allow_pickle=False``.
+(:func:`runtime.core.runs.advance`: work-bounded calls, checkpoints, a clean stop on a signal) and
+returns a :class:`~runtime.core.results.Result` whose arrays are the observation times ``t``, the
+headway extremes ``h_max``, ``h_min``, the final state ``r``, ``v`` and the snapshots
+(``snap_t``, ``snapshots``, ``distance``, ``shift``), with metadata (model, its SHA-256 and
+parameter values, the run's parameters, seed, code version). Results are saved as ``.npz`` with
+the metadata as a JSON string, loadable with ``allow_pickle=False``. The model may be a plain
+generated module (a parametric one at its defaults) or one bound to other parameter values
+(:func:`runtime.core.bound.bind`); the compiled stepper is the same for all values.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..core import checks, signals
+from ..core import checks
 from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
-from ..core.errors import Interrupted, UsageError
-from ..core.loader import generated_sha256, load_generated
-from ..core.progress import progress_bar
-from ..core.results import load_npz, save_npz
+from ..core.errors import UsageError
+from ..core.loader import load_generated
+from ..core.results import Result
+from ..core.runs import Run, checkpoint_module, result_metadata, run_meta
+from ..core.runs import advance as advance_run
 from .initial import kink_pair_profile, paper_profile, rescaled_profile, uniform_profile
 from .steady import Aligner
 from .stepper import WORK_ROWS, check_family, new_workspace, stepper_for
@@ -30,42 +33,14 @@ from .stepper import WORK_ROWS, check_family, new_workspace, stepper_for
 INITS = ("paper", "paper-exact", "uniform", "file", "continue", "travelling", "state")
 #: The initial conditions a command line can ask for ("state" needs arrays from Python).
 CLI_INITS = tuple(i for i in INITS if i != "state")
-CHUNK_STEPS = 1 << 14  # at most this many steps per compiled call
-#: At most this many car-steps per compiled call (~0.1 s): Python, and so a signal handler, runs between calls.
-WORK = 1 << 22
-CHECKPOINT_FORMAT = "hn-runtime checkpoint 1"
+#: The arrays of a traffic result (and of its checkpoints: the state and the records).
+RESULT_ARRAYS = ("t", "h_max", "h_min", "r", "v", "snap_t", "snapshots", "distance", "shift")
+STATE_ARRAYS = ("r", "v", "h_max", "h_min")
+SNAPSHOT_LISTS = ("snap_t", "snapshots", "distance", "shift")
 
 
 class SimulationError(UsageError):
     """Bad parameters, an unusable input file, or a run that blew up (named time, car and value)."""
-
-
-@dataclass
-class Result:
-    """Observations of one run; ``t[k]`` is the time of ``h_max[k]``, ``h_min[k]``."""
-
-    t: np.ndarray
-    h_max: np.ndarray
-    h_min: np.ndarray
-    r: np.ndarray  # final headway deviations
-    v: np.ndarray  # final dr/dt
-    metadata: dict = field(default_factory=dict)
-    snap_t: np.ndarray = field(default_factory=lambda: np.empty(0))  # times of the snapshots
-    snapshots: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))  # r at snap_t
-    distance: np.ndarray = field(default_factory=lambda: np.empty(0))  # to the travelling wave, at snap_t
-    shift: np.ndarray = field(default_factory=lambda: np.empty(0))  # co-moving shift (cars), at snap_t
-
-    _ARRAYS = ("t", "h_max", "h_min", "r", "v", "snap_t", "snapshots", "distance", "shift")
-
-    def save(self, path: str | Path) -> Path:
-        """Write atomically to ``path`` (.npz): an interrupted save leaves any old file intact."""
-        save_npz(Path(path), {k: getattr(self, k) for k in self._ARRAYS}, self.metadata)
-        return Path(path)
-
-    @classmethod
-    def load(cls, path: str | Path) -> Result:
-        arrays, metadata = load_npz(path, cls._ARRAYS, what="readable simulation result", error=SimulationError)
-        return cls(metadata=metadata, **arrays)
 
 
 def _number(name: str, what: str, value, *, positive: bool = True) -> float:
@@ -162,22 +137,63 @@ def simulate(
     checkpoint_interval: float = 1.0e5,
     state: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Result:
-    """Integrate eq. (rOV2) for a generated model (a module, a path or a model name).
+    """Integrate eq. (rOV2) for a generated traffic model with fixed-step RK4.
 
-    Give either eps (then a = a_c (1 - eps^2)) or a. h defaults to h_c. init is "paper"
-    (a kink pair in the model's own scales, :func:`~runtime.traffic.initial.kink_pair_profile`),
-    "paper-exact" (the paper's profile of section 3.3 in its units, 18.7/N), "uniform" (seeded perturbation),
-    "file" (r and v from a result .npz of
-    the same N), "continue" (a result at another eps rescaled to this eps and N) or
-    "travelling" (the exact travelling wave of :mod:`runtime.traffic.travelling`) or "state" (the
-    arrays (r, v) given as state, mean removed).
+    Parameters
+    ----------
+    model : module, str or Path
+        A generated traffic module (plain, a parametric one at its defaults, or bound to other
+        parameter values by :func:`runtime.core.bound.bind`), its path or its name.
+    n_cars : int
+        Cars on the ring (>= 3; >= 8 for the travelling start).
+    eps, a : float
+        Exactly one: eps (then a = a_c (1 - eps^2), 0 <= eps < 1) or the drag a > 0.
+    h : float, optional
+        Mean headway (default h_c).
+    dt, t_max, sample_interval : float
+        Time step, run length and sampling interval (t_max a whole number of sample intervals,
+        the sample interval a whole number of steps).
+    init : str
+        "paper" (a kink pair in the model's own scales, :func:`~runtime.traffic.initial.kink_pair_profile`),
+        "paper-exact" (the paper's profile of section 3.3 in its units, 18.7/N), "uniform" (seeded
+        perturbation), "file" (r and v from a result .npz of the same N, init_file), "continue" (a
+        result at another eps rescaled to this eps and N, init_file), "travelling" (the exact travelling
+        wave of :mod:`runtime.traffic.travelling`) or "state" (the arrays (r, v) given as state, mean removed).
+    seed : int, optional
+        Seed (>= 0) of the uniform start; recorded (drawn from entropy when None).
+    init_file : str or Path, optional
+        A result .npz for init "file" and "continue".
+    progress : bool
+        A progress bar on stderr.
+    snapshot_interval : float, optional
+        Store r every so often (a multiple of sample_interval).
+    steady : Aligner, optional
+        An :class:`~runtime.traffic.steady.Aligner` of the travelling wave: each snapshot is compared with
+        the wave, and the run stops as steady once the distance is below steady_tol at two consecutive
+        snapshots (see :mod:`runtime.traffic.steady`).
+    steady_tol : float
+        That distance.
+    checkpoint : str or Path, optional
+        Save the run there (atomically) every checkpoint_interval time units and on an interrupt;
+        :func:`resume` (or :func:`runtime.resume`) continues it to the same result as an uninterrupted run.
+    checkpoint_interval : float
+        Time between checkpoints, a whole number of sample intervals.
+    state : (numpy.ndarray, numpy.ndarray), optional
+        (r, v) for init "state".
 
-    snapshot_interval (a multiple of sample_interval) stores r every so often. With steady
-    (an :class:`~runtime.traffic.steady.Aligner` of the travelling wave), each snapshot is also
-    compared with the wave, and the run stops as steady once the distance is below
-    steady_tol at two consecutive snapshots (see :mod:`runtime.traffic.steady`). With checkpoint,
-    the run state is saved there (atomically) every checkpoint_interval time units;
-    :func:`resume` continues it to the same result as an uninterrupted run.
+    Returns
+    -------
+    Result
+        Arrays ``t``, ``h_max``, ``h_min`` (the headway extremes at each sample), the final ``r`` and
+        ``v``, and ``snap_t``, ``snapshots``, ``distance``, ``shift`` (snapshots; distance and co-moving
+        shift with steady); metadata: the model, its hashes and parameter values, the run's parameters,
+        the seed, how it stopped, the code version, the wall time.
+
+    Raises
+    ------
+    SimulationError
+        Bad parameters (before anything is compiled or allocated), an unusable input file, or a run
+        that blew up (the message names the time, the car and its values).
     """
     mod = load_generated(model)
     check_family(mod)
@@ -216,186 +232,85 @@ def simulate(
         raise SimulationError(f"{name}: the initial state is unusable: car {bad} has headway {float(h + r[bad]):.6g} "
                               "(headways must be finite and positive)")
     stepper = stepper_for(mod)
-    state = _State.start(problem, r, v, seed)
-    return _run(stepper, problem, state, steady, checkpoint, checkpoint_interval, progress)
+    sizes = check_problem(mod, {**problem, "seed": None}, checkpoint, checkpoint_interval, memory=False)
+    n_samples = sizes["n_samples"]
+    run = Run("traffic", problem, run_meta(mod, checkpoint_interval),
+              {"r": r, "v": v, "h_max": np.empty(n_samples), "h_min": np.empty(n_samples)}, n_samples,
+              sizes["steps_per_sample"], {k: [] for k in SNAPSHOT_LISTS}, {"snapshots": n_cars}, extra={"seed": seed})
+    return _run(stepper, run, steady, checkpoint, progress)
 
 
 def resume(checkpoint: str | Path, progress: bool = False) -> Result:
-    """Continue a checkpointed run (same model file, unchanged) to its end."""
-    problem, state, meta = _State.load(checkpoint)
-    path = Path(meta["generated_path"])
-    if not path.is_file():
-        raise SimulationError(f"{checkpoint}: its generated module {path} is gone; the run cannot be resumed")
-    mod = load_generated(path)  # refuses a module edited since derive wrote it
-    check_family(mod)
-    if mod.MODEL["sha256"] != meta["model_sha256"]:
-        raise SimulationError(f"{checkpoint}: {path} was regenerated from another model since the checkpoint "
-                              "(model sha256 differs); the run cannot be resumed")
-    if meta.get("generated_sha256", generated_sha256(mod)) != generated_sha256(mod):
-        raise SimulationError(f"{checkpoint}: {path} changed since the checkpoint was written (generated_sha256 "
-                              "differs); the run cannot be resumed to the same result: start it again with simulate")
-    check_problem(mod, {**problem, "seed": None}, checkpoint, meta["checkpoint_interval"])
+    """Continue a checkpointed simulation to its end: bitwise the result of the run without interruption.
+
+    Parameters
+    ----------
+    checkpoint : str or Path
+        A checkpoint written by :func:`simulate` (its generated module unchanged since).
+    progress : bool
+        A progress bar on stderr.
+
+    Returns
+    -------
+    Result
+        As :func:`simulate` returns it.
+    """
+    run = Run.load(checkpoint, STATE_ARRAYS, "traffic", error=SimulationError)
+    if len(run.arrays["r"]) != run.problem["N"] or len(run.arrays["h_max"]) != run.n_samples:
+        raise SimulationError(f"{checkpoint}: not a usable checkpoint (inconsistent sizes)")
+    mod = checkpoint_module(checkpoint, run, check_family, SimulationError)
+    check_problem(mod, {**run.problem, "seed": None}, checkpoint, run.meta["checkpoint_interval"])
     stepper = stepper_for(mod)
     steady = None
-    if problem["steady"]:
+    if run.problem["steady"]:
         from .travelling import travelling_wave
 
-        steady = Aligner(travelling_wave(stepper.model, problem["eps"], problem["N"]))
-    return _run(stepper, problem, state, steady, Path(checkpoint), meta["checkpoint_interval"], progress)
+        steady = Aligner(travelling_wave(stepper.model, run.problem["eps"], run.problem["N"]))
+    return _run(stepper, run, steady, Path(checkpoint), progress)
 
 
-@dataclass
-class _State:
-    """Everything that changes during a run; saved in checkpoints."""
+def _run(stepper, run: Run, steady: Aligner | None, checkpoint, progress: bool) -> Result:
+    """Advance a run to its time limit or its steady state (shared by simulate and resume) and make its result.
 
-    r: np.ndarray
-    v: np.ndarray
-    h_max: np.ndarray  # full length; filled up to `done`
-    h_min: np.ndarray
-    done: int
-    seed: int | None
-    wall: float  # seconds spent before this process
-    snap_t: list
-    snapshots: list
-    distance: list
-    shift: list
-    substeps: int = 0  # steps into the next sample (an interrupted run may stop inside a sample)
-
-    @classmethod
-    def start(cls, problem: dict, r: np.ndarray, v: np.ndarray, seed) -> _State:
-        n_samples = round(problem["t_max"] / problem["sample_interval"])  # a whole number (check_problem)
-        return cls(r, v, np.empty(n_samples), np.empty(n_samples), 0, seed, 0.0, [], [], [], [])
-
-    def save(self, path: Path, problem: dict, meta: dict) -> None:
-        arrays = {"r": self.r, "v": self.v, "h_max": self.h_max, "h_min": self.h_min, "snap_t": np.array(self.snap_t),
-                  "snapshots": np.array(self.snapshots).reshape(len(self.snapshots), len(self.r)),
-                  "distance": np.array(self.distance), "shift": np.array(self.shift)}
-        info = {"problem": problem, "meta": meta, "done": self.done, "substeps": self.substeps, "seed": self.seed,
-                "wall": self.wall, "format": CHECKPOINT_FORMAT, "runtime_version": __version__}
-        save_npz(path, arrays, info)
-
-    @classmethod
-    def load(cls, path: str | Path) -> tuple[dict, _State, dict]:
-        arrays, info = load_npz(path, ("r", "v", "h_max", "h_min", "snap_t", "snapshots", "distance", "shift"),
-                                what="usable checkpoint", error=SimulationError)
-        try:
-            if info.get("format") != CHECKPOINT_FORMAT:
-                raise ValueError("not a checkpoint of this runtime: resume continues files written by simulate --checkpoint")
-            state = cls(arrays["r"], arrays["v"], arrays["h_max"], arrays["h_min"], int(info["done"]), info["seed"],
-                        float(info["wall"]), list(arrays["snap_t"]), list(arrays["snapshots"]),
-                        list(arrays["distance"]), list(arrays["shift"]), int(info.get("substeps", 0)))
-            if not (len(state.r) == info["problem"]["N"] and 0 <= state.done <= len(state.h_max)):
-                raise ValueError("inconsistent sizes")
-            missing = [k for k in ("generated_path", "model_sha256", "checkpoint_interval") if k not in info["meta"]]
-            if missing:
-                raise KeyError(", ".join(missing))
-        except (ValueError, KeyError, TypeError, AttributeError) as exc:
-            raise SimulationError(f"{path}: not a usable checkpoint ({exc})") from None
-        return info["problem"], state, info["meta"]
-
-
-def _run(stepper, problem: dict, state: _State, steady: Aligner | None, checkpoint, checkpoint_interval: float,
-         progress: bool) -> Result:
-    """Advance a run from its state to the time limit or the steady state (shared by simulate and resume).
-
-    Each compiled call is bounded by work (WORK car-steps) and by the next snapshot or checkpoint,
-    and runs with its bookkeeping inside :func:`~runtime.core.signals.deferred`, so a signal stops
-    the run between calls in a consistent state: with a checkpoint path, that state is saved
-    (unless the last checkpoint already holds it) before Interrupted is raised again."""
-    mod = stepper.model
+    The compiled calls are bounded by work and by the next snapshot or checkpoint (:func:`runtime.core.runs.advance`);
+    after a snapshot the run stops as steady once the distance to the travelling wave is below steady_tol twice."""
+    mod, problem = stepper.model, run.problem
     name = mod.MODEL["name"]
     dt, interval, a, h = problem["dt"], problem["sample_interval"], problem["a"], problem["h"]
-    sizes = check_problem(mod, {**problem, "seed": None}, checkpoint, checkpoint_interval, memory=False)
-    sps, n_samples = sizes["steps_per_sample"], len(state.h_max)
-    per_snapshot, per_checkpoint = sizes["per_snapshot"], sizes["per_checkpoint"]
-    limit = max(1, min(CHUNK_STEPS, WORK // problem["N"]))
-    if limit >= sps:
-        limit -= limit % sps  # whole samples when a sample is cheap
-    meta = {"generated_path": str(Path(mod.__file__).resolve()), "model_sha256": mod.MODEL["sha256"],
-            "generated_sha256": generated_sha256(mod), "checkpoint_interval": checkpoint_interval}
+    sizes = check_problem(mod, {**problem, "seed": None}, checkpoint, run.meta["checkpoint_interval"], memory=False)
+    arrays, lists = run.arrays, run.lists
+    r, v = arrays["r"], arrays["v"]
     work = new_workspace(problem["N"])
-    r, v = state.r, state.v
-    converged = None if steady is None else False
-    bar = progress_bar(n_samples, progress, unit="t", leave=False)
-    if bar is not None:
-        bar.update(state.done)
-    start = time.perf_counter()
-    # the state the checkpoint file holds (a resumed run starts from it; a new run has none yet)
-    saved = (state.done, state.substeps) if checkpoint and state.done * sps + state.substeps > 0 else None
-    consistent = True  # False while a chunk's bookkeeping is half done (only a KeyboardInterrupt of the API sees that)
-    try:
-        while state.done < n_samples:
-            with signals.deferred():
-                consistent = False
-                first = state.done * sps + state.substeps
-                boundary = n_samples
-                for every in (per_snapshot, per_checkpoint):
-                    if every:
-                        boundary = min(boundary, (state.done // every + 1) * every)
-                steps = min(limit, boundary * sps - first)
-                status, step, car = stepper.advance_steps(r, v, a, h, dt, steps, first, sps, work, state.h_max, state.h_min)
-                if status != 0:
-                    raise SimulationError(_blow_up(name, status, first + step, dt, car, h, r, v))
-                state.done, state.substeps = divmod(first + steps, sps)
-                if bar is not None:
-                    bar.update(state.done - first // sps)
-                done = state.done
-                if state.substeps == 0 and per_snapshot and done % per_snapshot == 0:
-                    state.snap_t.append(done * interval)
-                    state.snapshots.append(r.copy())
-                    if steady is not None:
-                        s, dist = steady.align(r)
-                        state.shift.append(s)
-                        state.distance.append(dist)
-                        if len(state.distance) >= 2 and max(state.distance[-2:]) < problem["steady_tol"]:
-                            converged = consistent = True
-                            break
-                if state.substeps == 0 and per_checkpoint and done % per_checkpoint == 0 and done < n_samples:
-                    state.wall += time.perf_counter() - start
-                    start = time.perf_counter()
-                    state.save(Path(checkpoint), problem, meta)
-                    saved = (state.done, state.substeps)
-                consistent = True
-    except (Interrupted, KeyboardInterrupt) as exc:
-        if bar is not None:
-            bar.close()
-        note = f"at t = {(state.done * sps + state.substeps) * dt:g}"
-        if checkpoint:
-            if consistent and saved != (state.done, state.substeps):
-                state.wall += time.perf_counter() - start
-                state.save(Path(checkpoint), problem, meta)
-                saved = (state.done, state.substeps)
-            if saved is None:
-                note += "; no checkpoint written yet"
-            else:
-                note += (f"; checkpoint {checkpoint} at t = {(saved[0] * sps + saved[1]) * dt:g} kept (continue with "
-                         f"`python -m runtime resume {checkpoint} --out FILE.npz`)")
-        else:
-            note += "; nothing saved (--checkpoint saves the run as it goes)"
-        if isinstance(exc, Interrupted):
-            exc.detail = note
-        else:
-            exc.add_note(note)
-        raise
-    if bar is not None:
-        bar.close()
-    done = state.done
+
+    def chunk(first: int, steps: int) -> None:
+        status, step, car = stepper.advance_steps(r, v, a, h, dt, steps, first, run.steps_per_sample, work,
+                                                  arrays["h_max"], arrays["h_min"])
+        if status != 0:
+            raise SimulationError(_blow_up(name, status, first + step, dt, car, h, r, v))
+
+    def at_snapshot(done: int) -> bool:
+        lists["snap_t"].append(done * interval)
+        lists["snapshots"].append(r.copy())
+        if steady is None:
+            return False
+        shift, distance = steady.align(r)
+        lists["shift"].append(shift)
+        lists["distance"].append(distance)
+        return len(lists["distance"]) >= 2 and max(lists["distance"][-2:]) < problem["steady_tol"]
+
+    converged = advance_run(run, chunk, problem["N"], checkpoint, sizes["per_checkpoint"], sizes["per_snapshot"],
+                            at_snapshot, progress)
+    done = run.done
     metadata = {
-        "model": name,
-        "model_sha256": mod.MODEL["sha256"],
-        "generated_file": Path(mod.__file__).name,
-        "generated_sha256": generated_sha256(mod),
+        **result_metadata(mod, "simulation"),
         "parameters": {**problem, "t_max": done * interval},
-        "seed": state.seed,
-        "runtime_version": __version__,
+        "seed": run.extra.get("seed"),
         "stopped_by": "steady state" if converged else "time limit",
-        "converged": converged,
-        "wall_seconds": state.wall + time.perf_counter() - start,
+        "converged": converged if steady is not None else None,
+        "wall_seconds": run.wall,
     }
-    n_snap = len(state.snapshots)
-    return Result(np.arange(1, done + 1) * interval, state.h_max[:done].copy(), state.h_min[:done].copy(), r, v, metadata,
-                  np.array(state.snap_t), np.array(state.snapshots).reshape(n_snap, problem["N"]),
-                  np.array(state.distance), np.array(state.shift))
+    return Result({"t": np.arange(1, done + 1) * interval, "h_max": arrays["h_max"][:done].copy(),
+                   "h_min": arrays["h_min"][:done].copy(), "r": r, "v": v, **run.list_arrays()}, metadata)
 
 
 def _blow_up(name: str, status: int, step: int, dt: float, car: int, h: float, r: np.ndarray, v: np.ndarray) -> str:
@@ -429,7 +344,7 @@ def _initial_state(mod, init: str, n_cars: int, eps, seed, init_file):
         return r, v, seed
     if init_file is None:
         raise SimulationError(f"{name}: init {init!r} needs init_file (a result .npz)")
-    prev = Result.load(init_file)
+    prev = Result.load(init_file, ("r", "v"), what="readable simulation result", error=SimulationError)
     if init == "file":
         if len(prev.r) != n_cars:
             raise SimulationError(f"{init_file}: holds N = {len(prev.r)} cars, the run asks for N = {n_cars}")

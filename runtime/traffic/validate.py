@@ -30,7 +30,8 @@ from .. import __version__
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.outputs import check_output_folder, record_files, staged_folder
-from .simulate import Result, simulate
+from ..core.results import Result
+from .simulate import simulate
 from .steady import Aligner
 from .stepper import check_family
 from .travelling import TravellingWave, extrapolate, travelling_wave

@@ -58,11 +58,11 @@ def test_ensemble_is_bitwise_the_same_on_every_backend(external_scheduler):
     one = run_ensemble("granular_paper", SMALL, runs, seed=5, workers=1)
     for other in (local, remote, one):
         for k in SERIES:
-            assert np.array_equal(ref.series[k], other.series[k]), k
+            assert np.array_equal(ref[k], other[k]), k
     alone = run_noisy("granular_paper", SMALL, np.random.SeedSequence(5).spawn(runs)[4])
-    assert np.array_equal(ref.series["modes"][4], alone["modes"])
+    assert np.array_equal(ref["modes"][4], alone["modes"])
     other_seed = run_ensemble("granular_paper", SMALL, 2, seed=6, workers=0)
-    assert not np.array_equal(other_seed.series["rho"][0], ref.series["rho"][0])
+    assert not np.array_equal(other_seed["rho"][0], ref["rho"][0])
 
 
 def test_an_engine_serves_several_jobs_on_one_cluster():
@@ -74,7 +74,7 @@ def test_an_engine_serves_several_jobs_on_one_cluster():
         b = run_ensemble("granular_paper", SMALL, 3, seed=1, engine=engine)
         assert engine.cluster is cluster is not None
     assert engine.cluster is None and engine.client is None
-    assert np.array_equal(a.series["rho"], b.series["rho"])
+    assert np.array_equal(a["rho"], b["rho"])
 
 
 @pytest.mark.parametrize("workers", [0, 2])

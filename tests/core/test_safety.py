@@ -24,7 +24,7 @@ from tests.conftest import ROOT
 
 PAPER = ROOT / "generated" / "gov_paper.py"
 sim = import_module("runtime.traffic.simulate")  # the modules (the packages export functions of the same names)
-noisy_run = import_module("runtime.granular.run")
+runs = import_module("runtime.core.runs")
 
 
 def _same(a, b) -> None:
@@ -35,7 +35,7 @@ def _same(a, b) -> None:
 def test_chunks_inside_a_sample_change_nothing(monkeypatch):
     """With calls of 5 steps (a sample is 16), the run is bitwise the run of whole-sample calls."""
     whole = simulate(PAPER, 32, eps=0.5, t_max=40.0, snapshot_interval=10.0)
-    monkeypatch.setattr(sim, "WORK", 32 * 5)
+    monkeypatch.setattr(runs, "WORK", 32 * 5)
     split = simulate(PAPER, 32, eps=0.5, t_max=40.0, snapshot_interval=10.0)
     _same(whole, split)
 
@@ -45,7 +45,7 @@ def test_an_interrupt_checkpoints_inside_a_sample_and_resumes_bitwise(monkeypatc
     state (inside a sample: calls of 7 steps, samples of 16) is checkpointed, Interrupted says so, and resume
     ends where an uninterrupted run ends."""
     full = simulate(PAPER, 32, eps=0.5, t_max=40.0, snapshot_interval=10.0)
-    monkeypatch.setattr(sim, "WORK", 32 * 7)
+    monkeypatch.setattr(runs, "WORK", 32 * 7)
     real = stepper_for(PAPER)
     calls = []
 
@@ -63,7 +63,7 @@ def test_an_interrupt_checkpoints_inside_a_sample_and_resumes_bitwise(monkeypatc
     ck = tmp_path / "ck.npz"
     with pytest.raises(Interrupted) as err, signals.interruptible():
         simulate(PAPER, 32, eps=0.5, t_max=40.0, snapshot_interval=10.0, checkpoint=ck, checkpoint_interval=20.0)
-    _, state, _ = sim._State.load(ck)
+    state = runs.Run.load(ck, sim.STATE_ARRAYS)
     assert state.substeps > 0, "the interrupt did not land inside a sample"
     t = (state.done * 16 + state.substeps) / 16
     assert err.value.signal_name == "SIGINT" and f"checkpoint {ck} at t = {t:g} kept" in err.value.detail
@@ -74,7 +74,7 @@ def test_an_interrupt_checkpoints_inside_a_sample_and_resumes_bitwise(monkeypatc
 def test_noisy_chunks_change_nothing(monkeypatch):
     setup = NoisySetup(N=16, t_max=64.0)
     whole = run_noisy("granular_paper", setup, 5)
-    monkeypatch.setattr(noisy_run, "WORK", 16 * 16 * 3)  # three samples per call
+    monkeypatch.setattr(runs, "WORK", 16 * 16 * 3)  # three samples per call
     split = run_noisy("granular_paper", setup, 5)
     for k in ("rho", "mean_h", "modes", "detector", "x_cm", "h_final"):
         np.testing.assert_array_equal(whole[k], split[k], err_msg=k)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from runtime.analysis.spectrum import ensemble_periodogram, fit_exponent
-from runtime.granular.ensemble import Ensemble, EnsembleError, run_ensemble
+from runtime.granular.ensemble import EnsembleError, load_ensemble, run_ensemble, setup_of
 from runtime.granular.run import NoisyRunError, NoisySetup, run_noisy
 
 SHORT = NoisySetup(t_max=64.0)
@@ -54,19 +54,19 @@ def test_same_seed_same_run_other_seed_other_run():
 def test_ensemble_does_not_depend_on_the_number_of_workers(tmp_path):
     one = run_ensemble("granular_paper", SHORT, 5, seed=11, workers=1)
     two = run_ensemble("granular_paper", SHORT, 5, seed=11, workers=2)
-    assert all(np.array_equal(one.series[k], two.series[k]) for k in one.series)
+    assert all(np.array_equal(one[k], two[k]) for k in one)
     # run i is the run of SeedSequence(seed).spawn(runs)[i], whatever the split
     alone = run_noisy("granular_paper", SHORT, np.random.SeedSequence(11).spawn(5)[3])
-    assert np.array_equal(one.series["rho"][3], alone["rho"])
+    assert np.array_equal(one["rho"][3], alone["rho"])
     path = one.save(tmp_path / "ens.npz")
-    back = Ensemble.load(path)
+    back = load_ensemble(path)
     assert back.metadata["seed"] == 11 and back.metadata["model"] == "granular_paper"
     assert back.metadata["model_sha256"] and back.metadata["runtime_version"]
-    assert back.setup == SHORT
-    assert np.array_equal(back.series["modes"], one.series["modes"])
+    assert setup_of(back) == SHORT
+    assert np.array_equal(back["modes"], one["modes"])
     (tmp_path / "bad.npz").write_bytes(b"not an npz")
     with pytest.raises(EnsembleError, match="not a readable ensemble"):
-        Ensemble.load(tmp_path / "bad.npz")
+        load_ensemble(tmp_path / "bad.npz")
 
 
 def test_paper_setup_spectrum_of_rho_is_f_minus_two():
@@ -74,7 +74,7 @@ def test_paper_setup_spectrum_of_rho_is_f_minus_two():
     -2 over f = 10..1000; the random walk of the ring length gives f^-2 exactly (and a boxcar periodogram cannot
     be steeper than f^-2). Band 1.8..2.2: the bootstrap interval is about +-0.05 at 16 runs; 4/3 is far outside."""
     ens = run_ensemble("granular_paper", NoisySetup(), 16, seed=2026)
-    spec = ensemble_periodogram(ens.series["rho"], window="boxcar", detrend=False)
+    spec = ensemble_periodogram(ens["rho"], window="boxcar", detrend=False)
     fit = fit_exponent(spec, f_range=(10, 1000), n_boot=200)
     assert 1.8 < fit.alpha < 2.2
     assert fit.ci_low > 4 / 3 + 0.3

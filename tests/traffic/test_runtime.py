@@ -206,10 +206,11 @@ def test_checkpoint_and_resume_give_the_same_result(tmp_path):
     first = simulate(PAPER, 64, eps=0.25, t_max=3000.0, snapshot_interval=100.0, checkpoint=ckpt, checkpoint_interval=1000.0)
     np.testing.assert_array_equal(first.r, full.r)  # checkpointing does not change the run
     # a run interrupted after its second checkpoint continues from it bitwise identically
-    from runtime.traffic.simulate import _State, resume
+    from runtime.core.runs import Run
+    from runtime.traffic.simulate import STATE_ARRAYS, resume
 
-    problem, state, _ = _State.load(ckpt)
-    assert state.done == 2000 and problem["t_max"] == 3000.0
+    run = Run.load(ckpt, STATE_ARRAYS)
+    assert run.done == 2000 and run.problem["t_max"] == 3000.0
     resumed = resume(ckpt)
     np.testing.assert_array_equal(resumed.r, full.r)
     np.testing.assert_array_equal(resumed.v, full.v)
