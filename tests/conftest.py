@@ -91,3 +91,28 @@ def load_generated(name: str):
     from runtime.core.loader import load_generated as load
 
     return load(ROOT / "generated" / f"{name}.py")
+
+
+#: Parametric models of tests/data, each with a value at which a fixed-value module is derived too.
+PARAMETRIC = {"gov_family": ("f0", "0.6", "gov_family_f0_0p6"), "granular_family": ("s", "1.5", "granular_family_s_1p5")}
+
+
+@pytest.fixture(scope="session")
+def parametric(tmp_path_factory) -> dict[str, dict]:
+    """The parametric models of tests/data (gov_family: the paper's traffic model with f0 free, default 1/2;
+    granular_family: the section-4 model with phi scaled by s, default 1), derived once per session:
+    {name: {"module": its generated module, "fixed": the fixed-value module, "values": {parameter: value}}}."""
+    import shutil
+
+    from derive.cli import main as derive_main
+
+    proj = tmp_path_factory.mktemp("parametric")
+    (proj / "models").mkdir()
+    out = {}
+    for name, (parameter, value, fixed) in PARAMETRIC.items():
+        model = shutil.copy(ROOT / "tests" / "data" / f"{name}.py", proj / "models" / f"{name}.py")
+        for extra in ([], ["--set", f"{parameter}={value}"]):
+            assert derive_main([str(model), "--out", str(proj / "generated"), *extra]) == 0
+        out[name] = {"module": proj / "generated" / f"{name}.py", "fixed": proj / "generated" / f"{fixed}.py",
+                     "values": {parameter: float(value)}}
+    return out

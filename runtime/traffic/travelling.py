@@ -28,6 +28,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import root
 
+from ..core.bound import kernel
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 
@@ -86,6 +87,25 @@ def travelling_wave(model, eps: float, n_cars: int, p: int | None = None, tol: f
     The start is the theory: the profile of eq. (zero-pbc) with its plateaus and speed.
     Solutions are kept for the process (a validation asks for the same ring several times);
     callers must not modify the arrays of the returned wave.
+
+    Parameters
+    ----------
+    model : module, str or Path
+        A generated traffic module (plain, at its parameters' defaults, or bound by
+        :func:`runtime.core.bound.bind`), its path or its name.
+    eps : float
+        Distance below the critical point, 0 < eps < 1.
+    n_cars : int
+        Cars on the ring (>= 8).
+    p : int, optional
+        Grid points per car (default: :func:`points_per_car`).
+    tol : float
+        Tolerance of the Newton solve.
+
+    Returns
+    -------
+    TravellingWave
+        The profile f on the grid x, its speed v and the residual at the solution.
     """
     mod = load_generated(model)
     if not (0 < eps < 1) or n_cars < 8:
@@ -104,8 +124,10 @@ def _solve(mod, eps: float, n_cars: int, p: int, tol: float) -> TravellingWave:
     d1, d2 = _spectral(m, p)
     shift = np.arange(m)
     ahead, behind = (shift + p) % m, (shift - p) % m
-    site = np.vectorize(mod.site, otypes=[float, float])
-    slopes = np.vectorize(mod.site_slopes, otypes=[float, float])
+    # the model's U, V and their slopes at its parameter values (runtime.core.bound: a parametric module's
+    # kernels take them as trailing arguments)
+    site = np.vectorize(kernel(mod, "site"), otypes=[float, float])
+    slopes = np.vectorize(kernel(mod, "site_slopes"), otypes=[float, float])
     phase = d1 @ guess
 
     def equations(y):

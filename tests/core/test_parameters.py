@@ -1,0 +1,92 @@
+"""Parametric models in the steppers (issue 10): a generated module with PARAMETERS runs at any value
+through one compiled stepper per file, the values passed as the float64 ``params`` argument; a module
+bound to values (runtime.core.bound.bind) runs like the module derived at those fixed values."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from runtime.core.bound import bind, parameter_values
+from runtime.core.loader import load_generated
+from runtime.granular.run import NoisySetup, run_noisy
+from runtime.granular.stepper import stepper_for as noisy_stepper_for
+from runtime.traffic.simulate import simulate
+from runtime.traffic.stepper import stepper_for
+from runtime.traffic.travelling import travelling_wave
+from tests.core.test_contract import AGAINST_REFERENCE, lint_rendered
+
+
+def _modules(parametric, name):
+    entry = parametric[name]
+    family = load_generated(entry["module"])
+    return family, bind(family, entry["values"]), load_generated(entry["fixed"])
+
+
+@pytest.mark.parametrize("name", ["gov_family", "granular_family"])
+def test_parametric_stepper_is_lint_clean_and_equals_rk4_on_rhs_reference(parametric, name, tmp_path):
+    family, bound, _ = _modules(parametric, name)
+    run = lint_rendered(family, tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    against = AGAINST_REFERENCE[family.MODEL["family"]]
+    assert against(family) < 1e-13  # at the defaults
+    assert against(bound) < 1e-13  # at the bound values
+
+
+def test_one_compiled_stepper_per_generated_file(parametric):
+    family, bound, fixed = _modules(parametric, "gov_family")
+    other = bind(family, {"f0": 0.3})
+    steppers = [stepper_for(m) for m in (family, bound, other)]
+    assert steppers[0].compiled is steppers[1].compiled is steppers[2].compiled
+    assert [tuple(s.params) for s in steppers] == [(0.5,), (0.6,), (0.3,)]
+    assert stepper_for(fixed).params.shape == (0,) and parameter_values(fixed) == ()
+
+
+def test_a_bound_module_simulates_like_the_fixed_value_module(parametric):
+    """The same initial state, drag and headway: the kernels differ only in how sympy wrote them (p_f0 (1 - t)
+    against 0.6 - 0.6 t), so the runs agree to rounding, not bitwise."""
+    family, bound, fixed = _modules(parametric, "gov_family")
+    assert bound.H_C == pytest.approx(fixed.H_C, rel=1e-14) and bound.A_C == pytest.approx(fixed.A_C, rel=1e-14)
+    rng = np.random.default_rng(4)
+    state = (rng.uniform(-0.2, 0.2, 32), rng.uniform(-0.05, 0.05, 32))
+    runs = [simulate(m, 32, a=fixed.A_C * 0.75, h=fixed.H_C, t_max=200.0, init="state", state=state)
+            for m in (bound, fixed, family)]
+    for key in ("r", "v", "h_max", "h_min"):
+        np.testing.assert_allclose(runs[0][key], runs[1][key], rtol=0, atol=1e-12, err_msg=key)
+    assert np.max(np.abs(runs[2].r - runs[1].r)) > 1e-3  # the default f0 = 0.5 is another model
+    assert runs[0].metadata["model_parameters"] == {"f0": 0.6} and runs[1].metadata["model_parameters"] == {}
+    # from the model's own initial profile (its constants at f0 = 0.6): the same run to rounding as well
+    a, b = (simulate(m, 32, eps=0.5, t_max=200.0) for m in (bound, fixed))
+    np.testing.assert_allclose(a.r, b.r, rtol=0, atol=1e-12)
+
+
+def test_a_bound_module_has_the_travelling_wave_of_the_fixed_value_module(parametric):
+    family, bound, fixed = _modules(parametric, "gov_family")
+    waves = [travelling_wave(m, 0.25, 64) for m in (bound, fixed, family)]
+    np.testing.assert_allclose(waves[0].f, waves[1].f, rtol=0, atol=1e-11)
+    assert waves[0].v == pytest.approx(waves[1].v, rel=1e-12)
+    assert abs(waves[2].v - waves[1].v) > 1e-3  # the plain module runs at its default f0 = 0.5
+
+
+def test_a_bound_granular_module_runs_like_the_fixed_value_module(parametric):
+    family, bound, fixed = _modules(parametric, "granular_family")
+    assert noisy_stepper_for(bound).compiled is noisy_stepper_for(family).compiled
+    setup = replace(NoisySetup(N=32, t_max=32.0, X=0.02), mu=0.5)
+    a, b = (run_noisy(m, setup, 5) for m in (bound, fixed))
+    for key in ("h_final", "v_final", "rho", "x_cm"):
+        np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-11, err_msg=key)
+    assert a.metadata["model_parameters"] == {"s": 1.5} and a.metadata["T"] == pytest.approx(b.metadata["T"], rel=1e-13)
+
+
+def test_a_checkpointed_run_of_a_bound_module_resumes_at_its_values(parametric, tmp_path):
+    from runtime import resume
+
+    _, bound, _ = _modules(parametric, "gov_family")
+    full = simulate(bound, 32, eps=0.5, t_max=40.0)
+    ck = tmp_path / "ck.npz"
+    simulate(bound, 32, eps=0.5, t_max=40.0, checkpoint=ck, checkpoint_interval=20.0)
+    resumed = resume(ck)
+    np.testing.assert_array_equal(resumed.r, full.r)
+    assert resumed.metadata["model_parameters"] == {"f0": 0.6}
