@@ -156,6 +156,20 @@ def ensemble_periodogram(series: np.ndarray, dt: float = 1.0, window: str | tupl
     (``detrend`` one of "constant", "linear", False); ``window="boxcar", detrend=False`` is
     the plain |FFT|^2, the paper's estimator. Density scaling, zero frequency dropped;
     complex input is folded (see the module docstring).
+
+    Parameters
+    ----------
+    series : numpy.ndarray
+        Shape (runs, samples), real or complex (e.g. ``ensemble["rho"]``).
+    dt : float
+        Sampling interval.
+    window, detrend
+        As :func:`scipy.signal.periodogram` takes them.
+
+    Returns
+    -------
+    Spectrum
+        Frequencies (index per record and physical), the power of every run, and the options.
     """
     x = _validated_series(series)
     _check_options(dt, detrend)
@@ -243,6 +257,22 @@ def fit_exponent(spectrum: Spectrum, f_range: tuple[float, float] = (10, 1000), 
     Least squares of log10(log-binned mean power) against log10(geometric-mean bin frequency);
     the interval is the percentile interval of alpha over ``n_boot`` resamples of the runs
     (``numpy.random.default_rng(seed)``). ``n_boot=0`` gives the point estimate only.
+
+    Parameters
+    ----------
+    spectrum : Spectrum
+        From :func:`ensemble_periodogram`.
+    f_range : (float, float)
+        The fitted range of f_index (cycles per record).
+    bins_per_decade : int
+        Logarithmic bins.
+    n_boot, seed, confidence
+        Bootstrap resamples of the runs, their seed, and the interval's confidence.
+
+    Returns
+    -------
+    ExponentFit
+        alpha, its interval (ci_low, ci_high) and a description of the method.
     """
     _check_fit_options(spectrum, f_range, bins_per_decade, n_boot, confidence)
     centres, averaging = _log_bins(spectrum.f_index, f_range, bins_per_decade)

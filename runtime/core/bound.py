@@ -75,7 +75,27 @@ def parse_settings(mod: ModuleType, settings: list[str] | dict | None) -> dict[s
 
 
 def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
-    """The generated module ``mod`` at the given parameter values (see the module docstring)."""
+    """The generated module ``mod`` at the given parameter values (see the module docstring).
+
+    Parameters
+    ----------
+    mod : module
+        A generated module with PARAMETERS.
+    values : dict, optional
+        {parameter name: value}; the others keep their defaults. Empty: ``mod`` itself.
+
+    Returns
+    -------
+    module
+        A module object with the constants at those values, MODEL['parameters'] and PARAMETER_VALUES
+        set, and the kernels taking parameters or constants wrapped; the runtime runs it wherever it
+        runs a generated module (one compiled stepper per generated file serves every value).
+
+    Raises
+    ------
+    UsageError
+        Not a parametric model, an unknown parameter, or a value constants() refuses.
+    """
     values = dict(values or {})
     if not values:
         return mod

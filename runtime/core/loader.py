@@ -90,7 +90,25 @@ def generated_sha256(mod: ModuleType) -> str:
 
 def load_generated(model: str | Path | ModuleType, name: str | None = None) -> ModuleType:
     """Import a generated module (by name or path) under its canonical (or the given) name, after
-    :func:`check_generated`; a module object is returned as it is."""
+    :func:`check_generated`; a module object is returned as it is.
+
+    Parameters
+    ----------
+    model : str, Path or module
+        A model name (``gov_paper``: generated/gov_paper.py), a path, or a module (returned as it is).
+    name : str, optional
+        The module name to register (default ``hn_generated_<stem>``).
+
+    Returns
+    -------
+    module
+        The generated module.
+
+    Raises
+    ------
+    UsageError
+        No such file, not a generated module, changed since derive wrote it, or it does not import.
+    """
     if isinstance(model, ModuleType):
         return model
     shown = resolve(model)  # as the user gave it, for messages

@@ -36,7 +36,23 @@ class EnsembleError(UsageError):
 
 
 def load_ensemble(path: str | Path) -> Result:
-    """An ensemble written by ``run_ensemble(...).save(path)`` (an :class:`EnsembleError` if it is not one)."""
+    """An ensemble written by ``run_ensemble(...).save(path)``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The .npz.
+
+    Returns
+    -------
+    Result
+        Its arrays (``t`` and the series, stacked by run) and metadata.
+
+    Raises
+    ------
+    EnsembleError
+        The file is not one.
+    """
     return Result.load(path, ("t", *SERIES), what="readable ensemble file", error=EnsembleError)
 
 

@@ -60,7 +60,27 @@ class NoisyRunError(UsageError):
 @dataclass(frozen=True)
 class NoisySetup:
     """One noisy run of eq. (1d_powder): the paper's section-4 setup by default (N = 256,
-    mu = 1/64, X = 9/1024, uniform noise, dt = 1/16, t_max = 2^11, sampled at interval 1)."""
+    mu = 1/64, X = 9/1024, uniform noise, dt = 1/16, t_max = 2^11, sampled at interval 1).
+
+    Parameters
+    ----------
+    N : int
+        Particles on the ring (>= 3).
+    mu : float
+        T = T_c (1 - mu), mu < 1.
+    X : float
+        Noise amplitude: uniform in [-X, X), or Gaussian of the same variance X^2/3.
+    noise : str
+        "uniform" (the paper's) or "gaussian".
+    conserve : bool
+        Remove the particle mean of the noise at each step (conserves sum h_n).
+    dt, t_max, sample_interval : float
+        Time step, run length (a whole number of sample intervals), sampling interval (a multiple of dt).
+    modes : tuple of int
+        The density modes m of rho_m (ascending positive integers).
+    detector_width : float
+        The width w of the fixed detector window [0, w).
+    """
 
     N: int = 256
     mu: float = 1 / 64

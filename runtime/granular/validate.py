@@ -192,7 +192,30 @@ def _study(mod, model, runs: int, seed: int, engine: Engine, mus, base: NoisySet
 def validate(model: str | Path, quick: bool = False, out: str | Path | None = None, progress: bool = False,
              runs: int | None = None, workers: int | None = None, force: bool = False, scheduler: str | None = None) -> Path:
     """The family's validation entry point: the section-4 study (400 runs per case; quick: 24, a shorter bootstrap),
-    on a local Dask cluster (or ``scheduler``'s)."""
+    on a local Dask cluster (or ``scheduler``'s).
+
+    Parameters
+    ----------
+    model : module, str or Path
+        A generated granular module, its path or its name.
+    quick : bool
+        24 runs per case and a shorter bootstrap.
+    out : str or Path, optional
+        The record's folder (default validation/MODEL).
+    progress : bool
+        Progress bars on stderr.
+    runs : int, optional
+        Runs per case (default 400, quick 24).
+    workers, scheduler
+        Local Dask worker processes, or an existing scheduler's address.
+    force : bool
+        Replace a folder that holds something else.
+
+    Returns
+    -------
+    Path
+        The report.
+    """
     runs = (24 if quick else 400) if runs is None else runs
     return study(model, runs=runs, workers=workers, out=out, progress=progress, n_boot=200 if quick else 1000,
                  quick=quick, force=force, scheduler=scheduler)

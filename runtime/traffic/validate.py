@@ -177,7 +177,28 @@ def validate(model, quick: bool = False, out: str | Path | None = None, progress
     runs and workers belong to the granular family's ensembles; a traffic validation refuses them.
     The folder is checked first (:func:`~runtime.core.outputs.check_output_folder`: empty, or a record of
     the same model and mode, unless force) and the record is written through a staging folder, so an
-    interrupted validation leaves the old record as it was."""
+    interrupted validation leaves the old record as it was.
+
+    Parameters
+    ----------
+    model : module, str or Path
+        A generated traffic module, its path or its name.
+    quick : bool
+        eps = 1/2 and 1/4 only, shorter runs.
+    out : str or Path, optional
+        The record's folder (default validation/MODEL).
+    progress : bool
+        Progress bars on stderr.
+    runs, workers, scheduler
+        Refused (granular options).
+    force : bool
+        Replace a folder that holds something else.
+
+    Returns
+    -------
+    Path
+        The report.
+    """
     if runs is not None or workers is not None or scheduler is not None:
         raise UsageError("--runs, --workers and --scheduler apply to granular models (noisy ensembles); "
                          "a traffic validation has none of them")
