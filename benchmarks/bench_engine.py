@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 from runtime.core.engine import Engine  # noqa: E402
 from runtime.granular.ensemble import SERIES, _run_one, run_ensemble  # noqa: E402
 from runtime.granular.run import NoisySetup  # noqa: E402
-from runtime.granular.stepper import noisy_stepper  # noqa: E402
+from runtime.granular.stepper import stepper_for  # noqa: E402
 
 MODEL = str(ROOT / "generated" / "granular_paper.py")
 
@@ -113,7 +113,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"cores: {os.cpu_count()}, load average at start: {os.getloadavg()[0]:.2f}")
     setup = NoisySetup()
-    noisy_stepper(MODEL)  # compile (or load) once, outside the timings
+    stepper_for(MODEL)  # compile (or load) once, outside the timings
     starts, closes = start_up(args.repeat)
     print("engine start-up (LocalCluster, 2 workers, to the first result): "
           f"{', '.join(f'{s:.2f}' for s in starts)} s; close {', '.join(f'{s:.2f}' for s in closes)} s")
@@ -129,7 +129,7 @@ def main() -> None:
     t = time.perf_counter()
     cold = run_ensemble(MODEL, setup, args.runs, seed=1, workers=2)
     rates["LocalCluster 2 workers, start-up included"] = args.runs / (time.perf_counter() - t)
-    same["cold"] = all(np.array_equal(ref.series[k], cold.series[k]) for k in SERIES)
+    same["cold"] = all(np.array_equal(ref[k], cold[k]) for k in SERIES)
     warm_rates, pool_rates = [], []
     with Engine(workers=2) as engine:
         engine.run(partial(_run_one, MODEL, setup, 1, 0), list(enumerate(seeds[:2])), chunksize=1)  # start it and warm both workers
@@ -144,8 +144,8 @@ def main() -> None:
             pool_rates.append(args.runs / (time.perf_counter() - t))
         parent_cpu = (time.process_time() - c) / (args.runs * args.repeat)  # includes the pool's parent share
         rows = engine.run(partial(timed_run, partial(_run_one, MODEL, setup, 1, 0)), list(enumerate(seeds)), chunksize=1)
-    same["warm"] = all(np.array_equal(ref.series[k], warm.series[k]) for k in SERIES)
-    same["pool"] = all(np.array_equal(ref.series[k], old[k]) for k in SERIES)
+    same["warm"] = all(np.array_equal(ref[k], warm[k]) for k in SERIES)
+    same["pool"] = all(np.array_equal(ref[k], old[k]) for k in SERIES)
     rates["LocalCluster 2 workers, running (best of --repeat)"] = max(warm_rates)
     rates["previous engine (fork pool, 2 processes; best of --repeat)"] = max(pool_rates)
     t, c = time.perf_counter(), time.process_time()

@@ -4,7 +4,8 @@ A new model file in models/ or a new family in the registries is picked up witho
 file. For each shipped model: its family's implementations (derive and runtime) provide the
 interface the entry points call; the checked-in module and report equal a fresh derivation (no
 drift); the header names the source, its hash and the regenerating command; the module exports the
-names of its family's contract (docs/DESIGN.md), consistent with each other (floats equal their
+names of its family's contract (docs/DESIGN.md) and the names the runtime reads
+(runtime.families.CONTRACT), consistent with each other (floats equal their
 30-digit strings, every check within its tolerance); and the runtime routes it to its family.
 """
 
@@ -18,7 +19,7 @@ from derive.cli import render
 from derive.codegen.module import drift_view
 from derive.families import REGISTRY, family
 from derive.model import load_model
-from runtime.families import PACKAGES, family_of
+from runtime.families import PACKAGES, family_of, missing_names
 from tests.conftest import GRANULAR_MODELS, MODELS, ROOT, load_generated
 
 SHIPPED = sorted(p.stem for p in (ROOT / "models").glob("*.py"))
@@ -102,6 +103,7 @@ def test_module_exports_its_familys_contract(name):
     missing = [k for k in contract["constants"] if not isinstance(getattr(mod, k, None), float)]
     missing += [f for f in contract["functions"] if not callable(getattr(mod, f, None))]
     assert not missing, f"generated/{name}.py lacks {missing}"
+    assert missing_names(mod) == [], f"generated/{name}.py lacks names the runtime reads (runtime.families.CONTRACT)"
     for key, digits in mod.CONSTANTS_30.items():
         assert float(digits) == getattr(mod, key), (name, key)  # the float is the 30-digit value, rounded once
     assert set(contract["constants"]) - {"ZETA"} <= set(mod.CONSTANTS_30), name

@@ -52,3 +52,17 @@ def test_sweep_on_a_local_cluster_equals_the_sweep_in_process(tmp_path):
     assert (tmp_path / "a" / "sweep.png").exists()
     with pytest.raises(UsageError, match="holds the sweep"):
         run_sweep(ROOT / "generated" / "gov_paper.py", [], eps_values=[0.25], workers=0, out=tmp_path / "a")
+
+
+def test_sweep_simulates_every_point_to_its_travelling_wave(tmp_path):
+    """--simulate: at every parameter value the compiled stepper runs at that value (params argument) and
+    reaches the lattice travelling wave of the same point; a run at another f0 would miss it by O(0.1)."""
+    record = json.loads(run_sweep(FAMILY, ["f0=0.4,0.6"], eps_values=[0.25], simulate=True, workers=0,
+                                  out=tmp_path / "s").read_text())
+    amplitudes = []
+    for p in record["points"]:
+        sim, wave = p["simulation"], p["travelling_wave"]
+        assert sim["converged"], p
+        assert sim["amplitude"] == pytest.approx(wave["amplitude"], rel=1e-4), p["parameters"]
+        amplitudes.append(wave["amplitude"])
+    assert abs(amplitudes[0] - amplitudes[1]) > 0.05

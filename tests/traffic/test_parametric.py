@@ -9,6 +9,7 @@ the runtime's bound view (runtime.core.bound.bind) against a fixed-value module 
 from __future__ import annotations
 
 import mpmath
+import numpy as np
 import pytest
 
 from derive.cli import main as derive_main
@@ -92,3 +93,21 @@ def load_generated_path(path):
     from runtime.core.loader import load_generated as load
 
     return load(path)
+
+
+def test_simulate_with_set_runs_the_fixed_value_model(parametric, tmp_path):
+    """`python -m runtime simulate FAMILY --set f0=0.6` is the run of the fixed-value module (to rounding: sympy
+    writes p_f0 (1 - t) in one and 0.6 - 0.6 t in the other) and records the value it ran at."""
+    from runtime.cli import main as runtime_main
+    from runtime.core.results import Result
+    from runtime.traffic.simulate import simulate
+
+    paths = parametric["gov_family"]
+    args = ["--N", "32", "--eps", "0.5", "--t-max", "100"]
+    assert runtime_main(["simulate", str(paths["module"]), *args, "--set", "f0=0.6", "--out", str(tmp_path / "a.npz")]) == 0
+    ran = Result.load(tmp_path / "a.npz")
+    fixed = simulate(load_generated_path(paths["fixed"]), 32, eps=0.5, t_max=100.0)
+    np.testing.assert_allclose(ran.r, fixed.r, rtol=0, atol=1e-12)
+    assert ran.metadata["model_parameters"] == {"f0": 0.6}
+    default = simulate(load_generated_path(paths["module"]), 32, eps=0.5, t_max=100.0)
+    assert np.max(np.abs(default.r - fixed.r)) > 1e-3
