@@ -39,11 +39,6 @@ def template_fields(mod: ModuleType) -> dict[str, str]:
     return {"generated": source_path.name, "module": module_name(source_path)}
 
 
-def render_template(template: str, mod: ModuleType) -> str:
-    """The template with the generated module's file and import names filled in."""
-    return template.format(**template_fields(mod))
-
-
 def compiled_source(source: str, mod: ModuleType, prefix: str) -> ModuleType:
     """Write rendered ``source`` once to the cache folder and import it; the module's name hashes the
     generated file and the source, so it is compiled (and cached by numba) once per generated file."""
@@ -60,7 +55,3 @@ def compiled_source(source: str, mod: ModuleType, prefix: str) -> ModuleType:
             Path(tmp).write_text(source, encoding="utf-8")
     return import_file(path, name)
 
-
-def compiled_template(template: str, mod: ModuleType, prefix: str) -> ModuleType:
-    """:func:`compiled_source` of ``template`` rendered with :func:`render_template`."""
-    return compiled_source(render_template(template, mod), mod, prefix)

@@ -1,5 +1,6 @@
 """ruff on the hand-written code (the project's rule set, pyproject.toml) and on the code the pipeline writes: the
-checked-in generated modules and each family's stepper template rendered for every shipped model.
+checked-in generated modules (the steppers rendered for every shipped model are linted by tests/core/test_contract.py
+and tests/core/test_parameters.py with the same rules).
 
 The written code is held to pyflakes' rules (F: undefined or unused names, repeated keys, redefinitions) and E9
 (syntax errors): what signals a real defect in generated text. Style rules (line length, import order, ...) are left
@@ -11,9 +12,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import pytest
-
-from tests.conftest import GRANULAR_MODELS, MODELS, ROOT, load_generated
+from tests.conftest import GRANULAR_MODELS, MODELS, ROOT
 
 WRITTEN_RULES = "F,E9"
 
@@ -36,22 +35,5 @@ def test_hand_written_code_is_ruff_clean():
 def test_generated_modules_pass_pyflakes():
     files = sorted(str(p) for p in (ROOT / "generated").glob("*.py"))
     assert len(files) >= len(MODELS) + len(GRANULAR_MODELS)  # every checked-in module, the shipped ones at least
-    out = _ruff("--isolated", "--select", WRITTEN_RULES, *files)
-    assert out.returncode == 0, out.stdout + out.stderr
-
-
-@pytest.mark.parametrize(("family", "names"), [("traffic", MODELS), ("granular", GRANULAR_MODELS)])
-def test_rendered_steppers_pass_pyflakes(tmp_path, family, names):
-    from runtime.core.compile import render_template
-
-    if family == "traffic":
-        from runtime.traffic.stepper import TEMPLATE
-    else:
-        from runtime.granular.stepper import TEMPLATE
-    files = []
-    for name in names:
-        path = tmp_path / f"{family}_stepper_{name}.py"
-        path.write_text(render_template(TEMPLATE, load_generated(name)), encoding="utf-8")
-        files.append(str(path))
     out = _ruff("--isolated", "--select", WRITTEN_RULES, *files)
     assert out.returncode == 0, out.stdout + out.stderr
