@@ -161,19 +161,23 @@ class _Interrupted(KeyboardInterrupt):
 
 @contextmanager
 def _interruptible() -> Iterator[None]:
-    """SIGTERM raises like SIGINT does, so temporary files are removed (a copy of the idea of
-    runtime/core/signals.py; derive does not import the runtime)."""
+    """SIGINT raises KeyboardInterrupt and SIGTERM raises like it, so temporary files are removed (a copy
+    of the idea of runtime/core/signals.py; derive does not import the runtime). SIGINT is set
+    explicitly: a process started in the background by a shell without job control inherits SIGINT
+    ignored, and Python then leaves it ignored (the runtime sets both, so both command lines stop alike)."""
     def on_term(signum, frame):
         raise _Interrupted("SIGTERM")
 
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGTERM, on_term)
+    previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, on_term),
+                signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -82,7 +82,7 @@ class Process:
     """A subprocess in its own process group, output to files (no pipe can fill up)."""
 
     def __init__(self, args: list[str], cwd: Path, logs: Path, env: dict | None = None, umask: int | None = None,
-                 memory_gib: float = MEMORY_GIB) -> None:
+                 memory_gib: float = MEMORY_GIB, sigint_ignored: bool = False) -> None:
         self.args = [str(a) for a in args]
         logs.mkdir(parents=True, exist_ok=True)
         stem = f"{time.monotonic_ns()}"
@@ -95,6 +95,8 @@ class Process:
             resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
             if umask is not None:
                 os.umask(umask)
+            if sigint_ignored:  # as a shell without job control starts a background command (cmd &)
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
 
         with open(self.out_path, "w") as out, open(self.err_path, "w") as err:
             self.proc = subprocess.Popen([sys.executable, *self.args], cwd=cwd, env=full_env, stdout=out, stderr=err,
@@ -741,10 +743,13 @@ def test_granular_validate_stops_promptly_on_ctrl_c(spawn, proj):
 
 
 @linux_only
-def test_derive_stops_promptly_on_ctrl_c(spawn, proj, tmp_path):
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_derive_stops_promptly_on_ctrl_c(spawn, proj, tmp_path, inherited):
     """Issue 9: "Tracebacks instead of one line ... SIGINT anywhere." -- derive, interrupted while deriving (cold
-    cache, so it is still at work), exits 130 with one line and writes nothing."""
-    p = spawn(derive("models/gov_paper.py", "--out", "out"), proj, env={"DERIVE_CACHE": str(tmp_path / "cold-cache")})
+    cache, so it is still at work), exits 130 with one line and writes nothing; also when it was started with
+    SIGINT ignored, as `cmd &` in a script does (Python then keeps it ignored unless the command sets it)."""
+    p = spawn(derive("models/gov_paper.py", "--out", "out"), proj, env={"DERIVE_CACHE": str(tmp_path / "cold-cache")},
+              sigint_ignored=inherited == "ignored")
     time.sleep(4.0)
     assert p.alive(), f"derive ended before the signal:\n{p.finish(0).describe()}"
     p.send(signal.SIGINT, group=True)
