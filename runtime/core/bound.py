@@ -101,13 +101,19 @@ def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
         return mod
     if not getattr(mod, "PARAMETERS", None):
         raise UsageError(f"{mod.MODEL.get('name')}: not a parametric model; it has no parameters to set")
+    # a bound module is bound again from its plain module, at its own values updated by the new ones (its
+    # kernels are wrappers that hold the old values and would otherwise be kept)
+    plain = getattr(mod, "__plain_module__", mod)
+    chosen = {**dict(zip(plain.PARAMETERS, parameter_values(mod), strict=True)),
+              **{k: float(v) for k, v in values.items()}}
     try:
-        constants = mod.constants(**values)
+        constants = plain.constants(**chosen)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    chosen = {**mod.PARAMETERS, **{k: float(v) for k, v in values.items()}}
+    mod = plain
     bound = ModuleType(mod.__name__, mod.__doc__)
     bound.__dict__.update({k: v for k, v in vars(mod).items() if k not in ("__name__", "__doc__")})
+    bound.__plain_module__ = plain
     bound.__dict__.update(constants)
     bound.MODEL = {**mod.MODEL, "parameters": {**mod.MODEL.get("parameters", {}), **chosen},
                    "bound_parameters": dict(chosen)}

@@ -90,3 +90,17 @@ def test_a_checkpointed_run_of_a_bound_module_resumes_at_its_values(parametric, 
     resumed = resume(ck)
     np.testing.assert_array_equal(resumed.r, full.r)
     assert resumed.metadata["model_parameters"] == {"f0": 0.6}
+
+
+def test_binding_a_bound_module_again_binds_its_kernels_at_the_new_values(parametric):
+    """bind(bind(mod, f0=0.6), f0=0.7) is bind(mod, f0=0.7): its kernels too, not only its constants and
+    PARAMETER_VALUES (the wrappers of the first bind held 0.6 and were kept)."""
+    from runtime.core.bound import kernel
+
+    family = load_generated(parametric["gov_family"]["module"])
+    twice, once = bind(bind(family, {"f0": 0.6}), {"f0": 0.7}), bind(family, {"f0": 0.7})
+    assert parameter_values(twice) == (0.7,) and twice.A_C == once.A_C
+    for y in (0.7, 1.5, 3.2):
+        assert kernel(twice, "site")(y) == family.site(y, 0.7)
+        assert twice.neutral_curve(y) == family.neutral_curve(y, 0.7)
+        assert twice.coexistence_curve(y) == once.coexistence_curve(y)
