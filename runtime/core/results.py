@@ -58,10 +58,18 @@ def atomic_file(path: Path, suffix: str = "") -> Iterator[str]:
             os.unlink(tmp)
 
 
+def _plain_json(obj):
+    """numpy scalars and arrays in metadata as plain JSON (a setup may hold np.int64 values: N, modes)."""
+    if isinstance(obj, np.generic | np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+
+
 def save_npz(path: Path, arrays: dict, info: dict) -> None:
     """np.savez to a temporary file in the same folder, then rename: never a half-written file."""
+    text = json.dumps(info, sort_keys=True, default=_plain_json)  # before the file: a failure leaves none
     with atomic_file(Path(path), suffix=".npz") as tmp:
-        np.savez(tmp, metadata=np.array(json.dumps(info, sort_keys=True)), **arrays)
+        np.savez(tmp, metadata=np.array(text), **arrays)
 
 
 def read_metadata(path: str | Path) -> dict | None:

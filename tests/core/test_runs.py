@@ -95,3 +95,14 @@ def test_a_checkpoint_of_the_other_family_is_named(tmp_path):
     run_noisy("granular_paper", SETUP, 2, checkpoint=ck, checkpoint_interval=32.0)
     with pytest.raises(UsageError, match="a checkpoint of a granular run, not of a traffic run"):
         runtime.traffic.resume(ck)
+
+
+def test_a_setup_of_numpy_integers_saves_and_checkpoints(tmp_path):
+    """NoisySetup accepts numpy integers (N, modes); their metadata is written as plain JSON (it raised TypeError
+    at Result.save and at the first checkpoint, after the run's work was done)."""
+    setup = NoisySetup(N=np.int64(16), t_max=4.0, X=0.02, modes=tuple(np.arange(1, 3)))
+    ck = tmp_path / "ck.npz"
+    res = run_noisy("granular_paper", setup, 3, checkpoint=ck, checkpoint_interval=1.0)
+    back = Result.load(res.save(tmp_path / "out.npz"))
+    assert back.metadata["setup"]["N"] == 16 and back.metadata["setup"]["modes"] == [1, 2]
+    assert runs.Run.load(ck, STATE_ARRAYS).problem["N"] == 16
