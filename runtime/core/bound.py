@@ -11,7 +11,9 @@ bound constants are filled in by name. The runtime (simulate, travelling waves, 
 spectra) takes such a module wherever it takes a generated one; the compiled steppers are
 shared by all values (they receive ``PARAMETER_VALUES`` as an argument).
 
-A module without parameters is returned as it is (``bind(mod)`` is ``mod``).
+A module without parameters, or one bound already, is returned as it is (``bind(mod)`` is ``mod``); a
+plain parametric module with no values given is bound at its defaults, so that every entry point of the
+runtime can call its kernels without the parameter arguments.
 """
 
 from __future__ import annotations
@@ -82,7 +84,8 @@ def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
     mod : module
         A generated module with PARAMETERS.
     values : dict, optional
-        {parameter name: value}; the others keep their defaults. Empty: ``mod`` itself.
+        {parameter name: value}; the others keep their values. Empty: ``mod`` itself, or a plain
+        parametric module bound at its defaults.
 
     Returns
     -------
@@ -98,7 +101,9 @@ def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
     """
     values = dict(values or {})
     if not values:
-        return mod
+        if not getattr(mod, "PARAMETERS", None) or hasattr(mod, "__plain_module__"):
+            return mod  # nothing to bind, or bound already
+        values = dict(mod.PARAMETERS)  # a plain parametric module: its kernels want the parameters; bind the defaults
     if not getattr(mod, "PARAMETERS", None):
         raise UsageError(f"{mod.MODEL.get('name')}: not a parametric model; it has no parameters to set")
     # a bound module is bound again from its plain module, at its own values updated by the new ones (its
@@ -110,6 +115,9 @@ def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
         constants = plain.constants(**chosen)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    if chosen == {k: float(v) for k, v in plain.PARAMETERS.items()}:
+        # at the defaults, the module's own constants (from the 40-digit derivation; constants() agrees to rounding)
+        constants = {k: getattr(plain, k, v) for k, v in constants.items()}
     mod = plain
     bound = ModuleType(mod.__name__, mod.__doc__)
     bound.__dict__.update({k: v for k, v in vars(mod).items() if k not in ("__name__", "__doc__")})

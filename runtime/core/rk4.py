@@ -53,6 +53,7 @@ import numpy as np
 from .aligned import aligned_rows
 from .bound import parameter_values
 from .compile import compiled_source, template_fields
+from .errors import UsageError
 
 SKELETON = (Path(__file__).parent / "rk4.py.in").read_text(encoding="utf-8")
 CORE_ROWS = 6  # x, v, y, k1, k2, k3 (rk4.py.in)
@@ -94,6 +95,27 @@ class RingStepper:
     def workspace(self, n: int) -> np.ndarray:
         """The scratch rows of a call on n sites (allocate once per run, never per call)."""
         return aligned_rows(self.work_rows, n)
+
+    def check_call(self, x: np.ndarray, v: np.ndarray, work: np.ndarray, n_steps: int, first_step: int,
+                   steps_per_sample: int, records: dict[str, np.ndarray]) -> None:
+        """Refuse a call the compiled loop would run out of bounds (it checks nothing, for speed): state
+        arrays of different lengths or not float64, a workspace too small, or a record array shorter
+        than the samples the call completes. Once per call (a chunk of steps), not per step."""
+        n = x.shape[0]
+        if x.dtype != np.float64 or v.dtype != np.float64 or v.shape != (n,) or x.ndim != 1:
+            raise UsageError(f"the state must be two float64 arrays of one length (got {x.dtype}{x.shape}, "
+                             f"{v.dtype}{v.shape})")
+        if work.ndim != 2 or work.shape[0] < self.work_rows or work.shape[1] < n:
+            raise UsageError(f"workspace of shape {work.shape}: need at least ({self.work_rows}, {n}) "
+                             "(stepper.workspace(n))")
+        if n_steps < 0 or first_step < 0 or steps_per_sample < 1:
+            raise UsageError(f"n_steps = {n_steps}, first_step = {first_step}, steps_per_sample = "
+                             f"{steps_per_sample}: need n_steps, first_step >= 0 and steps_per_sample >= 1")
+        samples = (first_step + n_steps) // steps_per_sample
+        for name, array in records.items():
+            if array.shape[0] < samples:
+                raise UsageError(f"{name} has {array.shape[0]} samples; this call records sample "
+                                 f"{samples - 1} (length >= {samples} needed)")
 
 
 def compile_stepper(cls: type[RingStepper], family: str, template: Path, mod: ModuleType, prefix: str) -> RingStepper:

@@ -65,6 +65,8 @@ class Stepper(RingStepper):
         (status, step, particle)
             status 0 ok, 1 a non-finite value, 2 a headway <= 0, at this call's step ``step``.
         """
+        self.check_call(h, v, work, n_steps, first_step, steps_per_sample,
+                        {"rho": rho, "mean_h": mean_h, "rho_modes": rho_modes, "detector": detector, "x_store": x_store})
         return self.compiled.advance_steps(h, v, state, 0.0, (float(zeta), float(T)), float(dt), int(n_steps),
                                            int(first_step), int(steps_per_sample), work, self.params,
                                            (rng, lanes, float(amplitude), bool(gaussian), bool(conserve)),

@@ -31,6 +31,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.spectrum import ExponentFit, Spectrum, ensemble_periodogram, fit_exponent
+from ..core.bound import bind
 from ..core.engine import Engine
 from ..core.errors import UsageError
 from ..core.loader import load_generated
@@ -145,7 +146,7 @@ def study(model: str | Path, runs: int = 400, seed: int = 0, workers: int | None
     Everything is checked before the first run (the setups, runs, workers, the record length, the
     folder: :func:`~runtime.core.outputs.check_output_folder`), and the record is written through a
     staging folder, so an interrupted study leaves the old record as it was."""
-    mod = load_generated(model)
+    mod = bind(load_generated(model))  # a plain parametric module at its defaults
     check_family(mod)
     name = mod.MODEL["name"]
     quick = runs < 400 if quick is None else quick  # the mode the record is filed under

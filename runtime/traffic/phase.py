@@ -67,7 +67,8 @@ DEFAULT_A_OVER_AC = (0.99, 0.98, 0.96, 0.94, 0.92, 0.9, 0.85, 0.8, 0.75, 0.7, 0.
 
 
 def _module(model):
-    return model if hasattr(model, "MODEL") else load_generated(model)
+    """The generated module (a plain parametric one bound at its defaults: its kernels take the parameters)."""
+    return bind(model if hasattr(model, "MODEL") else load_generated(model))
 
 
 # --- engine tasks: plain data in, plain data out ---------------------------------------------

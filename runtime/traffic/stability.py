@@ -40,6 +40,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.sparse.linalg import LinearOperator, eigs
 
+from ..core.bound import bind
 from ..core.loader import load_generated
 from .travelling import TravellingWave, travelling_wave
 
@@ -123,7 +124,9 @@ def eigen_near(lin: Linearisation, sigma: float, count: int = 6) -> tuple[np.nda
         return np.concatenate([y1, b1 + sigma * y1])
 
     op = LinearOperator((2 * m, 2 * m), matvec=apply, dtype=float)
-    mu, vecs = eigs(op, k=count, which="LM", tol=1e-13, ncv=max(4 * count, 40))
+    # a seeded start vector: ARPACK's own is random, and the last digits of the rate would vary from call to call
+    start = np.random.default_rng(0).standard_normal(2 * m)
+    mu, vecs = eigs(op, k=count, which="LM", tol=1e-13, ncv=max(4 * count, 40), v0=start)
     lam = sigma + 1.0 / mu
     order = np.argsort(np.abs(lam - sigma))
     return lam[order], vecs[:m, order]
@@ -160,7 +163,7 @@ def slow_mode(model, eps: float, n_cars: int, p: int | None = None, guess: float
     among the eigenvalues near the shift and set aside; the slow mode is the remaining
     eigenvalue of largest real part among those with |Im| < its |Re| (the real relaxation).
     """
-    mod = load_generated(model)
+    mod = bind(load_generated(model))  # a plain parametric module at its defaults
     wave = travelling_wave(mod, eps, n_cars, p)
     lin = linearise(mod, wave)
     rate_guess = guess if guess is not None else float(mod.relaxation_rate(eps, n_cars))

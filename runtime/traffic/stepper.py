@@ -54,6 +54,7 @@ class Stepper(RingStepper):
             status 0 ok, 1 a non-finite value, 2 a headway <= 0 (collision), at this call's step
             ``step`` and car ``car``; r and v are left as after that step.
         """
+        self.check_call(r, v, work, n_steps, first_step, steps_per_sample, {"h_max": h_max, "h_min": h_min})
         return self.compiled.advance_steps(r, v, np.zeros(2), float(h), (float(a),), float(dt), int(n_steps),
                                            int(first_step), int(steps_per_sample), work, self.params, _NO_FORCING,
                                            (h_max, h_min))

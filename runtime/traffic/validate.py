@@ -27,6 +27,7 @@ import numpy as np
 from scipy.optimize import curve_fit
 
 from .. import __version__
+from ..core.bound import bind
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.outputs import check_output_folder, record_files, staged_folder
@@ -202,7 +203,7 @@ def validate(model, quick: bool = False, out: str | Path | None = None, progress
     if runs is not None or workers is not None or scheduler is not None:
         raise UsageError("--runs, --workers and --scheduler apply to granular models (noisy ensembles); "
                          "a traffic validation has none of them")
-    mod = load_generated(model)
+    mod = bind(load_generated(model))  # a plain parametric module at its defaults
     check_family(mod)
     name = mod.MODEL["name"]
     out = check_output_folder(Path(out or Path("validation") / name), name, quick, force)

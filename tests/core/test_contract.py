@@ -110,3 +110,24 @@ def test_stepper_equals_textbook_rk4_on_rhs_reference(name):
     mod = load_generated(name)
     assert parameter_values(mod) == ()
     assert AGAINST_REFERENCE[mod.MODEL["family"]](mod) < 1e-13
+
+
+def test_a_call_the_compiled_loop_would_run_out_of_bounds_is_refused():
+    """The compiled loop checks nothing; the stepper refuses record arrays shorter than the samples a call
+    completes (they were written past their end), a small workspace and mismatched state arrays."""
+    from runtime.core.errors import UsageError
+    from runtime.traffic.stepper import stepper_for
+
+    stepper = stepper_for(load_generated("gov_paper"))
+    n, mod = 16, load_generated("gov_paper")
+    r, v, work = np.zeros(n), np.zeros(n), stepper.workspace(n)
+    short, full = np.zeros(2), np.zeros(4)
+    args = (mod.A_C * 0.75, mod.H_C, 2.0**-4)
+    with pytest.raises(UsageError, match="h_max has 2 samples"):
+        stepper.advance_steps(r, v, *args, 20, 0, 5, work, short, full)
+    with pytest.raises(UsageError, match="workspace"):
+        stepper.advance_steps(r, v, *args, 20, 0, 5, stepper.workspace(n // 2), full, full)
+    with pytest.raises(UsageError, match="float64"):
+        stepper.advance_steps(r, np.zeros(n + 1), *args, 20, 0, 5, work, full, full)
+    assert stepper.advance_steps(r, v, *args, 20, 0, 5, work, full, full) == (0, 20, -1)
+    assert stepper.advance_steps(r, v, *args, 3, 18, 5, work, full, full) == (0, 3, -1)  # ends in sample 4: 4 suffice

@@ -104,3 +104,25 @@ def test_binding_a_bound_module_again_binds_its_kernels_at_the_new_values(parame
         assert kernel(twice, "site")(y) == family.site(y, 0.7)
         assert twice.neutral_curve(y) == family.neutral_curve(y, 0.7)
         assert twice.coexistence_curve(y) == once.coexistence_curve(y)
+
+
+def test_a_plain_parametric_module_runs_everywhere_at_its_defaults(parametric, tmp_path):
+    """The entry points that call kernels directly (validate, the phase diagram, the lattice's slow mode) take the
+    plain parametric module at its defaults (they raised "not enough arguments" inside numba); bind(mod) binds
+    the defaults and leaves a bound module as it is."""
+    import json
+
+    from runtime.cli import main as runtime_main
+    from runtime.traffic.phase import spinodal_curve
+    from runtime.traffic.stability import slow_mode
+
+    family = load_generated(parametric["gov_family"]["module"])
+    at_defaults = bind(family)
+    assert at_defaults is not family and parameter_values(at_defaults) == (0.5,) and bind(at_defaults) is at_defaults
+    assert at_defaults.neutral_curve(1.2) == family.neutral_curve(1.2, 0.5)
+    assert spinodal_curve(family, [1.2, 1.7]) == spinodal_curve(at_defaults, [1.2, 1.7])
+    assert all(getattr(at_defaults, k) == getattr(family, k) for k in ("H_C", "A_C", "GAMMA_STAR", "AMPLITUDE"))
+    assert slow_mode(family, 0.25, 64).rate == slow_mode(at_defaults, 0.25, 64).rate  # Arnoldi from a seeded start
+    assert runtime_main(["validate", str(parametric["gov_family"]["module"]), "--quick", "--out", str(tmp_path / "v")]) == 0
+    record = json.loads((tmp_path / "v" / "validation.json").read_text())
+    assert record["runs"] and not record["skipped"]
