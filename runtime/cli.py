@@ -165,6 +165,7 @@ def _parser() -> argparse.ArgumentParser:
     from .traffic.phase import add_parser as add_phase_parser
 
     ph = add_phase_parser(sub)
+    _settings(ph)
     _engine_options(ph)
     _common(ph)
     return parser
@@ -283,6 +284,7 @@ def _sweep(args) -> int:
 def _phase_diagram(args) -> int:
     from .traffic.phase import run_cli
 
+    args.model = _model(args)  # bound at its --set values (a plain parametric model at its defaults)
     print(run_cli(args))
     return EXIT_OK
 

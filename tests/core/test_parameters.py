@@ -126,3 +126,14 @@ def test_a_plain_parametric_module_runs_everywhere_at_its_defaults(parametric, t
     assert runtime_main(["validate", str(parametric["gov_family"]["module"]), "--quick", "--out", str(tmp_path / "v")]) == 0
     record = json.loads((tmp_path / "v" / "validation.json").read_text())
     assert record["runs"] and not record["skipped"]
+
+
+@pytest.mark.parametrize("command", ["simulate", "validate", "spectrum", "phase-diagram"])
+def test_every_command_that_runs_a_model_takes_set(command):
+    """`--set NAME=VALUE` on every command that runs one model (sweep takes grids of values instead)."""
+    from runtime.cli import _parser
+
+    required = {"simulate": ["--N", "8", "--eps", "0.5", "--out", "r.npz"], "validate": [],
+                "spectrum": ["--out", "s.npz"], "phase-diagram": ["--out", "p"]}[command]
+    args = _parser().parse_args([command, "gov_family", *required, "--set", "f0=0.6"])
+    assert args.set == ["f0=0.6"]
