@@ -30,8 +30,9 @@ from runtime.traffic.simulate import simulate  # noqa: E402
 EPS = 0.25
 
 
-def numpy_rhs(mod, a, h):
-    """eq. (rOV2) for the paper's functions, vectorised in numpy (the baseline's right-hand side)."""
+def numpy_rhs(a: float, h: float):
+    """eq. (rOV2) for the paper's functions, vectorised in numpy (the solve_ivp baseline's right-hand side;
+    bench_vs_c.py uses it too)."""
     t2 = np.tanh(2.0)
     f0 = 1.0 / (1.0 + t2)
 
@@ -70,7 +71,7 @@ def main() -> None:
         per_time = wall / (n * t_ours) * 1e9
         y0 = np.concatenate([paper_profile(n), np.zeros(n)])
         start = time.perf_counter()
-        solve_ivp(numpy_rhs(mod, a, h), (0.0, t_ivp), y0, method="RK45", rtol=1e-8, atol=1e-10)
+        solve_ivp(numpy_rhs(a, h), (0.0, t_ivp), y0, method="RK45", rtol=1e-8, atol=1e-10)
         ivp = (time.perf_counter() - start) / (n * t_ivp) * 1e9
         print(f"| {n} | {per_step:.1f} | {per_time:.0f} | {ivp:.0f} | {ivp / per_time:.1f}x |")
     cold, warm = _compile_times()

@@ -48,6 +48,8 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench_simulate import numpy_rhs  # noqa: E402  (the same numpy right-hand side; benchmarks/ is on sys.path)
+
 from runtime.core.loader import load_generated  # noqa: E402
 from runtime.granular.run import NoisySetup, run_noisy  # noqa: E402
 from runtime.traffic.initial import paper_profile  # noqa: E402
@@ -187,21 +189,6 @@ def ours_traffic(p: Traffic, r0: np.ndarray, v0: np.ndarray, t: float, reps: int
         if status != 0:
             raise RuntimeError(f"the benchmark run failed with status {status}")
     return wall / (reps * n * steps) * 1e9, r, v
-
-
-def numpy_rhs(a: float, h: float):
-    """eq. (rOV2) for the paper's functions (U = tanh(x - 2) + tanh 2, V = 1 + f0 (1 - tanh(x - 2))) in numpy."""
-    t2 = np.tanh(2.0)
-    f0 = 1.0 / (1.0 + t2)
-
-    def f(_t, y):
-        n = y.size // 2
-        r, v = y[:n], y[n:]
-        x = np.tanh(h + r - 2.0)
-        g = (x + t2) * np.roll(1.0 + f0 * (1.0 - x), 1)  # G_n = U_n V_(n-1)
-        return np.concatenate([v, a * (np.roll(g, -1) - g - v)])
-
-    return f
 
 
 def ivp_traffic(p: Traffic, r0: np.ndarray, v0: np.ndarray, t: float) -> float:
