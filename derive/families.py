@@ -57,6 +57,9 @@ REGISTRY: dict[str, Family] = {
     "granular": Family("granular", ("U", "phi"), (ModelConstant("zeta", "the drag coefficient zeta"),), "derive.granular",
                        "h_n'' = zeta [U~(m_n) - U~(m_{n-1}) - h_n'] + T [phi'(h_{n+1}) + phi'(h_{n-1}) - 2 phi'(h_n)] + f_n "
                        "(eq. 1d_powder)"),
+    # a law is identified by F alone (it defines no U): derive.model tries it before the U-based families
+    "law": Family("law", ("F",), (), "derive.law",
+                  "x_n'' = F(h_n, dv_n, v_n; h_back_n), h_n = x_{n+1} - x_n, dv_n = v_{n+1} - v_n, h_back_n = x_n - x_{n-1}"),
 }
 
 
@@ -66,7 +69,7 @@ def family(name: str) -> Family:
     Parameters
     ----------
     name : str
-        A key of :data:`REGISTRY` ("traffic" or "granular").
+        A key of :data:`REGISTRY` ("traffic", "granular" or "law").
 
     Returns
     -------

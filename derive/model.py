@@ -76,6 +76,8 @@ class Model:
     parameters: dict[str, sp.Rational] = field(default_factory=dict)  # free symbols of the family, with defaults
     parameter_ranges: dict[str, tuple[sp.Rational, sp.Rational]] = field(default_factory=dict)
     family_name: str | None = None  # set on a fixed-value model made from a parametric one (see at)
+    control: str | None = None  # a law's control parameter (family "law"; derive.law.load)
+    linear_only: bool = False  # a law derived for its linear map only (``--linear-only``)
 
     @property
     def symbols(self) -> dict[str, sp.Symbol]:
@@ -86,6 +88,10 @@ class Model:
         """The fixed-value model at the given parameter values (the defaults for the others)."""
         if not self.parameters:
             return self
+        if self.family == "law":  # a law keeps every parameter symbolic (the control above all): new defaults
+            from .law.load import law_at
+
+            return law_at(self, values or {}, name)
         unknown = set(values or {}) - set(self.parameters)
         if unknown:
             raise ModelError(self.source, "parameters", f"{', '.join(sorted(unknown))}: not a parameter of the model "
@@ -141,6 +147,10 @@ def load_model(path: str | Path) -> Model:
     text = raw.decode("utf-8", errors="replace")
     conversions: list[Conversion] = []
     namespace = _execute(src, text, conversions)
+    if "F" in namespace:  # a general acceleration law (derive.law)
+        from .law.load import load_law
+
+        return load_law(src, path, raw, text, namespace, conversions)
 
     family = _family_of(src, namespace)
     headway = _headway_symbol(src, namespace, family)
@@ -257,15 +267,16 @@ def _model_name(src: str, path: Path, namespace: dict) -> str:
 def _family_of(src: str, namespace: dict) -> Family:
     """The registered family whose identifying function (V, phi) the file defines; exactly one must."""
     if "U" not in namespace:
-        markers = " or ".join(f"{f.marker} ({f.name})" for f in REGISTRY.values())
-        raise ModelError(src, "U", f"not defined: a model must define U(h) and either {markers}")
-    found = [f for f in REGISTRY.values() if f.marker in namespace]
+        markers = " or ".join(f"{f.marker} ({f.name})" for f in REGISTRY.values() if f.name != "law")
+        raise ModelError(src, "U", f"not defined: a model must define U(h) and either {markers}, or a law F (h, dv, v, h_back)")
+    found = [f for f in REGISTRY.values() if f.marker in namespace and f.name != "law"]
     if len(found) > 1:
         raise ModelError(src, "/".join(f.marker for f in found),
                          "both defined: define " + " or ".join(f"{f.marker} for the {f.name} family" for f in found) + ", not both")
     if not found:
-        raise ModelError(src, "/".join(f.marker for f in REGISTRY.values()), "neither defined: define "
-                         + " or ".join(f"{f.marker}(h) ({f.name} family)" for f in REGISTRY.values()))
+        others = [f for f in REGISTRY.values() if f.name != "law"]
+        raise ModelError(src, "/".join(f.marker for f in others), "neither defined: define "
+                         + " or ".join(f"{f.marker}(h) ({f.name} family)" for f in others))
     return found[0]
 
 

@@ -1,0 +1,300 @@
+"""A law end to end: equilibrium, linear theory, neutral curve and critical point at 40 digits.
+
+The critical point (H_C, CONTROL_C, V_C) is a point of the neutral curve p_n(h) (the control value at
+which the string index S of :mod:`derive.law.linear` changes sign):
+
+* where V_e has an inflection on the branch on which the neutral curve exists, that inflection: the
+  quadratic coefficient of the long-wave (KdV) equation, proportional to V_e'' (the kinematic wave
+  h_t = V_e(h)_x at leading order), vanishes there, the reduced equation is mKdV, and this is the
+  paper's h_c for the U, V form (V_e = UV, (UV)''(h_c) = 0, eq. critical), so CONTROL_C == A_C;
+* otherwise the extremum of p_n(h) (the control value beyond which the uniform flow is stable at every
+  headway): dp_n/dh = 0, i.e. S_h + S_v V_e' = 0 on the curve. For OV-type laws (F = a (V - v) + ...)
+  the two coincide.
+
+A law whose string index never changes sign in the control (unstable at every headway, or stable
+everywhere) has no neutral curve and no critical point: it is derived for its linear map, and the
+reason is recorded (``CRITICAL_REASON``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mpmath
+import numpy as np
+import sympy as sp
+
+from ..core.pieces import refine_root
+from ..core.precision import WORKING_DPS
+from ..errors import ModelError
+from ..model import Model, parameter_symbol
+from . import linear
+from .equilibrium import Equilibrium, find_equilibrium
+from .load import symbols_of
+from .neutral import closed_neutral, full_slopes, index_expression, slopes
+from .variables import dv, h, h_back, v
+
+P_DECADES = 6  # the neutral value is sought within 10^+-6 of the control's default
+P_POINTS = 241
+_SCAN_POINTS = 400  # headways of the branch at which the neutral curve is sampled for its critical point
+
+
+@dataclass(frozen=True)
+class Critical:
+    """The critical point: kind "inflection", "extremum" or "none" (then h, p, v are nan and reason says why)."""
+
+    kind: str
+    h: mpmath.mpf
+    p: mpmath.mpf
+    v: mpmath.mpf
+    unstable_below: bool  # the flow is string unstable for control values below the neutral curve
+    reason: str
+
+
+@dataclass(frozen=True)
+class LawDerivation:
+    """Everything derived for one law at its parameter values (the parameters kept as symbols in the expressions)."""
+
+    model: Model
+    F: sp.Expr
+    params: dict[sp.Symbol, sp.Rational]  # PARAMETERS order
+    control: sp.Symbol
+    equilibrium: Equilibrium
+    S: sp.Expr  # the string index in h, v and the parameters (at v = V_e(h))
+    slopes: dict[sp.Symbol, sp.Expr]  # F_h, F_dv, F_v, F_hb at the uniform flow, in h, v and the parameters
+    full_slopes: list[sp.Expr]  # at any state
+    neutral_closed: sp.Expr | None  # p_n(h, v, other parameters) where S gives it in closed form
+    depends: bool  # V_e depends on the control
+    h_min: sp.Expr  # the law's singular headway (a parameter expression), or 0
+    critical: Critical
+    constants: dict[str, mpmath.mpf]
+    dispersion: tuple  # k_0..k_4 (mpc) of the slow root at the critical point (or at the default, none)
+    has_back: bool
+
+
+# ---------------------------------------------------------------------------------------------
+# numbers at the working precision
+
+
+class Numeric:
+    """mpmath functions of a law at its parameter values, the control free (argument p)."""
+
+    def __init__(self, der_parts: dict) -> None:
+        self.control = der_parts["control"]
+        others = {k: val for k, val in der_parts["params"].items() if k != self.control}
+        p = self.control
+        eq = der_parts["equilibrium"]
+        self.eq = eq
+        self.depends = der_parts["depends"]
+        self.default = mpmath.mpf(sp.N(der_parts["params"][p], WORKING_DPS + 5))
+        self.G = sp.lambdify((h, v, p), eq.G.xreplace(others), "mpmath")
+        self.S = sp.lambdify((h, v, p), der_parts["S"].xreplace(others), "mpmath")
+        self.S_np = sp.lambdify((h, v, p), der_parts["S"].xreplace(others), "numpy")
+        S = der_parts["S"].xreplace(others)
+        ve1 = eq.derivatives[0].xreplace(others)
+        self.extremum = sp.lambdify((h, v, p), sp.diff(S, h) + sp.diff(S, v) * ve1, "mpmath")
+        self.ve = [sp.lambdify((h, v, p), d.xreplace(others), "mpmath") for d in eq.derivatives]
+        closed = der_parts["neutral_closed"]
+        self.closed = None if closed is None else sp.lambdify((h, v), closed.xreplace(others), "mpmath")
+
+    def speed(self, x, p=None):
+        """V_e(x) at control p (the default, or where V_e does not depend on it)."""
+        if p is None or not self.depends:
+            return self.eq.speed(x)
+        x = mpmath.mpf(x)
+        guess = mpmath.mpf(float(np.interp(float(x), self.eq.grid, self.eq.speeds)))
+        return mpmath.findroot(lambda y: self.G(x, y, p), guess)
+
+    def ve_derivative(self, k: int, x, p=None):
+        p = self.default if p is None else p
+        return self.ve[k - 1](mpmath.mpf(x), self.speed(x, p), p)
+
+    def bracket(self, x: float, speed: float | None = None):
+        """The sign change of S in p nearest the default on the logarithmic grid (double precision), or None."""
+        grid = float(self.default) * np.logspace(-P_DECADES, P_DECADES, P_POINTS)
+        if self.depends:
+            values = np.array([float(self.S(x, self.speed(x, mpmath.mpf(q)), q)) for q in grid])
+        else:
+            speed = float(self.speed(x)) if speed is None else speed
+            with np.errstate(all="ignore"):
+                values = np.asarray(self.S_np(x, speed, grid), dtype=float) * np.ones(len(grid))
+        signs = np.sign(np.nan_to_num(values, nan=0.0))
+        idx = np.where(signs[:-1] * signs[1:] < 0)[0]
+        if not idx.size:
+            return None
+        i = idx[np.argmin(np.abs(idx - P_POINTS // 2))]
+        return grid[i], grid[i + 1]
+
+    def neutral(self, x):
+        """p_n(x) at the working precision, or None where S does not change sign in p."""
+        x = mpmath.mpf(x)
+        if self.closed is not None and not self.depends:
+            value = self.closed(x, self.speed(x))
+            return value if value > 0 else None
+        found = self.bracket(float(x))
+        if found is None:
+            return None
+        speed = None if self.depends else self.speed(x)
+        return refine_root(lambda q: self.S(x, self.speed(x, q) if speed is None else speed, q),
+                           mpmath.mpf(found[0]), mpmath.mpf(found[1]))
+
+    def index_slope(self, x, p) -> mpmath.mpf:
+        """dS/dp at (x, p): negative where the flow is unstable below the neutral curve."""
+        return mpmath.diff(lambda q: self.S(x, self.speed(x, q), q), p)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def derive_law(model: Model) -> LawDerivation:
+    """Derive a law (module docstring); ModelError for a bad law (no, several or decreasing equilibria ...)."""
+    F = model.functions["F"]
+    params = symbols_of(model)
+    control = parameter_symbol(model.control)
+    with mpmath.workdps(WORKING_DPS):
+        eq = find_equilibrium(model, F, params)
+        S = index_expression(F)
+        depends = eq.G.has(control) and (eq.closed_form is None or eq.closed_form.has(control))
+        closed = None if depends else closed_neutral(S, control)
+        parts = {"control": control, "params": params, "equilibrium": eq, "depends": depends, "S": S,
+                 "neutral_closed": closed}
+        num = Numeric(parts)
+        critical = find_critical(model, num)
+        constants, dispersion = _constants(F, params, control, num, critical, eq)
+    return LawDerivation(model, F, params, control, eq, S, slopes(F), full_slopes(F), closed, depends,
+                         singular_headway(F, params, eq.domain[0]), critical, constants, dispersion, F.has(h_back))
+
+
+def singular_headway(F: sp.Expr, params: dict, low: float) -> sp.Expr:
+    """H_MIN: the largest real headway at which F (in uniform flow) is singular below the branch, else 0."""
+    G = F.subs({dv: 0}).subs({h_back: h})
+    den = sp.denom(sp.together(G))
+    best, best_value = sp.Integer(0), 0.0
+    for factor in sp.Mul.make_args(sp.factor_terms(den)):
+        base = factor.base if isinstance(factor, sp.Pow) else factor
+        if not base.has(h):
+            continue
+        try:
+            roots = sp.solve(base, h)
+        except NotImplementedError:
+            continue
+        for r in roots:
+            value = complex(sp.N(r.xreplace(params)))
+            if abs(value.imag) < 1e-12 and best_value < value.real <= low:
+                best, best_value = r, value.real
+    return best
+
+
+def find_critical(model: Model, num: Numeric) -> Critical:
+    """The critical point (module docstring) at the working precision."""
+    eq = num.eq
+    grid = eq.grid
+    take = np.unique(np.linspace(0, len(grid) - 1, min(_SCAN_POINTS, len(grid))).astype(int))
+    xs, speeds = grid[take], eq.speeds[take]
+    p_n = np.full(len(xs), np.nan)
+    for i, (x, s) in enumerate(zip(xs, speeds, strict=True)):
+        found = num.bracket(float(x), float(s))
+        if found is not None:
+            p_n[i] = np.sqrt(found[0] * found[1])
+    nan = mpmath.mpf("nan")
+    if not np.isfinite(p_n).any():
+        with np.errstate(all="ignore"):
+            s_default = np.asarray(num.S_np(xs, speeds, float(num.default)), dtype=float) * np.ones(len(xs))
+        which = "string unstable" if np.nanmax(s_default) > 0 and np.nanmin(s_default) > 0 else "string stable"
+        lo, hi = float(num.default) * 10.0**-P_DECADES, float(num.default) * 10.0**P_DECADES
+        reason = (f"{which} at every headway of [{eq.domain[0]:.4g}, {eq.domain[1]:.4g}] for every {num.control} in "
+                  f"[{lo:.3g}, {hi:.3g}]: no neutral curve, no critical point")
+        return Critical("none", nan, nan, nan, False, reason)
+    # the inflection of V_e on the part of the branch where the neutral curve exists
+    with np.errstate(all="ignore"):
+        ve2 = np.array([float(num.ve_derivative(2, x)) if np.isfinite(q) else np.nan
+                        for x, q in zip(xs, p_n, strict=True)])
+    brackets = _sign_changes(xs, ve2)
+    if brackets:
+        candidates = []
+        for lo, hi in brackets:
+            x = refine_root(lambda y: num.ve_derivative(2, y), mpmath.mpf(lo), mpmath.mpf(hi))
+            p = num.neutral(x)
+            if p is not None:
+                candidates.append((x, p))
+        if candidates:
+            x, p = max(candidates, key=lambda c: c[1])
+            return _point("inflection", num, x, p, "V_e''(h_c) = 0: the quadratic coefficient of the KdV equation "
+                                                   "vanishes (mKdV point)")
+    finite = np.isfinite(p_n)
+    i_max, i_min = int(np.nanargmax(p_n)), int(np.nanargmin(p_n))
+    x0 = xs[i_max]
+    unstable_below = num.index_slope(mpmath.mpf(x0), mpmath.mpf(p_n[i_max])) < 0
+    i = i_max if unstable_below else i_min
+    if i == 0 or i == len(xs) - 1 or not (finite[i - 1] and finite[i + 1]):
+        reason = (f"the neutral curve {num.control}_n(h) has no interior extremum on the branch "
+                  f"[{eq.domain[0]:.4g}, {eq.domain[1]:.4g}] and V_e no inflection: no critical point")
+        return Critical("none", nan, nan, nan, bool(unstable_below), reason)
+
+    def slope(y):
+        p = num.neutral(y)
+        return num.extremum(y, num.speed(y, p), p)
+
+    x = refine_root(slope, mpmath.mpf(xs[i - 1]), mpmath.mpf(xs[i + 1]))
+    return _point("extremum", num, x, num.neutral(x), f"d{num.control}_n/dh = 0: the extremum of the neutral curve "
+                                                       "(V_e has no inflection where the neutral curve exists)")
+
+
+def _point(kind: str, num: Numeric, x, p, reason: str) -> Critical:
+    return Critical(kind, x, p, num.speed(x, p), bool(num.index_slope(x, p) < 0), reason)
+
+
+def _sign_changes(xs: np.ndarray, values: np.ndarray) -> list[tuple[float, float]]:
+    out = []
+    for i in range(len(xs) - 1):
+        a, b = values[i], values[i + 1]
+        if np.isfinite(a) and np.isfinite(b) and a * b < 0:
+            out.append((float(xs[i]), float(xs[i + 1])))
+    return out
+
+
+def _constants(F, params, control, num: Numeric, critical: Critical, eq: Equilibrium):
+    """H_C, CONTROL_C, V_C, C0 = V_e'(h_c), VE2, VE3, the slopes there, and the dispersion coefficients k_0..k_4."""
+    out = {"H_C": critical.h, "CONTROL_C": critical.p, "V_C": critical.v}
+    if critical.kind == "none":
+        # the linear constants at a representative point: the steepest V_e of the branch, default control
+        slope = sp.lambdify((h, v), eq.derivatives[0].xreplace(eq.values), "numpy")
+        with np.errstate(all="ignore"):
+            steep = np.nan_to_num(np.asarray(slope(eq.grid, eq.speeds), dtype=float) * np.ones(len(eq.grid)), nan=-np.inf)
+        x = mpmath.mpf(float(eq.grid[int(np.argmax(steep))]))
+        p = num.default
+    else:
+        x, p = critical.h, critical.p
+    speed = num.speed(x, p)
+    out["H_LINEAR"] = x  # where the linear constants below hold (H_C, or the steepest V_e without a critical point)
+    values = {**{k: val for k, val in params.items() if k != control}}
+    at = {h: _float(x), v: _float(speed), control: _float(p)}
+    slope_values = {k: mpmath.mpf(sp.N(e.xreplace(values).xreplace(at), WORKING_DPS))
+                    for k, e in slopes(F).items()}
+    out["C0"] = num.ve_derivative(1, x, p)
+    out["VE2"] = num.ve_derivative(2, x, p)
+    out["VE3"] = num.ve_derivative(3, x, p)
+    for sym, name in ((linear.Fh, "F_H"), (linear.Fdv, "F_DV"), (linear.Fv, "F_V"), (linear.Fhb, "F_HB")):
+        out[name] = slope_values[sym]
+    ks = linear.dispersion_coefficients()
+    subs = {sym: _float(val) for sym, val in slope_values.items()}
+    dispersion = tuple(_mpc(k, subs) for k in ks)
+    return out, dispersion
+
+
+def _mpc(expr: sp.Expr, subs: dict) -> mpmath.mpc:
+    value = sp.N(sp.sympify(expr).xreplace(subs), WORKING_DPS)
+    re, im = value.as_real_imag()
+    return mpmath.mpc(mpmath.mpf(sp.Float(re, WORKING_DPS)._mpf_), mpmath.mpf(sp.Float(im, WORKING_DPS)._mpf_))
+
+
+def _float(x) -> sp.Float:
+    return sp.Float(mpmath.nstr(x, WORKING_DPS + 5), WORKING_DPS + 5)
+
+
+def check_usable(der: LawDerivation) -> None:
+    """Refuse a law whose equilibrium is not relaxing (F_v >= 0 at the critical point): the theory assumes F_v < 0."""
+    fv = der.constants["F_V"]
+    if not fv < 0:
+        raise ModelError(der.model.source, "F", f"F_v = dF/dv = {mpmath.nstr(fv, 6)} >= 0 at the uniform flow: a car "
+                                                "must slow down when faster than V_e (F_v < 0)")

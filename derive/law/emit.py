@@ -1,0 +1,127 @@
+"""Code generation for a law: a verified derivation becomes ``generated/NAME.py``.
+
+The module-specific kernels (F, its slopes, the uniform-flow function G and its v-derivative, the
+string index S, V_e' and V_e'', the closed forms where there are some) are printed from sympy with
+:func:`derive.codegen.printer.kernel`; the generic part (the Newton kernel of V_e, the neutral-curve
+bracket, the exact ring dispersion, the critical-point root and ``constants(**values)``) is the Jinja2
+template ``module.py.j2`` beside this file. Every kernel takes the parameters as trailing ``p_NAME``
+arguments in PARAMETERS order.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jinja2
+import mpmath
+import numpy as np
+import sympy as sp
+
+from ..codegen.module import as_double, constants_30_block, header, model_block, seal, verification_block
+from ..codegen.printer import NJIT, kernel
+from ..core.pieces import piecewise_form
+from . import linear
+from .derivation import P_DECADES, P_POINTS, LawDerivation
+from .variables import dv, h, h_back, v
+
+#: Constants exported by a law's module, in this order (helper_common.md's contract).
+LAW_CONSTANTS = ("H_C", "CONTROL_C", "V_C", "H_MIN", "H_LINEAR", "C0", "VE2", "F_H", "F_DV", "F_V", "F_HB")
+
+_ENV = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent), undefined=jinja2.StrictUndefined,
+                          keep_trailing_newline=True, autoescape=False)
+_ENV.filters["tojson"] = lambda x: json.dumps(x)
+
+
+def reduction_of(der: LawDerivation) -> tuple[str, str]:
+    """REDUCTION and REDUCTION_REASON (from the critical point's kind until the reduction is derived)."""
+    kind = der.critical.kind
+    if kind == "inflection":
+        return "mKdV", "V_e''(h_c) = 0: the quadratic coefficient of the KdV equation vanishes at the critical point"
+    if kind == "extremum":
+        return "KdV", (f"V_e''(h_c) = {mpmath.nstr(der.constants['VE2'], 6)} != 0: the KdV quadratic coefficient "
+                       "does not vanish at the critical point")
+    return "none", der.critical.reason
+
+
+def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
+    """The text of ``generated/NAME.py`` for a verified law derivation."""
+    m = der.model
+    pargs = {sym: sp.Symbol(f"p_{sym.name}", real=True) for sym in der.params}
+    P = list(pargs.values())
+    ctrl = pargs[der.control]
+    eq = der.equilibrium
+    lines = header(m, "law", ["x_n'' = F(h_n, dv_n, v_n, h_back_n), h_n = x_{n+1} - x_n, dv_n = v_{n+1} - v_n,",
+                              "h_back_n = x_n - x_{n-1}:"], {"F": der.F})
+    parameters = {k.name: val for k, val in der.params.items()}
+    lines += model_block(m, "law", {"F": der.F}, False, "a general acceleration law", parameters)
+    lines[-2:-2] = [f"    'control': {m.control!r},", f"    'critical_kind': {der.critical.kind!r},"]
+    consts = {**der.constants, "H_MIN": mpmath.mpf(sp.N(der.h_min.xreplace(der.params), 40))}
+    lines += [f"{name} = {as_double(consts[name])}" for name in LAW_CONSTANTS] + [""]
+    disp = ", ".join(f"complex({as_double(k.real)}, {as_double(k.imag)})" for k in der.dispersion)
+    lines += ["# the slow root lambda = sum_j DISPERSION[j] theta^j of the exact ring relation at (H_LINEAR, CONTROL_C)",
+              f"DISPERSION = ({disp})", ""]
+    lines += constants_30_block(LAW_CONSTANTS, consts)
+    lines.append("")
+    lines += verification_block(verification)
+    body = "\n".join(lines) + "\n"
+
+    def pw(e):
+        return piecewise_form(sp.sympify(e)).xreplace(pargs)
+
+    G = eq.G
+    ve1, ve2 = eq.derivatives[0], eq.derivatives[1]
+    S = der.S
+    kernels = [
+        kernel("acceleration", [h, dv, v, h_back, *P], [pw(der.F)],
+               "F: the acceleration of a car at headway h, speed difference dv, speed v, headway behind h_back.", NJIT),
+        kernel("acceleration_slopes", [h, dv, v, h_back, *P], [pw(e) for e in der.full_slopes],
+               "(F_h, F_dv, F_v, F_hb) at any state (a step in dv: its one-sided slope away from dv = 0).", NJIT),
+        kernel("_uniform", [h, v, *P], [pw(G), pw(sp.diff(G, v))],
+               "G(h, v) = F(h, 0, v, h) without its factors free of h and v, and dG/dv (Newton on V_e).", NJIT),
+        kernel("_uniform_slopes", [h, v, *P], [pw(der.slopes[s]) for s in (linear.Fh, linear.Fdv, linear.Fv, linear.Fhb)],
+               "(F_h, F_dv, F_v, F_hb) at the uniform flow (h, v) (dv = 0, h_back = h).", NJIT),
+        kernel("_index", [h, v, *P], [pw(S)], "The string index S: unstable iff S > 0 (derive.law.linear).", NJIT),
+        kernel("_ve_derivatives", [h, v, *P], [pw(ve1), pw(ve2)],
+               "V_e' and V_e'' at (h, v = V_e(h)) by implicit differentiation of G(h, V_e(h)) = 0.", NJIT),
+        kernel("_extremum", [h, v, *P], [pw(sp.diff(S, h) + sp.diff(S, v) * ve1)],
+               "S_h + S_v V_e': zero where the neutral curve has its extremum.", NJIT),
+        kernel("_h_min", P, [der.h_min.xreplace(pargs) if der.h_min != 0 else sp.Float(0.0)],
+               "H_MIN: the law's singular headway (0 where it has none).", NJIT),
+    ]
+    if eq.closed_form is not None:
+        kernels.append(kernel("_speed_closed", [h, *P], [pw(eq.closed_form)], "V_e(h) in closed form.", NJIT))
+    if der.neutral_closed is not None:
+        kernels.append(kernel("_neutral_closed", [h, v, *P], [pw(der.neutral_closed)],
+                              "The neutral control value at (h, v = V_e(h)) in closed form.", NJIT))
+    names = [str(p) for p in P]
+    args = ", ".join(names)
+    reduction, reduction_reason = reduction_of(der)
+    text = _ENV.get_template("module.py.j2").render(
+        parameters="{" + ", ".join(f"{k!r}: {float(val)!r}" for k, val in parameters.items()) + "}",
+        parameter_ranges="{" + ", ".join(f"{k!r}: ({float(lo)!r}, {float(hi)!r})"
+                                         for k, (lo, hi) in m.parameter_ranges.items()) + "}",
+        control=m.control, kind=der.critical.kind, reason=der.critical.reason,
+        reduction=reduction, reduction_reason=reduction_reason,
+        kernels="\n\n".join(kernels), args=args,
+        args_q=", ".join("q" if n == str(ctrl) else n for n in names),
+        args_q_prev=", ".join("q_prev" if n == str(ctrl) else n for n in names),
+        closed_speed=eq.closed_form is not None, closed_neutral=der.neutral_closed is not None,
+        depends=der.depends, v_scale=repr(float(np.median(eq.speeds))), p_default=repr(float(der.params[der.control])),
+        decades=P_DECADES, points=P_POINTS, h_scale=repr(_h_scale(der)), constant_names=repr(LAW_CONSTANTS),
+    )
+    return seal(body + _tanh_if_needed(body + text) + text)
+
+
+def _h_scale(der: LawDerivation) -> float:
+    """The first step of the critical point's search in constants(): a hundredth of H_C (or 1)."""
+    x = der.critical.h
+    return float(x) / 100 if mpmath.isfinite(x) else 1.0
+
+
+def _tanh_if_needed(text: str) -> str:
+    if "_tanh(" not in text:
+        return ""
+    from ..codegen.tanh import tanh_source
+
+    return tanh_source() + "\n\n"

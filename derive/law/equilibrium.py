@@ -1,0 +1,193 @@
+"""The equilibrium speed V_e(h) of a law: F(h, 0, V_e, h) = 0, checked unique, positive and increasing.
+
+G(h, v) = F(h, 0, v, h) is the acceleration of a car in uniform flow at headway h and speed v.
+V_e is sought on the model's own scales: a headway grid (:mod:`derive.core.scan`, or the model's
+``h_range``) times a speed grid of 100 points per decade over [1e-8, 1e8] (plus the structural
+points of G in v). At each headway the sign changes of G in v > 0 are its positive equilibria. The
+free-flow branch is the interval of headways, reaching to the largest ones, with exactly one
+positive equilibrium: headways below it (a car standing, IDM's h < l + s0; gaps that are negative)
+are outside the law's domain. Refused: no positive equilibrium at any headway, several at one
+headway of the branch, and V_e decreasing on it (V_e' = -(F_h + F_hb) / F_v < 0 beyond rounding).
+
+V_e is a closed form where G is linear in v (sympy's solve, a unique root: every OV-type law and the
+U, V form); otherwise it is evaluated by a bracketed root at the working precision (and, in the
+generated module, by a safeguarded Newton kernel), and its derivatives come from implicit
+differentiation: V_e' = -G_h / G_v, V_e^(k+1) = d/dh V_e^(k) + V_e' d/dv V_e^(k).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import mpmath
+import numpy as np
+import sympy as sp
+
+from ..core.scan import scan_grid
+from ..errors import ModelError
+from ..model import H
+from .variables import dv, h, h_back, v
+
+_V_GRID = np.geomspace(1e-8, 1e8, 1601)
+_ORDER = 5  # the derivatives of V_e the theory uses (V_e''' at h_c, one more for the checks)
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """V_e of a law at its parameter values (symbols of the parameters kept in the expressions)."""
+
+    G: sp.Expr  # F(h, 0, v, h), in h, v and the parameters
+    closed_form: sp.Expr | None  # V_e(h) in h and the parameters, where G is linear in v
+    derivatives: tuple[sp.Expr, ...]  # V_e', V_e'', ... as expressions of h and v (v = V_e(h))
+    domain: tuple[float, float]  # the free-flow branch (headways), on the grid
+    grid: np.ndarray  # headways of the branch (the scan grid's points in it)
+    speeds: np.ndarray  # V_e on those headways (double, from the brackets)
+    values: dict  # {parameter symbol: value}
+
+    @cached_property
+    def _numeric(self):
+        """G(h, v), the closed form V_e(h) and V_e^(k)(h, v), lambdified for mpmath at the parameter values."""
+        closed = None if self.closed_form is None else sp.lambdify(h, self.closed_form.xreplace(self.values), "mpmath")
+        derivs = [sp.lambdify((h, v), d.xreplace(self.values), "mpmath") for d in self.derivatives]
+        return sp.lambdify((h, v), self.G.xreplace(self.values), "mpmath"), closed, derivs
+
+    def speed(self, x) -> mpmath.mpf:
+        """V_e(x) at the working precision (closed form, or a bracketed root of G)."""
+        g, closed, _ = self._numeric
+        x = mpmath.mpf(x)
+        if closed is not None:
+            return mpmath.mpf(closed(x))
+        guess = mpmath.mpf(float(np.interp(float(x), self.grid, self.speeds)))
+        lo, hi = _bracket(lambda y: g(x, y), guess)
+        return mpmath.findroot(lambda y: g(x, y), (lo, hi), solver="anderson")
+
+    def derivative(self, k: int, x) -> mpmath.mpf:
+        """V_e^(k)(x), k >= 1, from the implicit derivatives at (x, V_e(x))."""
+        return mpmath.mpf(self._numeric[2][k - 1](mpmath.mpf(x), self.speed(x)))
+
+
+def _bracket(g, guess: mpmath.mpf) -> tuple[mpmath.mpf, mpmath.mpf]:
+    """A sign change of g around a double-precision estimate of its root."""
+    step = max(abs(guess) * mpmath.mpf("1e-6"), mpmath.mpf("1e-12"))
+    for _ in range(60):
+        lo, hi = max(guess - step, mpmath.mpf(0)), guess + step
+        if mpmath.sign(g(lo)) != mpmath.sign(g(hi)):
+            return lo, hi
+        step *= 4
+    raise ArithmeticError("no sign change of G near the equilibrium estimate")
+
+
+def uniform_acceleration(F: sp.Expr) -> sp.Expr:
+    """G(h, v) = F(h, 0, v, h): F in uniform flow (Heaviside(0) = 1/2 for a non-smooth law; its value is 0 there)."""
+    return F.subs({dv: 0}).subs({h_back: h})
+
+
+def reduced(G: sp.Expr) -> sp.Expr:
+    """G without its factors free of h and v (a positive scale such as the IDM's a or the GFM's 1/tau):
+    the same roots, and V_e then visibly independent of such a parameter."""
+    num = sp.numer(sp.together(G))
+    kept = [f for f in sp.Mul.make_args(sp.factor_terms(num)) if f.has(h) or f.has(v) or f.is_number]
+    return sp.Mul(*kept) if kept else num
+
+
+def implicit_derivatives(G: sp.Expr, order: int = _ORDER) -> tuple[sp.Expr, ...]:
+    """V_e', ..., V_e^(order) as expressions of h and v by implicit differentiation of G(h, V_e(h)) = 0."""
+    first = -sp.diff(G, h) / sp.diff(G, v)
+    out = [first]
+    for _ in range(order - 1):
+        prev = out[-1]
+        out.append(sp.diff(prev, h) + sp.diff(prev, v) * first)
+    return tuple(out)
+
+
+def closed_form(G: sp.Expr) -> sp.Expr | None:
+    """V_e where G is linear in v (a unique root), else None."""
+    try:
+        poly = sp.Poly(G, v)
+    except sp.PolynomialError:
+        return None
+    if poly.degree() != 1:
+        return None
+    c1, c0 = poly.all_coeffs()
+    return sp.together(-c0 / c1)
+
+
+def find_equilibrium(model, F: sp.Expr, values: dict) -> Equilibrium:
+    """V_e of the law at the parameter values: checked as the module docstring says (ModelError if refused)."""
+    src = model.source
+    G = reduced(uniform_acceleration(F))
+    closed = closed_form(G)
+    g_num = sp.lambdify((h, v), G.xreplace(values), "numpy")
+    grid = scan_grid([G.xreplace(values).subs({h: H, v: 1})], model.h_range)
+    speeds = np.concatenate([_V_GRID, _structural_speeds(G.xreplace(values))])
+    speeds = np.unique(speeds[speeds > 0])
+    with np.errstate(all="ignore"):
+        table = np.asarray(g_num(grid[:, None], speeds[None, :]), dtype=float) * np.ones((len(grid), len(speeds)))
+    signs = np.sign(np.nan_to_num(table, nan=0.0))
+    changes = (signs[:, :-1] * signs[:, 1:]) < 0
+    counts = changes.sum(axis=1)
+    if not counts.any():
+        raise ModelError(src, "F", "no equilibrium with positive speed: F(h, 0, v, h) = 0 has no root v > 0 at any "
+                                   f"headway in [{grid[0]:.3g}, {grid[-1]:.3g}]")
+    branch = _free_flow_branch(counts)
+    several = [i for i in branch if counts[i] > 1]
+    if several:
+        i = several[0]
+        roots = speeds[:-1][changes[i]]
+        raise ModelError(src, "F", f"several equilibria: F(h, 0, v, h) = 0 has {counts[i]} roots v > 0 at h = {grid[i]:.6g} "
+                                   f"(near v = {', '.join(f'{r:.4g}' for r in roots[:4])}); V_e must be unique")
+    idx = np.array(branch)
+    first = np.argmax(changes[idx], axis=1)
+    ve = _bisect(g_num, grid[idx], speeds[first], speeds[first + 1])
+    derivs = implicit_derivatives(G)
+    slope = sp.lambdify((h, v), derivs[0].xreplace(values), "numpy")
+    with np.errstate(all="ignore"):
+        slopes = np.asarray(slope(grid[idx], ve), dtype=float) * np.ones(len(idx))
+    finite = np.isfinite(slopes)
+    scale = np.max(np.abs(slopes[finite])) if finite.any() else 1.0
+    falling = np.where(finite & (slopes < -1e-6 * scale))[0]
+    if falling.size:
+        i = falling[0]
+        raise ModelError(src, "F", f"V_e is not increasing: V_e'(h) = -(F_h + F_hb)/F_v = {slopes[i]:.4g} < 0 at "
+                                   f"h = {grid[idx][i]:.6g} (v = {ve[i]:.4g}); a car-following law needs V_e' >= 0")
+    return Equilibrium(G, closed, derivs, (float(grid[idx[0]]), float(grid[idx[-1]])), grid[idx], ve, dict(values))
+
+
+def _bisect(g, hs: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The bracketed roots of g(h, v) in v, to double precision (vectorised bisection)."""
+    lo, hi = lo.astype(float), hi.astype(float)
+    with np.errstate(all="ignore"):
+        g_lo = np.asarray(g(hs, lo), dtype=float) * np.ones(len(hs))
+        for _ in range(64):
+            mid = 0.5 * (lo + hi)
+            g_mid = np.asarray(g(hs, mid), dtype=float) * np.ones(len(hs))
+            left = np.sign(g_mid) == np.sign(g_lo)
+            lo, g_lo = np.where(left, mid, lo), np.where(left, g_mid, g_lo)
+            hi = np.where(left, hi, mid)
+    return 0.5 * (lo + hi)
+
+
+def _free_flow_branch(counts: np.ndarray) -> list[int]:
+    """The grid indices of the last run of headways with at least one positive equilibrium (toward large h)."""
+    last = int(np.nonzero(counts)[0][-1])
+    start = last
+    while start > 0 and counts[start - 1] > 0:
+        start -= 1
+    return list(range(start, last + 1))
+
+
+def _structural_speeds(G: sp.Expr) -> np.ndarray:
+    """Speeds where G has structure in v (the centres and scales of affine arguments of its functions)."""
+    out = []
+    for f in G.atoms(sp.Function):
+        for arg in f.args:
+            try:
+                poly = sp.Poly(arg, v)
+            except sp.PolynomialError:
+                continue
+            if poly.degree() == 1:
+                a = poly.all_coeffs()[0]
+                if a.is_number and a != 0:
+                    out += list(np.geomspace(1e-3, 1e3, 301) / abs(float(a)))
+    return np.array(out, dtype=float)
