@@ -40,15 +40,17 @@ from math import factorial
 import mpmath
 import sympy as sp
 
-from ..core.checks import record, rel
 from . import kink, series
 from .series import PARTIALS
 
-#: |V_e''| below this fraction of the scale of q20's terms counts as zero: the mKdV applies. h_c must then be
-#: known to about 12 digits (the caller's root finder gives ~30).
+#: |V_e''| below this fraction of its yardstick counts as zero and the mKdV applies. The yardstick is the larger of
+#: sqrt(|V_e' V_e'''|) (the natural size of a second derivative, V/h^2) and the scale of q20's terms over |F_v|;
+#: h_c must then be known to about 12 digits (the caller's root finder gives ~30).
 QUADRATIC_RTOL = 1e-10
 #: |g1| (the long-wave diffusion) above this fraction of its terms' scale: the point is not on the neutral curve.
 NEUTRAL_RTOL = 1e-8
+#: Guard digits: the reduction works at dps + GUARD digits and returns dps.
+GUARD = 10
 
 FV = PARTIALS[(0, 0, 1, 0)]
 C0_EXPR = -(PARTIALS[(1, 0, 0, 0)] + PARTIALS[(0, 0, 0, 1)]) / FV
@@ -182,7 +184,8 @@ def _c_mn(pt: _Point) -> dict[tuple[int, int], mpmath.mpf]:
         m, n = sum(monom), sum(k * e for k, e in enumerate(monom))
         if m + n <= 5:
             by_key[(m, n)] = by_key.get((m, n), 0) + cf * sp.Mul(*(d[k] ** e for k, e in enumerate(monom)))
-    c_mn = {}
+    # every (m, n) of eq. N[r] (m >= 2, n >= 1, m + n <= 5) is listed, 0 where the law has no such term
+    c_mn = {(m, n): mpmath.mpf(0) for m in range(2, 5) for n in range(1, 6 - m)}
     for (m, n), p in sorted(by_key.items()):
         lead = sp.Poly(p, *d).coeff_monomial(d[0] ** (m - 1) * d[n])
         c_mn[(m, n)] = mpmath.mpf(str(lead / m))
@@ -212,6 +215,8 @@ def _mkdv(pt: _Point) -> dict[str, mpmath.mpf]:
     form = kink.paper_form(P, Q, beta)
     sol = kink.solve(beta, P, Q)
     ve = series.equilibrium_derivatives(pt.partials.values)
+    ve = _snap(dict(enumerate(ve)), max(abs(x) for x in ve[1:]))
+    form = {**form, **_snap({n: form[n] for n in ("RHO23", "RHO32", "RHO41")}, max(abs(x) for x in (*P.values(), *Q.values())))}
     gs = sol.gamma_star
     out = {"C0": c0, "HIROTA": c0 / (k * form["ETA"]), "UV3": ve[3], "UV4": ve[4], "BETA": beta, "ETA": form["ETA"],
            "RHO23": form["RHO23"], "RHO32": form["RHO32"], "RHO41": form["RHO41"],
@@ -251,6 +256,12 @@ def _kdv(pt: _Point) -> dict[str, mpmath.mpf]:
     return out
 
 
+def _yardstick(pt: _Point) -> mpmath.mpf:
+    """The size against which V_e''/2 is compared (QUADRATIC_RTOL)."""
+    ve3 = series.equilibrium_derivatives(pt.partials.values, 3)[3]
+    return max(mpmath.sqrt(abs(pt.c0 * ve3)) / 2, pt.scale["q20"] / -pt.partials.values[(0, 0, 1, 0)])
+
+
 def kdv_coefficients(F: sp.Expr, params: dict, h0, v0, *, dps: int = 30, control: sp.Symbol | None = None) -> dict:
     """The KdV equation at a point (h0, v0 = V_e(h0)) of the neutral curve (params' control at its neutral value there).
 
@@ -265,16 +276,17 @@ def kdv_coefficients(F: sp.Expr, params: dict, h0, v0, *, dps: int = 30, control
     'speed_of_control' = -control_n dc0/dcontrol. ValueError off the uniform flow or off the neutral curve.
     """
     control = _control(F, params, control, "kdv_coefficients")
-    with mpmath.workdps(dps + 10):
+    with mpmath.workdps(dps + GUARD):
         pt = _point(F, params, mpmath.mpf(h0), mpmath.mpf(v0), control, "kdv_coefficients")
         out = _kdv(pt)
     return {k: +v for k, v in _at(out, dps).items()}
 
 
 def _snap(values: dict, scale) -> dict:
-    """Values below 10^(5 - dps) of the scale set to exactly 0: the noise of quantities that vanish (C21 at the
-    inflection, the extra M terms of a U, V law) is not a number of the model."""
-    floor = mpmath.mpf(10) ** (5 - mpmath.mp.dps) * scale
+    """Values below 10^(5 - dps) of the scale set to exactly 0 (dps = the caller's digits, mp.dps - GUARD): the
+    noise of quantities that vanish (C21 at the inflection, the extra M terms of a U, V law; h_c itself is known to
+    about dps digits) is not a number of the model."""
+    floor = mpmath.mpf(10) ** (5 + GUARD - mpmath.mp.dps) * scale
     return {k: (0 * v if abs(v) < floor else v) for k, v in values.items()}
 
 
@@ -287,7 +299,7 @@ def reduce_law(F: sp.Expr, params: dict, h_c, v_c, *, dps: int = 30, control: sp
     """The weakly nonlinear equation of the law F at its critical point (h_c, v_c = V_e(h_c), params' control critical).
 
     ``control``: the control parameter (default: the first key of params). KdV unless the quadratic coefficient
-    V_e''/2 vanishes (below QUADRATIC_RTOL of its terms' scale); then the mKdV and its kink-antikink constants, with
+    V_e''/2 vanishes (below QUADRATIC_RTOL of its yardstick); then the mKdV and its kink-antikink constants, with
     the names and meaning of generated/gov_paper.py: C0 = V_e', HIROTA (D_h for the U, V form; c0/(K ETA) in general),
     UV3 = V_e''', UV4 = V_e'''' (= (UV)''', (UV)''''), BETA, ETA, RHO23, RHO32, RHO41 (eq. M), THETA_PLUS/MINUS,
     GAMMA_PLUS/MINUS, GAMMA_STAR, ALPHA, AMPLITUDE_FACTOR (A^2), AMPLITUDE, RELAX_C, RELAX_WIDTH, I0..I2_PLUS/MINUS;
@@ -296,7 +308,7 @@ def reduce_law(F: sp.Expr, params: dict, h_c, v_c, *, dps: int = 30, control: sp
     neutral curve, or an mKdV without kinks.
     """
     control = _control(F, params, control, "reduce_law")
-    with mpmath.workdps(dps + 10):
+    with mpmath.workdps(dps + GUARD):
         pt = _point(F, params, mpmath.mpf(h_c), mpmath.mpf(v_c), control, "reduce_law")
         fv = pt.partials.values[(0, 0, 1, 0)]
         quadratic = pt.coeff["q20"] / -fv
@@ -304,10 +316,10 @@ def reduce_law(F: sp.Expr, params: dict, h_c, v_c, *, dps: int = 30, control: sp
         c_mn = _c_mn(pt)
         c_mn = _snap(c_mn, max(abs(x) for x in c_mn.values()))
         dispersion = tuple(_snap(dict(enumerate(dispersion)), max(abs(x) for x in dispersion)).values())
-        if abs(pt.coeff["q20"]) <= QUADRATIC_RTOL * pt.scale["q20"]:
+        if abs(quadratic) <= QUADRATIC_RTOL * _yardstick(pt):
             constants = _mkdv(pt)
             reason = (f"the KdV quadratic coefficient V_e''/2 vanishes at h_c = {mpmath.nstr(h_c, 12)} (|V_e''/2| = "
-                      f"{mpmath.nstr(abs(quadratic), 3)}, below {QUADRATIC_RTOL:g} of its terms), so the cubic term balances "
+                      f"{mpmath.nstr(abs(quadratic), 3)}, below {QUADRATIC_RTOL:g} of its yardstick), so the cubic term balances "
                       "the dispersion: mKdV, with the kink-antikink pair and its selected gamma*")
             kind, kdv = "mKdV", None
         else:

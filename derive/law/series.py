@@ -156,7 +156,7 @@ def numeric_partials(F: sp.Expr, params: dict, control: sp.Symbol, h0, v0) -> Pa
     law = F.xreplace(fixed)
     table = _derivative_table(law, VARIABLES, F_ORDER)
     ctable = _derivative_table(sp.diff(law, control), VARIABLES, 2)
-    keys = list(table) + [("c",) + a for a in ctable]
+    keys = [*table, *(("c", *a) for a in ctable)]
     f = sp.lambdify((*VARIABLES, control), list(table.values()) + list(ctable.values()), "mpmath")
     numbers = f(mpmath.mpf(h0), mpmath.mpf(0), mpmath.mpf(v0), mpmath.mpf(h0), mpmath.mpf(params[control]))
     out = {k: mpmath.mpf(sp.re(x)) if not isinstance(x, (mpmath.mpf, mpmath.mpc)) else mpmath.mpf(mpmath.re(x))
@@ -199,19 +199,19 @@ def equilibrium_derivatives(values: dict, order: int = F_ORDER) -> list[mpmath.m
     e = [mpmath.mpf(0)] * (order + 1)
 
     def series_coefficient(n: int) -> mpmath.mpf:
-        dv_series = [mpmath.mpf(0)] + e[1:n + 1]
+        dv_series = [mpmath.mpf(0), *e[1:n + 1]]
         # powers of s (from h and h_back) and of the speed series, truncated at s^n
         total = mpmath.mpf(0)
-        for (i, j, k, l), val in values.items():
-            if j or i + k + l == 0 or i + k + l > order:
+        for (i, j, k, back), val in values.items():
+            if j or i + k + back == 0 or i + k + back > order:
                 continue
             power = [mpmath.mpf(0)] * (n + 1)
             power[0] = mpmath.mpf(1)
             for _ in range(k):
                 power = [sum(power[m] * dv_series[t - m] for m in range(t + 1)) for t in range(n + 1)]
-            shift = i + l
+            shift = i + back
             if shift <= n:
-                total += val / (factorial(i) * factorial(k) * factorial(l)) * power[n - shift]
+                total += val / (factorial(i) * factorial(k) * factorial(back)) * power[n - shift]
         return total
 
     for n in range(1, order + 1):
