@@ -145,20 +145,28 @@ class Partials:
     control: dict[tuple[int, int, int, int], mpmath.mpf]  # alpha -> d/dcontrol F_alpha, |alpha| <= 2
 
 
-def numeric_partials(F: sp.Expr, params: dict, control: sp.Symbol, h0, v0) -> Partials:
-    """F_ijkl to order F_ORDER and d/dcontrol of those to order 2, at the current mpmath precision.
-
-    Exact sympy derivatives of the concrete F (parameters other than the control substituted first), evaluated
-    by one mpmath lambdify at (h0, 0, v0, h0) and the control's value."""
+@lru_cache(maxsize=32)
+def _compiled(F: sp.Expr, fixed: tuple, control: sp.Symbol):
+    """(keys, f): F's derivative table to F_ORDER and d/dcontrol of it to order 2, lambdified once per law (the
+    reduction and the scans along the neutral curve evaluate it at many points)."""
     from .variables import VARIABLES
 
-    fixed = {s: sp.sympify(val) for s, val in params.items() if s != control}
-    law = F.xreplace(fixed)
+    law = F.xreplace(dict(fixed))
     table = _derivative_table(law, VARIABLES, F_ORDER)
     ctable = _derivative_table(sp.diff(law, control), VARIABLES, 2)
     keys = [*table, *(("c", *a) for a in ctable)]
-    f = sp.lambdify((*VARIABLES, control), list(table.values()) + list(ctable.values()), "mpmath")
-    numbers = f(mpmath.mpf(h0), mpmath.mpf(0), mpmath.mpf(v0), mpmath.mpf(h0), mpmath.mpf(params[control]))
+    return keys, sp.lambdify((*VARIABLES, control), list(table.values()) + list(ctable.values()), "mpmath")
+
+
+def numeric_partials(F: sp.Expr, params: dict, control: sp.Symbol, h0, v0, control_value=None) -> Partials:
+    """F_ijkl to order F_ORDER and d/dcontrol of those to order 2, at the current mpmath precision.
+
+    Exact sympy derivatives of the concrete F (parameters other than the control substituted first), evaluated
+    by one mpmath lambdify at (h0, 0, v0, h0) and the control's value (params' unless ``control_value``)."""
+    fixed = tuple(sorted(((s, sp.sympify(val)) for s, val in params.items() if s != control), key=lambda t: t[0].name))
+    keys, f = _compiled(F, fixed, control)
+    value = params[control] if control_value is None else control_value
+    numbers = f(mpmath.mpf(h0), mpmath.mpf(0), mpmath.mpf(v0), mpmath.mpf(h0), mpmath.mpf(value))
     out = {k: mpmath.mpf(sp.re(x)) if not isinstance(x, (mpmath.mpf, mpmath.mpc)) else mpmath.mpf(mpmath.re(x))
            for k, x in zip(keys, numbers, strict=True)}
     return Partials({k: v for k, v in out.items() if k[0] != "c"}, {k[1:]: v for k, v in out.items() if k[0] == "c"})
