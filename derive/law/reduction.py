@@ -12,7 +12,7 @@ KdV (V_e'' != 0). r = eps^2 u(X), X = eps xi, c = c0 + eps^2 dc: with g^ = g/(-F
 amplitude is selected at O(eps) by int u0' (alpha1 u0' + g^3 u0''' + q^21 u0 u0') = 0 (the once-integrated
 operator is self-adjoint, zero mode u0'), i.e. 7 alpha1 - 20 g^3 b^2 + 4 q^21 a = 0 with alpha1 the diffusion
 g^1 / eps^2 (control and speed shift). In lattice units the evolution equation is
-r_t = c0 r_n + DISPERSIVE r_nnn + QUADRATIC (r^2)_n + ... (:func:`kdv_coefficients`).
+r_t = c0 r_n + dispersive r_nnn + quadratic (r^2)_n + ... (:func:`kdv_coefficients`).
 
 mKdV (V_e'' = 0 at h_c, the inflection: for OV-type laws the neutral curve's extremum). r = eps A sqrt(gamma) R(z),
 z = eps k sqrt(gamma) xi, c = c0 (1 - eps^2 gamma): dividing G by its leading size -F_v c0 A eps^3 gamma^(3/2),
@@ -265,13 +265,20 @@ def _yardstick(pt: _Point) -> mpmath.mpf:
 def kdv_coefficients(F: sp.Expr, params: dict, h0, v0, *, dps: int = 30, control: sp.Symbol | None = None) -> dict:
     """The KdV equation at a point (h0, v0 = V_e(h0)) of the neutral curve (params' control at its neutral value there).
 
-    Lattice units (n the car index, t the law's time, r the headway deviation), frame n + c0 t:
+    Lattice units (n the car index, t the law's time, r the headway deviation). The KdV itself (frame n + c0 t,
+    control = control_n (1 - eps^2)):
 
-        r_t = speed r_n + dispersive r_nnn + quadratic (r^2)_n + eps^2 [diffusion + diffusion_per_speed dc] r_nn
-              + fourth r_nnnn + quadratic_dispersive (r r_n)_n + ...,   quadratic = V_e''(h0)/2,
+        r_t = speed r_n + dispersive r_nnn + quadratic (r^2)_n + eps^2 diffusion r_nn + ...,   quadratic = V_e''(h0)/2
 
-    at control = control_n (1 - eps^2). Where the soliton's selection (module docstring) has a solution: the soliton
-    r = eps^2 amplitude sech^2(eps (n + c t) / width), c = speed + eps^2 speed_shift, exists at
+    (speed, dispersive and diffusion are the exact ring dispersion's i theta, -i theta^3 and -theta^2 coefficients;
+    for F = a (V(h) - v): V', V'/6 and -V'/2, eq. dispersion). A travelling wave r(xi), xi = n + c t, obeys the
+    once-integrated steady equation divided by -F_v, whose next terms (weight 5) are
+
+        eps^2 (diffusion + diffusion_per_speed (c - c0)) r' + fourth r''' + quadratic_dispersive r r':
+
+    'fourth' and 'quadratic_dispersive' belong to that steady equation (eliminating the fast mode makes 'fourth'
+    differ from the dispersion's theta^4 coefficient); they select the soliton. Where the selection (module docstring) has a
+    solution: the soliton r = eps^2 amplitude sech^2(eps (n + c t) / width), c = speed + eps^2 speed_shift, exists at
     control = control_n (1 - control_side eps^2) (control_side = +1: the linearly unstable side below the curve).
     'speed_of_control' = -control_n dc0/dcontrol. ValueError off the uniform flow or off the neutral curve.
     """
@@ -330,3 +337,11 @@ def reduce_law(F: sp.Expr, params: dict, h_c, v_c, *, dps: int = 30, control: sp
     with mpmath.workdps(dps):
         return Reduction(kind, reason, {k: +v for k, v in constants.items()}, {k: +v for k, v in c_mn.items()},
                          tuple(+x for x in dispersion), None if kdv is None else {k: +v for k, v in kdv.items()})
+
+
+def verify_reduction(F: sp.Expr, params: dict, h_c, v_c, red: Reduction, *, control: sp.Symbol | None = None,
+                     dps: int = 30) -> dict[str, dict]:
+    """Independent checks of ``red`` (VERIFICATION record): :func:`derive.law.reduction_checks.verify_reduction`."""
+    from .reduction_checks import verify_reduction as checks
+
+    return checks(F, params, h_c, v_c, red, control=control, dps=dps)
