@@ -125,6 +125,28 @@ class Numeric:
         i = idx[np.argmin(np.abs(idx - P_POINTS // 2))]
         return grid[i], grid[i + 1]
 
+    def refine_double(self, x: float, speed: float, lo: float, hi: float) -> float:
+        """p_n(x) to double precision inside a bracket of :meth:`bracket` (bisection in log p): the grid's
+        bracket alone (12% wide) is far too coarse to place the neutral curve's extremum."""
+        if self.depends:
+            return float(refine_root(lambda q: self.S(x, self.speed(x, q), q), mpmath.mpf(lo), mpmath.mpf(hi)))
+
+        def s(q):
+            with np.errstate(all="ignore"):
+                return float(self.S_np(x, speed, q))
+
+        s_lo = s(lo)
+        for _ in range(60):
+            mid = np.sqrt(lo * hi)
+            s_mid = s(mid)
+            if np.sign(s_mid) == np.sign(s_lo):
+                lo, s_lo = mid, s_mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-15 * hi:
+                break
+        return float(np.sqrt(lo * hi))
+
     def neutral(self, x):
         """p_n(x) at the working precision, or None where S does not change sign in p."""
         x = mpmath.mpf(x)
@@ -195,7 +217,7 @@ def find_critical(model: Model, num: Numeric) -> Critical:
     for i, (x, s) in enumerate(zip(xs, speeds, strict=True)):
         found = num.bracket(float(x), float(s))
         if found is not None:
-            p_n[i] = np.sqrt(found[0] * found[1])
+            p_n[i] = num.refine_double(float(x), float(s), *found)
     nan = mpmath.mpf("nan")
     if not np.isfinite(p_n).any():
         with np.errstate(all="ignore"):
