@@ -16,7 +16,7 @@ maximum acceleration a.
 from sympy import sqrt, symbols
 
 h, dv, v = symbols("h dv v", real=True)
-a, b, v0, T, s0, l = symbols("a b v0 T s0 l", positive=True)
+a, b, v0, T, s0, l = symbols("a b v0 T s0 l", positive=True)  # noqa: E741 (the car length of the sources)
 
 s_star = s0 + v * T - v * dv / (2 * sqrt(a * b))
 F = a * (1 - (v / v0) ** 4 - (s_star / (h - l)) ** 2)

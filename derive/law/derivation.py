@@ -18,7 +18,7 @@ reason is recorded (``CRITICAL_REASON``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mpmath
 import numpy as np
@@ -32,6 +32,7 @@ from . import linear
 from .equilibrium import Equilibrium, find_equilibrium
 from .load import symbols_of
 from .neutral import closed_neutral, full_slopes, index_expression, slopes
+from .reduction import Reduction, reduce_law
 from .variables import dv, h, h_back, v
 
 P_DECADES = 6  # the neutral value is sought within 10^+-6 of the control's default
@@ -70,6 +71,14 @@ class LawDerivation:
     constants: dict[str, mpmath.mpf]
     dispersion: tuple  # k_0..k_4 (mpc) of the slow root at the critical point (or at the default, none)
     has_back: bool
+    reduction: Reduction | None = None  # the weakly nonlinear equation at the critical point (None: no reduction)
+    reduction_kind: str = "none"  # REDUCTION: "mKdV", "KdV" or "none"
+    reduction_reason: str = ""  # REDUCTION_REASON
+
+    @property
+    def critical_params(self) -> dict[sp.Symbol, sp.Rational]:
+        """The parameters with the control at CONTROL_C (the point the reduction is taken at)."""
+        return {**self.params, self.control: sp.Rational(mpmath.nstr(self.critical.p, WORKING_DPS + 5))}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -92,8 +101,9 @@ class Numeric:
         self.S_np = sp.lambdify((h, v, p), der_parts["S"].xreplace(others), "numpy")
         S = der_parts["S"].xreplace(others)
         ve1 = eq.derivatives[0].xreplace(others)
-        self.extremum = sp.lambdify((h, v, p), sp.diff(S, h) + sp.diff(S, v) * ve1, "mpmath")
-        self.ve = [sp.lambdify((h, v, p), d.xreplace(others), "mpmath") for d in eq.derivatives]
+        self.extremum = sp.lambdify((h, v, p), sp.diff(S, h) + sp.diff(S, v) * ve1, "mpmath", cse=True)
+        self._others = others
+        self._ve: dict[int, object] = {}
         closed = der_parts["neutral_closed"]
         self.closed = None if closed is None else sp.lambdify((h, v), closed.xreplace(others), "mpmath")
 
@@ -107,7 +117,10 @@ class Numeric:
 
     def ve_derivative(self, k: int, x, p=None):
         p = self.default if p is None else p
-        return self.ve[k - 1](mpmath.mpf(x), self.speed(x, p), p)
+        if k not in self._ve:  # lambdified on first use, with common subexpressions (the expressions grow fast)
+            self._ve[k] = sp.lambdify((h, v, self.control), self.eq.derivatives[k - 1].xreplace(self._others), "mpmath",
+                                      cse=True)
+        return self._ve[k](mpmath.mpf(x), self.speed(x, p), p)
 
     def bracket(self, x: float, speed: float | None = None):
         """The sign change of S in p nearest the default on the logarithmic grid (double precision), or None."""
@@ -183,8 +196,30 @@ def derive_law(model: Model) -> LawDerivation:
         num = Numeric(parts)
         critical = find_critical(model, num)
         constants, dispersion = _constants(F, params, control, num, critical, eq)
-    return LawDerivation(model, F, params, control, eq, S, slopes(F), full_slopes(F), closed, depends,
-                         singular_headway(F, params, eq.domain[0]), critical, constants, dispersion, F.has(h_back))
+        der = LawDerivation(model, F, params, control, eq, S, slopes(F), full_slopes(F), closed, depends,
+                            singular_headway(F, params, eq.domain[0]), critical, constants, dispersion, F.has(h_back))
+        return _with_reduction(der)
+
+
+#: functions that make a law non-smooth: the long-wave expansion of the reduction needs F smooth at the uniform flow
+_NON_SMOOTH = (sp.Heaviside, sp.Abs, sp.Max, sp.Min, sp.Piecewise, sp.sign, sp.floor, sp.ceiling)
+
+
+def _with_reduction(der: LawDerivation) -> LawDerivation:
+    """The derivation with its reduction (:func:`derive.law.reduction.reduce_law`) at the critical point: KdV, mKdV,
+    or none (no critical point; F not smooth at the uniform flow; the mKdV without kinks), with the reason."""
+    if der.critical.kind == "none":
+        return replace(der, reduction_kind="none", reduction_reason=f"no weakly nonlinear reduction: {der.critical.reason}")
+    rough = sorted({type(f).__name__ for f in der.F.atoms(*_NON_SMOOTH)})
+    if rough:
+        return replace(der, reduction_kind="none", reduction_reason=(
+            f"no weakly nonlinear reduction: F is not smooth at the uniform flow ({', '.join(rough)}), and the KdV / mKdV "
+            "expansion needs its derivatives there; the linear theory and the exact lattice still apply"))
+    try:
+        red = reduce_law(der.F, der.critical_params, der.critical.h, der.critical.v, dps=WORKING_DPS, control=der.control)
+    except ValueError as exc:
+        return replace(der, reduction_kind="none", reduction_reason=f"no weakly nonlinear reduction: {exc}")
+    return replace(der, reduction=red, reduction_kind=red.kind, reduction_reason=red.reason)
 
 
 def singular_headway(F: sp.Expr, params: dict, low: float) -> sp.Expr:
@@ -228,9 +263,10 @@ def find_critical(model: Model, num: Numeric) -> Critical:
                   f"[{lo:.3g}, {hi:.3g}]: no neutral curve, no critical point")
         return Critical("none", nan, nan, nan, False, reason)
     # the inflection of V_e on the part of the branch where the neutral curve exists
+    ve2_np = sp.lambdify((h, v), eq.derivatives[1].xreplace(eq.values), "numpy", cse=True)  # the sign scan in doubles
     with np.errstate(all="ignore"):
-        ve2 = np.array([float(num.ve_derivative(2, x)) if np.isfinite(q) else np.nan
-                        for x, q in zip(xs, p_n, strict=True)])
+        ve2 = np.asarray(ve2_np(xs, speeds), dtype=float) * np.ones(len(xs))
+    ve2[~np.isfinite(p_n)] = np.nan
     brackets = _sign_changes(xs, ve2)
     if brackets:
         candidates = []
@@ -298,9 +334,7 @@ def _constants(F, params, control, num: Numeric, critical: Critical, eq: Equilib
     out["VE3"] = num.ve_derivative(3, x, p)
     for sym, name in ((linear.Fh, "F_H"), (linear.Fdv, "F_DV"), (linear.Fv, "F_V"), (linear.Fhb, "F_HB")):
         out[name] = slope_values[sym]
-    ks = linear.dispersion_coefficients()
-    subs = {sym: _float(val) for sym, val in slope_values.items()}
-    dispersion = tuple(_mpc(k, subs) for k in ks)
+    dispersion = linear.dispersion_values(*(slope_values[s] for s in (linear.Fh, linear.Fdv, linear.Fv, linear.Fhb)))
     return out, dispersion
 
 

@@ -33,15 +33,42 @@ _ENV = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent),
 _ENV.filters["tojson"] = lambda x: json.dumps(x)
 
 
+#: The kink-antikink constants of an mKdV law (derive.law.reduction.reduce_law; generated/gov_paper.py's names, and
+#: K, X_DR, X_RR, X_RR_GAMMA, C0_SHIFT for any law), in this order.
+KINK_CONSTANTS = ("HIROTA", "UV3", "UV4", "BETA", "ETA", "RHO23", "RHO32", "RHO41", "THETA_PLUS", "THETA_MINUS",
+                  "GAMMA_PLUS", "GAMMA_MINUS", "GAMMA_STAR", "ALPHA", "AMPLITUDE_FACTOR", "AMPLITUDE", "RELAX_C",
+                  "RELAX_WIDTH", "I0_PLUS", "I1_PLUS", "I2_PLUS", "I0_MINUS", "I1_MINUS", "I2_MINUS", "K", "X_DR", "X_RR",
+                  "X_RR_GAMMA", "C0_SHIFT")
+
+
 def reduction_of(der: LawDerivation) -> tuple[str, str]:
-    """REDUCTION and REDUCTION_REASON (from the critical point's kind until the reduction is derived)."""
-    kind = der.critical.kind
-    if kind == "inflection":
-        return "mKdV", "V_e''(h_c) = 0: the quadratic coefficient of the KdV equation vanishes at the critical point"
-    if kind == "extremum":
-        return "KdV", (f"V_e''(h_c) = {mpmath.nstr(der.constants['VE2'], 6)} != 0: the KdV quadratic coefficient "
-                       "does not vanish at the critical point")
-    return "none", der.critical.reason
+    """REDUCTION and REDUCTION_REASON (derive.law.derivation._with_reduction)."""
+    return der.reduction_kind, der.reduction_reason
+
+
+def exported_constants(der: LawDerivation) -> dict[str, mpmath.mpf]:
+    """Every named constant of the module at 40 digits: LAW_CONSTANTS, then the kink's (mKdV only)."""
+    out = {**der.constants, "H_MIN": mpmath.mpf(sp.N(der.h_min.xreplace(der.params), 40))}
+    out = {n: out[n] for n in LAW_CONSTANTS}
+    if der.reduction_kind == "mKdV":
+        out.update({n: der.reduction.constants[n] for n in KINK_CONSTANTS})
+    return out
+
+
+def _reduction_block(der: LawDerivation) -> list[str]:
+    """C_MN (both reductions), KDV (KdV) as Python source."""
+    red = der.reduction
+    if red is None:
+        return ["C_MN = {}", "KDV = {}", ""]
+    lines = ["# C_mn of eq. (N[r]) for the law: N[r]/(-F_v) = sum C_mn d_x^n r^m + ... at the critical point", "C_MN = {"]
+    lines += [f"    {key!r}: {as_double(val)}," for key, val in sorted(red.c_mn.items())]
+    lines.append("}")
+    kdv = red.kdv or {}
+    lines += ["# the KdV at the critical point (derive.law.reduction.kdv_coefficients): r_t = speed r_n + dispersive r_nnn",
+              "# + quadratic (r^2)_n + eps^2 diffusion r_nn; soliton r = eps^2 amplitude sech^2(eps (n + c t) / width),",
+              "# c = speed + eps^2 speed_shift, at control = CONTROL_C (1 - control_side eps^2)", "KDV = {"]
+    lines += [f"    {k!r}: {as_double(val)}," for k, val in kdv.items()]
+    return [*lines, "}", ""]
 
 
 def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
@@ -56,12 +83,14 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
     parameters = {k.name: val for k, val in der.params.items()}
     lines += model_block(m, "law", {"F": der.F}, False, "a general acceleration law", parameters)
     lines[-2:-2] = [f"    'control': {m.control!r},", f"    'critical_kind': {der.critical.kind!r},"]
-    consts = {**der.constants, "H_MIN": mpmath.mpf(sp.N(der.h_min.xreplace(der.params), 40))}
-    lines += [f"{name} = {as_double(consts[name])}" for name in LAW_CONSTANTS] + [""]
-    disp = ", ".join(f"complex({as_double(k.real)}, {as_double(k.imag)})" for k in der.dispersion)
+    consts = exported_constants(der)
+    lines += [f"{name} = {as_double(val)}" for name, val in consts.items()] + [""]
+    dispersion = der.reduction.dispersion if der.reduction is not None else der.dispersion
+    disp = ", ".join(f"complex({as_double(k.real)}, {as_double(k.imag)})" for k in dispersion)
     lines += ["# the slow root lambda = sum_j DISPERSION[j] theta^j of the exact ring relation at (H_LINEAR, CONTROL_C)",
               f"DISPERSION = ({disp})", ""]
-    lines += constants_30_block(LAW_CONSTANTS, consts)
+    lines += _reduction_block(der)
+    lines += constants_30_block(list(consts), consts)
     lines.append("")
     lines += verification_block(verification)
     body = "\n".join(lines) + "\n"
@@ -109,6 +138,7 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
         closed_speed=eq.closed_form is not None, closed_neutral=der.neutral_closed is not None,
         depends=der.depends, v_scale=repr(float(np.median(eq.speeds))), p_default=repr(float(der.params[der.control])),
         decades=P_DECADES, points=P_POINTS, h_scale=repr(_h_scale(der)), constant_names=repr(LAW_CONSTANTS),
+        kink_names=repr(KINK_CONSTANTS if der.reduction_kind == "mKdV" else ()),
     )
     return seal(body + _tanh_if_needed(body + text) + text)
 

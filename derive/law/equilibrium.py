@@ -30,7 +30,7 @@ from ..model import H
 from .variables import dv, h, h_back, v
 
 _V_GRID = np.geomspace(1e-8, 1e8, 1601)
-_ORDER = 5  # the derivatives of V_e the theory uses (V_e''' at h_c, one more for the checks)
+_ORDER = 3  # the derivatives of V_e the theory uses (V_e''' at h_c; the reduction takes its own from F)
 
 
 @dataclass(frozen=True)
@@ -49,12 +49,11 @@ class Equilibrium:
     def _numeric(self):
         """G(h, v), the closed form V_e(h) and V_e^(k)(h, v), lambdified for mpmath at the parameter values."""
         closed = None if self.closed_form is None else sp.lambdify(h, self.closed_form.xreplace(self.values), "mpmath")
-        derivs = [sp.lambdify((h, v), d.xreplace(self.values), "mpmath") for d in self.derivatives]
-        return sp.lambdify((h, v), self.G.xreplace(self.values), "mpmath"), closed, derivs
+        return sp.lambdify((h, v), self.G.xreplace(self.values), "mpmath"), closed
 
     def speed(self, x) -> mpmath.mpf:
         """V_e(x) at the working precision (closed form, or a bracketed root of G)."""
-        g, closed, _ = self._numeric
+        g, closed = self._numeric
         x = mpmath.mpf(x)
         if closed is not None:
             return mpmath.mpf(closed(x))
@@ -64,7 +63,14 @@ class Equilibrium:
 
     def derivative(self, k: int, x) -> mpmath.mpf:
         """V_e^(k)(x), k >= 1, from the implicit derivatives at (x, V_e(x))."""
-        return mpmath.mpf(self._numeric[2][k - 1](mpmath.mpf(x), self.speed(x)))
+        return mpmath.mpf(self._derivative(k)(mpmath.mpf(x), self.speed(x)))
+
+    def _derivative(self, k: int):
+        """V_e^(k)(h, v) lambdified for mpmath at the parameter values (on first use: the expressions grow fast)."""
+        cache = self.__dict__.setdefault("_derivative_cache", {})
+        if k not in cache:
+            cache[k] = sp.lambdify((h, v), self.derivatives[k - 1].xreplace(self.values), "mpmath", cse=True)
+        return cache[k]
 
 
 def _bracket(g, guess: mpmath.mpf) -> tuple[mpmath.mpf, mpmath.mpf]:

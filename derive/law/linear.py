@@ -48,17 +48,30 @@ def string_index() -> sp.Expr:
     return (Fh + Fhb) ** 2 + Fdv * (Fh + Fhb) * Fv - (Fh - Fhb) * Fv**2 / 2
 
 
-@lru_cache(maxsize=1)
+@lru_cache(maxsize=4)
 def dispersion_coefficients(order: int = DISPERSION_ORDER) -> tuple[sp.Expr, ...]:
-    """k_0..k_order of the slow root lambda = sum k_j theta^j, order by order in the exact relation."""
+    """k_0..k_order of the slow root lambda = sum k_j theta^j, order by order in the exact relation.
+
+    e^{+-i theta} enter as their Taylor polynomials to the order needed (exact for these coefficients), so that
+    each order is a linear equation -F_v k_j + (lower orders) = 0 (no series of exponentials, no simplify)."""
     ks = sp.symbols(f"k0:{order + 1}")
+    e_plus = sum((sp.I * theta) ** j / sp.factorial(j) for j in range(order + 1))
+    e_minus = sum((-sp.I * theta) ** j / sp.factorial(j) for j in range(order + 1))
     trial = sum(ks[j] * theta**j for j in range(1, order + 1))
-    series = sp.expand(sp.series(dispersion_polynomial().subs(lam, trial), theta, 0, order + 1).removeO())
+    poly = sp.Poly(sp.expand(trial**2 - trial * (Fv + Fdv * (e_plus - 1)) - Fh * (e_plus - 1) - Fhb * (1 - e_minus)), theta)
     solved: dict = {ks[0]: sp.Integer(0)}
     for j in range(1, order + 1):
-        coeff = series.coeff(theta, j).subs(solved)
-        solved[ks[j]] = sp.simplify(sp.solve(coeff, ks[j])[0])
+        coeff = sp.expand(poly.coeff_monomial(theta**j).subs(solved))
+        a1 = coeff.coeff(ks[j])
+        solved[ks[j]] = sp.factor(sp.expand(-(coeff - a1 * ks[j]) / a1))
     return tuple(solved[k] for k in ks)
+
+
+def dispersion_values(fh, fdv, fv, fhb, order: int = DISPERSION_ORDER) -> tuple:
+    """k_0..k_order at numerical slopes (mpmath), by the same order-by-order recursion in numbers."""
+    from .reduction import _dispersion
+
+    return _dispersion({(1, 0, 0, 0): fh, (0, 1, 0, 0): fdv, (0, 0, 1, 0): fv, (0, 0, 0, 1): fhb}, order)
 
 
 def wilson_ward_residual() -> sp.Expr:
@@ -68,4 +81,4 @@ def wilson_ward_residual() -> sp.Expr:
 
 def k2_residual() -> sp.Expr:
     """k_2 + S / F_v^3: must be 0 (string instability is k_2 > 0 exactly when S > 0, for F_v < 0)."""
-    return sp.simplify(dispersion_coefficients()[2] + string_index() / Fv**3)
+    return sp.simplify(dispersion_coefficients(2)[2] + string_index() / Fv**3)

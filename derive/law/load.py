@@ -42,10 +42,8 @@ _HINT = "F may depend on h, dv, v, h_back and declared parameters only"
 
 def load_law(src: str, path: Path, raw: bytes, text: str, namespace: dict, conversions: list[Conversion]) -> Model:
     """The :class:`~derive.model.Model` of a law (family "law"; functions {"F": F}); ModelError if unusable."""
-    other = next((m for m in ("V", "phi") if m in namespace), None)
-    if "U" in namespace and other:  # U with V (or phi) is a model of another family: which one is meant?
-        raise ModelError(src, f"F/U/{other}", "both a law F and U, " + other + " defined: define F (a law) or U and "
-                                              + other + ", not both")
+    # F defines the model: U, V (or phi) beside it are the law's own intermediate expressions (the paper's model
+    # written as F = a (U V_back - v) names them so), not a second model
     declared = namespace.get("parameters", {})
     clash = [k for k in (declared if isinstance(declared, dict) else {})
              if (k.name if isinstance(k, sp.Symbol) else k) in _NAMES]

@@ -16,6 +16,7 @@ from ..core.checks import accept, record, record_identities, rel
 from ..core.precision import WORKING_DPS
 from . import linear
 from .derivation import LawDerivation
+from .reduction import verify_reduction
 from .variables import VARIABLES
 
 _THETA = mpmath.mpf("1e-10")
@@ -88,6 +89,9 @@ def verify_law(der: LawDerivation) -> dict[str, dict]:
                    abs(k2) / scale, 1e-12, "exact ring dispersion at theta = 1e-10, numerical slopes")
             _check_critical(der, oracle, out)
         _check_dispersion(der, fh, fdv, fv, fhb, out)
+    if der.reduction is not None:  # the reduction's own independent checks (derive.law.reduction_checks)
+        out.update(verify_reduction(der.F, der.critical_params, der.critical.h, der.critical.v, der.reduction,
+                                    control=der.control, dps=30))
     return accept(der, out)
 
 
