@@ -11,33 +11,12 @@ paper is the law F = a (U(h) V(h_back) - v) with control a.
 
 from __future__ import annotations
 
-
-def derive(model):
-    """The law's derivation (:func:`derive.law.derivation.derive_law`)."""
-    from .derivation import derive_law
-
-    return derive_law(model)
-
-
-def verify(der):
-    """The VERIFICATION record (:func:`derive.law.verify.verify_law`)."""
-    from .verify import verify_law
-
-    return verify_law(der)
-
-
-def render_module(der, verification):
-    """``generated/NAME.py`` (:func:`derive.law.emit.render_module`)."""
-    from .emit import render_module as render
-
-    return render(der, verification)
-
-
-def render_report(der, verification):
-    """``generated/NAME.md`` (:func:`derive.law.report.render_report`)."""
-    from .report import render_report as render
-
-    return render(der, verification)
+# imported eagerly, as derive.traffic does: a function named like a submodule (verify, verify.py) imported lazily
+# would be replaced by the submodule on the package at its first import (the second law of a run then failed)
+from .derivation import derive_law as derive
+from .emit import render_module
+from .report import render_report
+from .verify import verify_law as verify
 
 
 def summary(der, verification: dict[str, dict]) -> str:
@@ -48,4 +27,7 @@ def summary(der, verification: dict[str, dict]) -> str:
     else:
         head = (f"h_c = {float(c['H_C']):.6g}, {der.model.control}_c = {float(c['CONTROL_C']):.6g}, "
                 f"v_c = {float(c['V_C']):.6g} ({der.critical.kind}), c0 = {float(c['C0']):.6g}")
-    return f"{head}; {len(verification)} independent checks passed"
+    return f"{head}; reduction: {der.reduction_kind}; {len(verification)} independent checks passed"
+
+
+__all__ = ["derive", "render_module", "render_report", "summary", "verify"]

@@ -84,7 +84,7 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
     lines += model_block(m, "law", {"F": der.F}, False, "a general acceleration law", parameters)
     lines[-2:-2] = [f"    'control': {m.control!r},", f"    'critical_kind': {der.critical.kind!r},"]
     consts = exported_constants(der)
-    lines += [f"{name} = {as_double(val)}" for name, val in consts.items()] + [""]
+    lines += [f"{name} = {_double(val)}" for name, val in consts.items()] + [""]
     dispersion = der.reduction.dispersion if der.reduction is not None else der.dispersion
     disp = ", ".join(f"complex({as_double(k.real)}, {as_double(k.imag)})" for k in dispersion)
     lines += ["# the slow root lambda = sum_j DISPERSION[j] theta^j of the exact ring relation at (H_LINEAR, CONTROL_C)",
@@ -141,6 +141,12 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
         kink_names=repr(KINK_CONSTANTS if der.reduction_kind == "mKdV" else ()),
     )
     return seal(body + _tanh_if_needed(body + text) + text)
+
+
+def _double(x) -> str:
+    """A constant as Python source: the shortest repr of its double, math.nan where there is none."""
+    text = as_double(x)
+    return "math.nan" if text == "nan" else text
 
 
 def _h_scale(der: LawDerivation) -> float:
