@@ -130,7 +130,8 @@ def find_equilibrium(model, F: sp.Expr, values: dict) -> Equilibrium:
     speeds = np.unique(speeds[speeds > 0])
     with np.errstate(all="ignore"):
         table = np.asarray(g_num(grid[:, None], speeds[None, :]), dtype=float) * np.ones((len(grid), len(speeds)))
-    signs = np.sign(np.nan_to_num(table, nan=0.0))
+    # a root exactly on a grid speed (V_e = h on a grid shared by h and v) counts once: 0 is taken as +, nan as no sign
+    signs = np.where(np.isfinite(table), np.where(table >= 0, 1.0, -1.0), 0.0)
     changes = (signs[:, :-1] * signs[:, 1:]) < 0
     counts = changes.sum(axis=1)
     if not counts.any():

@@ -36,7 +36,8 @@ def render_report(der: LawDerivation, verification: dict[str, dict]) -> str:
              "exp(lambda t + i theta n):", "",
              "$$\\lambda^2 - \\lambda [F_v + F_{dv}(e^{i\\theta}-1)] - F_h (e^{i\\theta}-1) - F_{hb}(1-e^{-i\\theta}) = 0.$$", "",
              "String unstable iff S = (F_h + F_hb)^2 + F_dv (F_h + F_hb) F_v - (F_h - F_hb) F_v^2/2 > 0 (F_v < 0); "
-             "without h_back this is Wilson & Ward (2011): F_h > F_v^2/2 - F_dv F_v.", "",
+             "without h_back this is Wilson & Ward (2011): F_h > F_v^2/2 - F_dv F_v. Platoon (local) stability, one car "
+             "behind a leader at constant speed: F_v - F_dv < 0 < F_h - F_hb (`platoon_stable`).", "",
              f"V_e: {speed}; unique and positive on the branch [{der.equilibrium.domain[0]:.6g}, "
              f"{der.equilibrium.domain[1]:.6g}].", "",
              f"Neutral curve: {neutral}.", "",

@@ -89,13 +89,17 @@ def _ve(x):
     return mpmath.findroot(lambda s: _idm(x, 0, s, 1), (mpmath.mpf("1e-20"), _V0), solver="anderson")
 
 
-def _ww_margin(x, a):
-    """F_h - (F_v^2/2 - F_dv F_v): Wilson & Ward's criterion, string unstable iff > 0."""
+def _slopes(x, a):
+    """(F_h, F_dv, F_v) at the uniform flow of headway x, by mpmath.diff of the IDM typed above."""
     x, a = mpmath.mpf(x), mpmath.mpf(a)
     s = _ve(x)
-    f_h = mpmath.diff(lambda y: _idm(y, 0, s, a), x)
-    f_dv = mpmath.diff(lambda y: _idm(x, y, s, a), 0)
-    f_v = mpmath.diff(lambda y: _idm(x, 0, y, a), s)
+    return (mpmath.diff(lambda y: _idm(y, 0, s, a), x), mpmath.diff(lambda y: _idm(x, y, s, a), 0),
+            mpmath.diff(lambda y: _idm(x, 0, y, a), s))
+
+
+def _ww_margin(x, a):
+    """F_h - (F_v^2/2 - F_dv F_v): Wilson & Ward's criterion, string unstable iff > 0."""
+    f_h, f_dv, f_v = _slopes(x, a)
     return f_h - (f_v**2 / 2 - f_dv * f_v)
 
 
@@ -171,3 +175,14 @@ def test_idm_constants_at_other_values(idm):
         assert idm.neutral_curve(there["H_C"] + dx, *p) < there["CONTROL_C"]
     with pytest.raises(ValueError, match="unknown parameter"):
         idm.constants(c=1.0)
+
+
+def test_idm_platoon_stability_from_the_single_car_eigenvalues(idm):
+    """One car behind a leader at constant speed: lambda^2 - (F_v - F_dv) lambda + F_h = 0 with mpmath's slopes."""
+    for a in (0.73, 1.5):
+        p = tuple({**idm.PARAMETERS, "a": a}.values())
+        for x in (8.0, 15.0, 25.0, 60.0):
+            f_h, f_dv, f_v = _slopes(x, a)
+            roots = mpmath.polyroots([1, -(f_v - f_dv), f_h])
+            assert bool(idm.platoon_stable(x, *p)) == all(mpmath.re(r) < 0 for r in roots), (a, x)
+            assert idm.linear_coefficients(x, *p) == pytest.approx((float(f_h), float(f_dv), float(f_v), 0.0), rel=1e-10)
