@@ -31,15 +31,15 @@ from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from .codegen.files import project_root, source_label, write_atomically
-from .codegen.module import drift_view, replace_verification
-from .core.parallel import fork_map, workers_available
-from .core.timing import phase
 from .errors import ModelError, UsageError, VerificationError
-from .families import family
-from .model import Model, load_model
-from .parametric import fixed_name, parse_settings, verify_family
+
+if TYPE_CHECKING:
+    from .model import Model
+
+# sympy, mpmath and numpy are imported by the functions that use them, not here: `python -m derive --help`
+# (and a refused argument) answers without them (tests/cli/test_cli_imports.py; benchmarks/bench_cli.py)
 
 EXIT_OK, EXIT_DRIFT, EXIT_USAGE, EXIT_CHECK, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 70, 130
 PROG = "python -m derive"
@@ -91,6 +91,13 @@ def render(model: str | Path | Model, out_dir: str | Path | None = None) -> Rend
     VerificationError
         An independent check failed.
     """
+    from .codegen.files import project_root, source_label
+    from .codegen.module import replace_verification
+    from .core.timing import phase
+    from .families import family
+    from .model import Model, load_model
+    from .parametric import verify_family
+
     if not isinstance(model, Model):
         with phase("model load"):
             model = load_model(model)
@@ -113,6 +120,8 @@ def render(model: str | Path | Model, out_dir: str | Path | None = None) -> Rend
 
 
 def _drift(rendered: Rendered, out_dir: Path) -> list[str]:
+    from .codegen.module import drift_view
+
     path = out_dir / f"{rendered.name}.py"
     if not path.exists():
         return [f"{path}: missing (run without --check to generate it)"]
@@ -143,6 +152,8 @@ def _recorded_source(path: Path, pattern: re.Pattern) -> str | None:
 
 def _check_targets(models: list[Model], out_dir: Path, force: bool) -> None:
     """Refuse (UsageError) outputs that would replace files of another model or of the user."""
+    from .codegen.files import project_root
+
     root = project_root(out_dir)
     for m in models:
         own = Path(m.source).resolve()
@@ -166,6 +177,9 @@ def _load_all(paths: list[str], settings: list[str] | None = None) -> list[Model
     """Every model loaded (cheap) before anything is derived; two models with one name are refused.
 
     settings (``--set f0=0.6``) make each a fixed-value model of a parametric one, under its own name."""
+    from .model import load_model
+    from .parametric import fixed_name, parse_settings
+
     models = [load_model(p) for p in paths]
     if settings:
         models = [m.at(values, name=fixed_name(m, values)) for m in models for values in [parse_settings(m, settings)]]
@@ -263,6 +277,10 @@ def _timed_render(model: Model, out: Path) -> tuple[Rendered, float]:
 
 
 def _run(args) -> int:
+    from .codegen.files import write_atomically
+    from .core.parallel import fork_map, workers_available
+    from .families import family
+
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out}: is a file, not a folder")
     models = _load_all(args.models, args.set)

@@ -27,11 +27,15 @@ from .core.errors import (
     Interrupted,
     UsageError,
 )
-from .core.outputs import check_output_file
 from .core.signals import interruptible
-from .traffic.simulate import CLI_INITS
+
+# numpy, scipy, numba and dask are imported by the commands that use them, not here: `python -m runtime --help`
+# (and a refused argument) answers without them (tests/cli/test_cli_imports.py; benchmarks/bench_cli.py)
 
 PROG = "python -m runtime"
+#: The initial conditions of ``simulate --init`` (runtime.traffic.simulate.CLI_INITS, which imports scipy;
+#: a test holds the two equal).
+CLI_INITS = ("paper", "paper-exact", "uniform", "file", "continue", "travelling")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -162,13 +166,33 @@ def _parser() -> argparse.ArgumentParser:
     _engine_options(sw)
     sw.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a sweep of the same model)")
     _common(sw)
-    from .traffic.phase import add_parser as add_phase_parser
-
-    ph = add_phase_parser(sub)
+    ph = _phase_parser(sub)
     _settings(ph)
     _engine_options(ph)
     _common(ph)
     return parser
+
+
+def _phase_parser(sub) -> argparse.ArgumentParser:
+    """The ``phase-diagram`` subcommand (runtime.traffic.phase.run_cli runs it)."""
+    ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model (JSON, figures)",
+                        description="Follow the jammed travelling waves in a (pseudo-arclength), converge their plateaus "
+                                    "in N, and write DIR/phase_diagram.json with the phase and fundamental diagrams.")
+    ph.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
+    ph.add_argument("--a", type=_floats, default=None,
+                    help="drags of the binodal table, comma-separated (default 0.99 ... 0.3 a_c, down to the branch end)")
+    ph.add_argument("--a-fundamental", type=float, default=None, help="drag of the fundamental diagram (default 0.8 a_c)")
+    ph.add_argument("--sweep-n", type=int, default=200, help="cars of the density sweeps (default 200)")
+    ph.add_argument("--sweep-t", type=float, default=6000.0, help="run length per density of the sweeps (default 6000)")
+    ph.add_argument("--quick", action="store_true",
+                    help="skip the checks: the eps -> 0 deviation fit (about a minute) and the mean-headway independence")
+    ph.add_argument("--tol", type=float, default=1e-12,
+                    help="rings are doubled until the plateaus change by less than this (default 1e-12)")
+    ph.add_argument("--seed", type=int, default=0,
+                    help="seed (>= 0) of the density sweeps' perturbations: SEED up, SEED + 1 down (default 0); recorded")
+    ph.add_argument("--out", type=Path, required=True,
+                    help="output folder (empty, or holding a phase diagram of the same model and mode)")
+    return ph
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -204,6 +228,7 @@ def _fail(args, line: str, status: int) -> int:
 
 
 def _simulate(args) -> int:
+    from .core.outputs import check_output_file
     from .traffic.simulate import simulate
 
     out = check_output_file(args.out, args.force)
@@ -242,6 +267,7 @@ def _validate(args) -> int:
 
 
 def _spectrum(args) -> int:
+    from .core.outputs import check_output_file
     from .granular.ensemble import check_ensemble, run_ensemble
     from .granular.run import NoisySetup
     from .granular.stepper import check_family

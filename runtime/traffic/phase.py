@@ -750,32 +750,6 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
 # --- command line -------------------------------------------------------------------------
 
 
-def add_parser(sub):
-    """The ``phase-diagram`` subcommand, for runtime.cli's subparsers."""
-    ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model (JSON, figures)",
-                        description="Follow the jammed travelling waves in a (pseudo-arclength), converge their plateaus "
-                                    "in N, and write DIR/phase_diagram.json with the phase and fundamental diagrams.")
-    ph.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
-    ph.add_argument("--a", type=_floats, default=None,
-                    help="drags of the binodal table, comma-separated (default 0.99 ... 0.3 a_c, down to the branch end)")
-    ph.add_argument("--a-fundamental", type=float, default=None, help="drag of the fundamental diagram (default 0.8 a_c)")
-    ph.add_argument("--sweep-n", type=int, default=200, help="cars of the density sweeps (default 200)")
-    ph.add_argument("--sweep-t", type=float, default=6000.0, help="run length per density of the sweeps (default 6000)")
-    ph.add_argument("--quick", action="store_true",
-                    help="skip the checks: the eps -> 0 deviation fit (about a minute) and the mean-headway independence")
-    ph.add_argument("--tol", type=float, default=1e-12,
-                    help="rings are doubled until the plateaus change by less than this (default 1e-12)")
-    ph.add_argument("--seed", type=int, default=0,
-                    help="seed (>= 0) of the density sweeps' perturbations: SEED up, SEED + 1 down (default 0); recorded")
-    ph.add_argument("--out", type=Path, required=True,
-                    help="output folder (empty, or holding a phase diagram of the same model and mode)")
-    return ph
-
-
-def _floats(text: str) -> list[float]:
-    return [float(x) for x in text.split(",") if x.strip()]
-
-
 def run_cli(args) -> str:
     """Run the ``phase-diagram`` subcommand; returns a one-line summary."""
     path = phase_diagram(args.model, a_values=args.a, out=args.out, a_fundamental=args.a_fundamental,
