@@ -162,9 +162,29 @@ def _parser() -> argparse.ArgumentParser:
     _engine_options(sw)
     sw.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a sweep of the same model)")
     _common(sw)
-    from .traffic.phase import add_parser as add_phase_parser
+    from .traffic import phase_defaults as pd
 
-    ph = add_phase_parser(sub)
+    ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model (JSON, figures)",
+                        description="Follow the jammed travelling waves in a (pseudo-arclength), converge their plateaus "
+                                    "in N, and write DIR/phase_diagram.json with the phase and fundamental diagrams.")
+    ph.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
+    ph.add_argument("--a", type=_floats, default=None,
+                    help=f"drags of the binodal table, comma-separated (default {pd.DEFAULT_A_OVER_AC[0]} ... "
+                         f"{pd.DEFAULT_A_OVER_AC[-1]} a_c, down to the branch end)")
+    ph.add_argument("--a-fundamental", type=float, default=None,
+                    help=f"drag of the fundamental diagram (default {pd.A_FUNDAMENTAL_OVER_AC} a_c)")
+    ph.add_argument("--sweep-n", type=int, default=pd.SWEEP_N_CARS, help="cars of the density sweeps (default %(default)s)")
+    ph.add_argument("--sweep-t", type=float, default=pd.SWEEP_T_RUN,
+                    help="run length per density of the sweeps (default %(default)g)")
+    ph.add_argument("--quick", action="store_true",
+                    help="skip the checks: the eps -> 0 deviation fit (about a minute) and the mean-headway independence")
+    ph.add_argument("--tol", type=float, default=pd.TOL,
+                    help="rings are doubled until the plateaus change by less than this (default %(default)g)")
+    ph.add_argument("--seed", type=int, default=pd.SWEEP_SEED,
+                    help="seed (>= 0) of the density sweeps' perturbations: SEED up, SEED + 1 down (default %(default)s); "
+                         "recorded")
+    ph.add_argument("--out", type=Path, required=True,
+                    help="output folder (empty, or holding a phase diagram of the same model and mode)")
     _settings(ph)
     _engine_options(ph)
     _common(ph)
@@ -282,10 +302,15 @@ def _sweep(args) -> int:
 
 
 def _phase_diagram(args) -> int:
-    from .traffic.phase import run_cli
+    from .traffic.phase import phase_diagram
 
-    args.model = _model(args)  # bound at its --set values (a plain parametric model at its defaults)
-    print(run_cli(args))
+    path = phase_diagram(_model(args), a_values=args.a, out=args.out, a_fundamental=args.a_fundamental,
+                         sweep={"n_cars": args.sweep_n, "t_run": args.sweep_t, "seed": args.seed}, tol=args.tol,
+                         checks=not args.quick, workers=args.workers, scheduler=args.scheduler, force=args.force)
+    data = json.loads(path.read_text(encoding="utf-8"))
+    rows, meta = data["binodal"], data["metadata"]
+    print(f"{path}: {meta['model']}, {len(rows)} binodal points, a = {rows[-1]['a']:.4g} .. {rows[0]['a']:.4g}; "
+          f"branch: {data['branch']['stopped_by']} ({meta['seconds']['total']:.0f} s, {meta['engine']['backend']})")
     return EXIT_OK
 
 

@@ -52,6 +52,16 @@ def seed_value(model: str, seed, allow_none: bool = True) -> int | None:
     return int(seed)
 
 
+def engine_backend(model: str, workers, scheduler=None) -> int | None:
+    """The engine's backend arguments (:class:`runtime.core.engine.Engine`): workers None (every core) or an
+    integer >= 0 (0 or 1: in this process), or scheduler (an existing cluster's address), not both."""
+    if workers is not None and (isinstance(workers, bool) or not (isinstance(workers, int | np.integer) and workers >= 0)):
+        raise UsageError(f"{model}: workers = {workers!r}: need an integer >= 0 (0 or 1: in this process)")
+    if workers is not None and scheduler is not None:
+        raise UsageError(f"{model}: give workers (a local cluster) or scheduler (an existing one), not both")
+    return None if workers is None else int(workers)
+
+
 def rk4_step(model: str, rate: float, rate_name: str, dt: float) -> None:
     """Refuse a step beyond RK4's real-axis stability limit for a relaxation rate (the drag's eigenvalue -rate)."""
     if rate * dt > RK4_REAL_LIMIT:

@@ -83,12 +83,11 @@ def check_ensemble(name: str, setup: NoisySetup, runs, seed, workers) -> int | N
     if isinstance(runs, bool) or not (isinstance(runs, int | np.integer) and runs >= 1):
         raise UsageError(f"{name}: runs = {runs!r}: need an integer >= 1")
     checks.seed_value(name, seed, allow_none=False)
-    if workers is not None and (isinstance(workers, bool) or not (isinstance(workers, int | np.integer) and workers >= 0)):
-        raise UsageError(f"{name}: workers = {workers!r}: need an integer >= 0 (0 or 1: in-process)")
+    workers = checks.engine_backend(name, workers)
     per_run = 8.0 * setup.n_samples * (4 + 2 * len(setup.modes))
     checks.memory(name, 2 * runs * per_run + setup.run_bytes,
                   f"{runs} runs of {setup.n_samples:g} samples, kept and stacked")
-    return None if workers is None else int(workers)
+    return workers
 
 
 def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0, workers: int | None = None,

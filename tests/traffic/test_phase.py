@@ -273,7 +273,9 @@ def test_down_sweep_continues_the_up_sweep_where_the_dense_end_may_jam(monkeypat
     mod = load_generated("ov_bando")
     a = 0.8 * mod.A_C
     pt = _binodal_at(mod, a, tol=1e-6)
-    monkeypatch.setattr(P, "independent_sweeps", lambda *args: False)
+    from runtime.traffic import fundamental
+
+    monkeypatch.setattr(fundamental, "independent_sweeps", lambda *args: False)
     fd = P.fundamental_diagram(mod, a, pt, n_cars=40, t_run=200.0, dh=0.2, seed=3)
     assert fd["sweep"]["down_start"] == "up_end"
     h = np.array([r["h"] for r in fd["sweep"]["up"]])
