@@ -18,8 +18,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from runtime.analysis.sweep import run_sweep  # noqa: E402
 from runtime.core.loader import load_generated  # noqa: E402
+from runtime.traffic.sweep import run_sweep  # noqa: E402
 
 
 def constants_per_call(mod, calls: int = 20000) -> float:

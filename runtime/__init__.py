@@ -82,8 +82,7 @@ def resume(checkpoint, progress: bool = False):
     return family_named(info.get("family", "traffic"), str(checkpoint)).resume(checkpoint, progress=progress)
 
 
-def validate(model, quick: bool = False, out=None, progress: bool = False, runs: int | None = None,
-             workers: int | None = None, force: bool = False, scheduler: str | None = None):
+def validate(model, quick: bool = False, out=None, progress: bool = False, force: bool = False, **options):
     """Validate a generated model with its family's validator (looked up in :mod:`runtime.families`).
 
     Parameters
@@ -97,10 +96,12 @@ def validate(model, quick: bool = False, out=None, progress: bool = False, runs:
         and mode, unless force.
     progress : bool
         Progress bars on stderr.
-    runs, workers, scheduler
-        Granular models: runs per case, local worker processes, or an existing Dask scheduler's address.
     force : bool
         Replace a folder that holds something else.
+    **options
+        The family's own options (``RuntimeFamily.validate_options``; None means not given): granular
+        models take runs, workers and scheduler (runs per case, local worker processes, or an existing
+        Dask scheduler's address); an option the family has not is refused (UsageError).
 
     Returns
     -------
@@ -108,11 +109,11 @@ def validate(model, quick: bool = False, out=None, progress: bool = False, runs:
         The report (report.md in the record's folder).
     """
     from .core.loader import load_generated
-    from .families import family_of
+    from .families import family_of, validate_options
 
     mod = load_generated(model)
-    return family_of(mod).validate(mod, quick=quick, out=out, progress=progress, runs=runs, workers=workers,
-                                   force=force, scheduler=scheduler)
+    given = validate_options(mod, options)
+    return family_of(mod).validate(mod, quick=quick, out=out, progress=progress, force=force, **given)
 
 
 def __getattr__(name: str):

@@ -152,7 +152,7 @@ def _parser() -> argparse.ArgumentParser:
     _common(spec)
     sw = sub.add_parser("sweep", help="a traffic model over a grid of parameters, eps and N (constants, travelling waves, "
                                       "optionally RK4), on Dask", description="Sweep a generated traffic model over a grid "
-                                      "and write DIR/sweep.json and a figure (runtime.analysis.sweep).")
+                                      "and write DIR/sweep.json and a figure (runtime.traffic.sweep).")
     sw.add_argument("model", help="generated module path or model name (e.g. gov_family)")
     sw.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2 | NAME=LOW:HIGH:COUNT",
                     help="parameter values of the grid (several --set: their product; the same name twice: both lists)")
@@ -241,35 +241,29 @@ def _simulate(args) -> int:
                           sample_interval=args.sample_interval, progress=True,
                           checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval)
     path = result.save(out)
-    meta = result.metadata
-    if meta.get("family") == "granular":
-        s = meta["setup"]
-        print(f"{path}: {meta['model']} noisy run, N = {s['N']}, mu = {s['mu']:g}, t = {s['t_max']:g} "
-              f"({meta['wall_seconds']:.2f} s)")
-        return EXIT_OK
-    p = meta["parameters"]
-    print(f"{path}: {meta['model']} N = {p['N']}, a = {p['a']:.6g}, h = {p['h']:.6g}, t = {p['t_max']:g}; "
-          f"final h_max = {result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({meta['wall_seconds']:.2f} s)")
+    from .families import family_named
+
+    print(family_named(result.metadata.get("family"), str(path)).describe(result, path))  # the family's own line
     return EXIT_OK
 
 
 def _validate(args) -> int:
     from . import validate
 
-    print(validate(_model(args), quick=args.quick, out=args.out, progress=True, runs=args.runs, workers=args.workers,
-                   force=args.force, scheduler=args.scheduler))
+    print(validate(_model(args), quick=args.quick, out=args.out, progress=True, force=args.force, runs=args.runs,
+                   workers=args.workers, scheduler=args.scheduler))
     return EXIT_OK
 
 
 def _spectrum(args) -> int:
+    from .families import require
     from .granular.ensemble import check_ensemble, run_ensemble
     from .granular.run import NoisySetup
-    from .granular.stepper import check_family
     from .granular.validate import check_record, exponents
 
     out = check_output_file(args.out, args.force)
     mod = _model(args)
-    check_family(mod)
+    require(mod, "spectrum")
     name = mod.MODEL["name"]
     setup = NoisySetup(N=args.N, mu=args.mu, X=args.X, noise=args.noise, conserve=args.conserve, dt=args.dt,
                        t_max=args.t_max)
@@ -289,7 +283,7 @@ def _spectrum(args) -> int:
 
 
 def _sweep(args) -> int:
-    from .analysis.sweep import run_sweep
+    from .traffic.sweep import run_sweep
 
     path = run_sweep(args.model, args.set, eps_values=args.eps, n_values=args.N, simulate=args.simulate,
                      workers=args.workers, scheduler=args.scheduler, out=args.out, progress=True, force=args.force)

@@ -8,9 +8,9 @@ theory of eqs. form, h(u)), :mod:`.validate` (the section-4 study against the pa
 from __future__ import annotations
 
 from .ensemble import Ensemble, EnsembleError, load_ensemble, run_ensemble, setup_of
-from .run import NoisyRunError, NoisySetup, resume, run_noisy
+from .run import NoisyRunError, NoisySetup, describe, resume, run_noisy
 from .stepper import stepper_for
 from .validate import validate
 
-__all__ = ["Ensemble", "EnsembleError", "NoisyRunError", "NoisySetup", "load_ensemble", "resume", "run_ensemble",
+__all__ = ["Ensemble", "EnsembleError", "NoisyRunError", "NoisySetup", "describe", "load_ensemble", "resume", "run_ensemble",
            "run_noisy", "setup_of", "stepper_for", "validate"]

@@ -276,3 +276,9 @@ def _run(stepper, run: Run, checkpoint: Path | None, progress: bool) -> Result:
                 "noise_intensity": setup.noise_intensity, "seed": run.extra["seed"], "wall_seconds": run.wall}
     return Result({"t": setup.sample_interval * np.arange(1, setup.n_samples + 1),
                    **{key: arrays[key] for key in SERIES}, "h_final": h, "v_final": v}, metadata)
+
+
+def describe(result: Result, path: Path) -> str:
+    """The command line's line about a finished noisy run (a :mod:`runtime.families` hook)."""
+    meta, s = result.metadata, result.metadata["setup"]
+    return f"{path}: {meta['model']} noisy run, N = {s['N']}, mu = {s['mu']:g}, t = {s['t_max']:g} ({meta['wall_seconds']:.2f} s)"

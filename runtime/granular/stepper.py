@@ -17,9 +17,9 @@ from types import ModuleType
 import numpy as np
 
 from ..core.aligned import aligned_rows
-from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
+from ..families import require
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
 #: The skeleton's rows, then U~, phi', the noise, observation scratch and the tanh values.
@@ -92,12 +92,8 @@ def stepper_for(model: str | Path | ModuleType) -> Stepper:
 
 
 def check_family(mod: ModuleType) -> None:
-    """Refuse a module of another family, pointing at the command that runs it."""
-    family = mod.MODEL.get("family")
-    if family != "granular":
-        name = mod.MODEL.get("name")
-        hint = f"; run it with `python -m runtime simulate {name} ...`" if family == "traffic" else ""
-        raise UsageError(f"{name}: not a granular model (family {family!r}); the noisy simulation needs U and phi{hint}")
+    """Refuse a module of another family, pointing at the commands that run it (:func:`runtime.families.require`)."""
+    require(mod, "spectrum", "the noisy simulation (eq. 1d_powder, U and phi)")
 
 
 def new_workspace(n: int) -> np.ndarray:

@@ -191,7 +191,7 @@ def _study(mod, model, runs: int, seed: int, engine: Engine, mus, base: NoisySet
 
 
 def validate(model: str | Path, quick: bool = False, out: str | Path | None = None, progress: bool = False,
-             runs: int | None = None, workers: int | None = None, force: bool = False, scheduler: str | None = None) -> Path:
+             force: bool = False, runs: int | None = None, workers: int | None = None, scheduler: str | None = None) -> Path:
     """The family's validation entry point: the section-4 study (400 runs per case; quick: 24, a shorter bootstrap),
     on a local Dask cluster (or ``scheduler``'s).
 

@@ -30,6 +30,7 @@ from ..core.errors import UsageError
 from ..core.loader import generated_sha256
 from ..core.outputs import check_output_folder
 from ..core.provenance import code_version
+from ..families import require
 from .binodal import (
     Binodal,
     BinodalPoint,
@@ -116,6 +117,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     """
     t0 = time.perf_counter()
     mod = bound_module(model)
+    require(mod, "phase-diagram", "a phase diagram (travelling waves)")
     name = mod.MODEL["name"]
     sweep = {"n_cars": SWEEP_N_CARS, "t_run": SWEEP_T_RUN, "seed": SWEEP_SEED, **(sweep or {})}
     _check_inputs(name, workers, scheduler, sweep["seed"])

@@ -354,3 +354,10 @@ def _initial_state(mod, init: str, n_cars: int, eps, seed, init_file):
         raise SimulationError(f"{init_file}: continuation needs eps for both runs (the file has eps = {eps_from!r})")
     r, v = rescaled_profile(prev.r, prev.v, eps_from, eps, n_cars)
     return r, v, seed
+
+
+def describe(result: Result, path: Path) -> str:
+    """The command line's line about a finished simulation (a :mod:`runtime.families` hook)."""
+    meta, p = result.metadata, result.metadata["parameters"]
+    return (f"{path}: {meta['model']} N = {p['N']}, a = {p['a']:.6g}, h = {p['h']:.6g}, t = {p['t_max']:g}; "
+            f"final h_max = {result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({meta['wall_seconds']:.2f} s)")

@@ -17,9 +17,9 @@ from types import ModuleType
 import numpy as np
 
 from ..core.aligned import aligned_rows
-from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
+from ..families import require
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
 WORK_ROWS = CORE_ROWS + 1  # the skeleton's rows and the products g
@@ -84,13 +84,8 @@ def stepper_for(model: str | Path | ModuleType) -> Stepper:
 
 
 def check_family(mod: ModuleType) -> None:
-    """Refuse a module of another family, pointing at the command that runs it."""
-    family = mod.MODEL.get("family")
-    if family != "traffic":
-        name = mod.MODEL.get("name")
-        raise UsageError(f"{name} is a {family} model, not a traffic model: simulate integrates the traffic lattice "
-                         f"(eq. rOV2); run a {family} model with `python -m runtime spectrum {name}` "
-                         f"(or `python -m runtime validate {name}`)")
+    """Refuse a module of another family, pointing at the commands that run it (:func:`runtime.families.require`)."""
+    require(mod, "simulate", "simulate (the traffic lattice, eq. rOV2)")
 
 
 def new_workspace(n: int) -> np.ndarray:

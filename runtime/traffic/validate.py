@@ -172,13 +172,14 @@ def _whole(t: float, rounding=math.floor) -> float:
 
 
 def validate(model, quick: bool = False, out: str | Path | None = None, progress: bool = False,
-             runs: int | None = None, workers: int | None = None, force: bool = False, scheduler: str | None = None) -> Path:
+             force: bool = False) -> Path:
     """Run the validation of a generated traffic module and write DIR/report.md, figures, results.
 
-    runs and workers belong to the granular family's ensembles; a traffic validation refuses them.
-    The folder is checked first (:func:`~runtime.core.outputs.check_output_folder`: empty, or a record of
-    the same model and mode, unless force) and the record is written through a staging folder, so an
-    interrupted validation leaves the old record as it was.
+    It has no options of its own (runtime.validate refuses the granular family's runs, workers and
+    scheduler for it: :func:`runtime.families.validate_options`). The folder is checked first
+    (:func:`~runtime.core.outputs.check_output_folder`: empty, or a record of the same model and mode,
+    unless force) and the record is written through a staging folder, so an interrupted validation
+    leaves the old record as it was.
 
     Parameters
     ----------
@@ -190,8 +191,6 @@ def validate(model, quick: bool = False, out: str | Path | None = None, progress
         The record's folder (default validation/MODEL).
     progress : bool
         Progress bars on stderr.
-    runs, workers, scheduler
-        Refused (granular options).
     force : bool
         Replace a folder that holds something else.
 
@@ -200,9 +199,6 @@ def validate(model, quick: bool = False, out: str | Path | None = None, progress
     Path
         The report.
     """
-    if runs is not None or workers is not None or scheduler is not None:
-        raise UsageError("--runs, --workers and --scheduler apply to granular models (noisy ensembles); "
-                         "a traffic validation has none of them")
     mod = bind(load_generated(model))  # a plain parametric module at its defaults
     check_family(mod)
     name = mod.MODEL["name"]

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from runtime.analysis.sweep import grid_points, parse_grid, run_sweep
 from runtime.core.errors import UsageError
+from runtime.traffic.sweep import grid_points, parse_grid, run_sweep
 from tests.conftest import ROOT, load_generated
 
 FAMILY = ROOT / "generated" / "gov_family.py"

@@ -33,6 +33,7 @@ from ..core.engine import Engine
 from ..core.errors import UsageError
 from ..core.loader import generated_sha256, load_generated
 from ..core.outputs import check_output_folder, record_files, staged_folder
+from ..families import require
 
 RECORD = "sweep.json"
 
@@ -76,7 +77,7 @@ def grid_points(grid: dict[str, list[float]], eps_values, n_values) -> list[dict
 
 def sweep_point(model_path: str, simulate: bool, task: dict) -> dict:
     """One point of a sweep (an engine task: the worker loads the generated module from its path)."""
-    from ..traffic.travelling import travelling_wave
+    from .travelling import travelling_wave
 
     mod = bind(load_generated(model_path), task["parameters"])
     out = dict(task)
@@ -96,8 +97,8 @@ def sweep_point(model_path: str, simulate: bool, task: dict) -> dict:
 
 def _simulate_point(mod, wave, eps: float, n_cars: int) -> dict:
     """RK4 from the model-scaled kink pair until the co-moving distance to the exact wave settles."""
-    from ..traffic.simulate import simulate as run
-    from ..traffic.steady import Aligner
+    from .simulate import simulate as run
+    from .steady import Aligner
 
     t_max = float(max(1, math.floor(1.2e4 / mod.C0)))
     res = run(mod, n_cars, eps=eps, t_max=t_max, init="paper", steady=Aligner(wave),
@@ -135,9 +136,7 @@ def run_sweep(model, settings: list[str] | None = None, eps_values=(0.125,), n_v
         ``out/sweep.json``.
     """
     mod = load_generated(model)
-    if mod.MODEL.get("family") != "traffic":
-        raise UsageError(f"{mod.MODEL.get('name')}: a sweep runs traffic models (travelling waves); "
-                         "for a granular model run `python -m runtime spectrum` at each setting")
+    require(mod, "sweep", "a sweep (travelling waves)")
     name = mod.MODEL["name"]
     grid = parse_grid(mod, settings or [])
     eps_values = [float(e) for e in eps_values]
