@@ -32,7 +32,7 @@ from types import ModuleType
 
 from .core.errors import UsageError
 
-_COMMON = ("MODEL", "H_C", "C0", "U", "neutral_curve", "linear_coefficients", "growth_rate", "rhs_reference")
+_COMMON = ("MODEL", "FAST", "H_C", "C0", "U", "neutral_curve", "linear_coefficients", "growth_rate", "rhs_reference")
 #: Names a granular module has when its SHARED_TANH is True (one tanh per particle, derive.granular.shared_tanh).
 SHARED_TANH_NAMES = ("site_tanh", "bond_from", "force_from")
 

@@ -21,14 +21,11 @@ derivations at the ends of ``parameter_ranges`` before it writes the module.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import sympy as sp
 
 from ..model import H
+from . import templates
 from .printer import NJIT, code, kernel
-
-CRITICAL = (Path(__file__).parent / "critical.py.in").read_text(encoding="utf-8")
 
 
 def parameter_arguments(model) -> dict[sp.Symbol, sp.Symbol]:
@@ -83,33 +80,6 @@ def constants_source(model, table: dict, base: sp.Expr, formulas, conditions, in
                   f"        return {k + 2}, ({', '.join(['math.nan'] * len(names))},)"]
     lines.append(f"    return 0, ({', '.join(name + '_' for name in names)},)")
     texts = ", ".join(repr(text) for _, _, text in conditions)
-    wrapper = f'''
-CONSTANT_NAMES = {tuple(names)!r}
-#: the physical rule at the critical point, in the order _constants tests it
-CONDITIONS = ({texts},)
-
-
-def constants(**values):
-    """Every named constant of the model at the given parameter values (the defaults for the others).
-
-    Compiled, no sympy: the critical point by a safeguarded Newton iteration from the default h_c,
-    then the family's formulas (the ones the derivation evaluated at 40 digits). Raises ValueError
-    for an unknown parameter or where the critical point stops being physical.
-    """
-    unknown = sorted(set(values) - set(PARAMETERS))
-    if unknown:
-        raise ValueError(f"{{MODEL['name']}}: unknown parameter(s) {{', '.join(unknown)}}; the model has "
-                         f"{{', '.join(PARAMETERS)}}")
-    chosen = {{**PARAMETERS, **{{k: float(v) for k, v in values.items()}}}}
-    bad = [k for k, v in chosen.items() if not math.isfinite(v)]
-    if bad:
-        raise ValueError(f"{{MODEL['name']}}: parameter(s) {{', '.join(bad)}} must be finite numbers")
-    status, out = _constants(*chosen.values())
-    if status:
-        where = ", ".join(f"{{k}} = {{v:g}}" for k, v in chosen.items())
-        why = "no critical point near the default one" if status == 1 else f"not physical: {{CONDITIONS[status - 2]}} fails"
-        raise ValueError(f"{{MODEL['name']}} at {{where}}: {{why}}")
-    return dict(zip(CONSTANT_NAMES, out))
-'''
-    critical = CRITICAL.replace("{params}", args)
+    wrapper = "\n" + templates.render("codegen/constants.py.in", names=repr(tuple(names)), texts=texts)
+    critical = templates.render("codegen/critical.py.in", params=args)
     return "\n\n".join([deriv, slope, critical, "\n".join(lines) + "\n"]) + wrapper

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import mpmath
 
+from . import templates
+
 #: Coefficients of tanh(w) ~ w P(w^2)/Q(w^2) on |w| <= ln2/4, constant terms first: the (2,2)
 #: minimax rational in relative error (4.9e-18), computed by derive/codegen/tanh_fit.py (whose fit()
 #: the tests re-run against these literals); its P(0) = 1 - 4.9e-18 is 1 in double.
@@ -50,20 +52,5 @@ def tanh_source() -> str:
     assert p[0] == q[0] == "1.0"
     two_over_ln2, half_ln2 = float(2 / mpmath.log(2)), float(mpmath.log(2) / 2)
     half_exponent = 1022 << 52  # bits of 2^-1: adding k << 52 gives the bits of 2^(k-1)
-    lines = [
-        "@njit(cache=True, fastmath=FAST, error_model='numpy', inline='always')",
-        "def _tanh(x):",
-        '    """tanh(x) to 3.5 ulp, vectorisable (see derive/codegen/tanh.py); NaN stays NaN, tanh(+-inf) = +-1."""',
-        "    a = abs(x)",
-        f"    a = {_TANH_CLAMP!r} if a > {_TANH_CLAMP!r} else a  # a NaN compares false and stays",
-        f"    t = a * {two_over_ln2!r} + {_ROUNDER!r}  # 1.5 2^52 + k, k = round(2a/ln2)",
-        f"    kf = t - {_ROUNDER!r}",
-        f"    w = a - kf * {half_ln2!r}  # a = k ln2/2 + w, |w| <= ln2/4",
-        "    u = w * w",
-        f"    wp = w * u * ({p[2]} * u + {p[1]}) + w  # w P(w^2)",
-        f"    q = ({q[2]} * u + {q[1]}) * u + 1.0  # Q(w^2); tanh(w) = wP/Q",
-        f"    d = np.int64((np.float64(t).view(np.int64) << 52) + {half_exponent}).view(np.float64) - 0.5  # (2^k - 1)/2",
-        "    e = d * (q + wp)",
-        "    return math.copysign((e + wp) / (e + q), x)",
-    ]
-    return "\n".join(lines) + "\n"
+    return templates.render("codegen/tanh.py.in", clamp=repr(_TANH_CLAMP), two_over_ln2=repr(two_over_ln2),
+                            rounder=repr(_ROUNDER), half_ln2=repr(half_ln2), p=p, q=q, half_exponent=half_exponent)

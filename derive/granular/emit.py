@@ -7,10 +7,9 @@ kernels common to every granular model, kept in ``kernels.py.in`` beside this fi
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import sympy as sp
 
+from ..codegen import templates
 from ..codegen.module import (
     constants_30_block,
     constants_block,
@@ -31,7 +30,7 @@ from .derivation import GRANULAR_CONSTANTS, ZETA_INPUT, GranularDerivation, cons
 from .paper import is_paper_model
 from .shared_tanh import check_shared_forms, prefer_tanh, shared_tanh_forms
 
-KERNELS = (Path(__file__).parent / "kernels.py.in").read_text(encoding="utf-8")
+KERNELS = "granular/kernels.py.in"  # in derive's template environment (derive.codegen.templates)
 
 
 def render_module(der: GranularDerivation, verification: dict[str, dict]) -> str:
@@ -93,7 +92,7 @@ def render_module(der: GranularDerivation, verification: dict[str, dict]) -> str
                     INLINE_FAST),
         ]
     body += tanh_source() + "\n\n" + "\n\n".join(funcs)
-    body += "\n" + KERNELS.replace("__P__", "".join(f", {a}" for a in p))
+    body += "\n" + templates.render(KERNELS, p=templates.parameter_suffix(p))
     if der.parametric:
         formulas = constant_formulas(der.generic)
         table = derivative_table({k: piecewise_form(f) for k, f in source.functions.items()}, 3)

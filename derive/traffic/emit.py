@@ -9,10 +9,9 @@ The kernels common to every traffic model are kept in ``kernels.py.in`` beside t
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import sympy as sp
 
+from ..codegen import templates
 from ..codegen.module import (
     as_double,
     constants_30_block,
@@ -34,7 +33,7 @@ from .critical import CONDITIONS
 from .derivation import TrafficDerivation, constant_formulas
 from .paper import is_paper_model
 
-KERNELS = (Path(__file__).parent / "kernels.py.in").read_text(encoding="utf-8")
+KERNELS = "traffic/kernels.py.in"  # in derive's template environment (derive.codegen.templates)
 
 #: Constants exported for the traffic family, in this order (DESIGN.md contract).
 TRAFFIC_CONSTANTS = (
@@ -101,7 +100,7 @@ def render_module(der: TrafficDerivation, verification: dict[str, dict]) -> str:
                "(c0, D_h) = ((UV)', U'V - UV') at headway h.", njit),
     ]
     body += tanh_source() + "\n\n" + "\n\n".join(funcs)
-    body += "\n" + KERNELS.replace("__P__", "".join(f", {a}" for a in p))
+    body += "\n" + templates.render(KERNELS, p=templates.parameter_suffix(p))
     if der.parametric:
         body += "\n\n" + _constants_source(der, source)
     return seal(body)

@@ -6,7 +6,8 @@ traffic lattice in the headway deviations r (eq. rOV2), the granular one in the 
 four stages and their slopes, the update with the weights 1/6, 1/3, 1/3, 1/6, the flush of
 vanishing velocities, the health check and its status codes, the steps of a chunk that may
 begin and end inside a sample, the copy into aligned rows) is written once, in ``rk4.py.in``,
-and each family supplies its part as a template of its own (``runtime/<family>/stepper.py.in``):
+and each family supplies its part as a template of its own (``runtime/<family>/stepper.py.in``;
+both are Jinja2 templates of the runtime's one environment, :mod:`runtime.core.templates`):
 the model pass per stage, the slope of a site, the headway of a state, the noise of a step, an
 auxiliary pair riding along (the granular centre of mass) and the observables of a sample. The
 family part is inserted into the skeleton; the rendered module is one file per generated
@@ -14,8 +15,8 @@ module, compiled and cached by numba (:mod:`runtime.core.compile`), and plain Py
 linter reads (``ruff check --select F,E9`` on every rendered stepper is a test).
 
 Parameters of a parametric model (``PARAMETERS = {'f0': 0.5}``, kernels ``site(y, p_f0)``) are
-not rendered as numbers: the family part calls its kernels with ``{param_args}`` (``, p_f0``)
-after ``{unpack_params}`` (``p_f0 = params[0]``) read them from the float64 ``params`` argument,
+not rendered as numbers: the family part calls its kernels with ``{{ param_args }}`` (``, p_f0``)
+after ``{{ unpack_params }}`` (``p_f0 = params[0]``) read them from the float64 ``params`` argument,
 so one compiled stepper serves every value (:func:`runtime.core.bound.parameter_values`), and a
 model without parameters gets exactly the code it had before (an unused, empty ``params``).
 
@@ -50,12 +51,13 @@ from types import ModuleType
 
 import numpy as np
 
+from . import templates
 from .aligned import aligned_rows
 from .bound import parameter_values
 from .compile import compiled_source, template_fields
 from .errors import UsageError
 
-SKELETON = (Path(__file__).parent / "rk4.py.in").read_text(encoding="utf-8")
+SKELETON = "core/rk4.py.in"  # in the runtime's template environment (runtime.core.templates)
 CORE_ROWS = 6  # x, v, y, k1, k2, k3 (rk4.py.in)
 
 
@@ -72,8 +74,9 @@ def parameter_fields(mod: ModuleType) -> dict[str, str]:
 def render(family: str, template: Path, mod: ModuleType) -> str:
     """The stepper module of a generated module: the family's part (``template``) inside the skeleton."""
     fields = {**template_fields(mod), **parameter_fields(mod)}
-    part = template.read_text(encoding="utf-8").format(**fields).strip("\n")
-    return SKELETON.format(family=part, family_name=family, family_template=f"runtime/{family}/{template.name}", **fields)
+    part = templates.render(templates.template_name(template), **fields).strip("\n")
+    return templates.render(SKELETON, family=part, family_name=family, family_template=f"runtime/{family}/{template.name}",
+                            core_rows=CORE_ROWS, **fields)
 
 
 @dataclass(frozen=True)

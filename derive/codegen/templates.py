@@ -1,0 +1,34 @@
+"""derive's one template environment (Jinja2): every fixed piece of text a generated module holds.
+
+The templates are files of the derive package, named by their path inside it:
+``traffic/kernels.py.in`` and ``granular/kernels.py.in`` (the kernels every model of a family
+shares, taking the parameters as ``{{ p }}``, the trailing arguments ``, p_f0``),
+``codegen/critical.py.in`` (the compiled critical-point search of a parametric module),
+``codegen/constants.py.in`` (its ``constants(**values)``) and ``codegen/tanh.py.in`` (the
+vectorisable ``_tanh``). Undefined names are errors (StrictUndefined) and the text is kept as
+written, trailing newline included, so the rendered text is the template with its fields filled in
+(generated/ is checked in: a template change shows in ``python -m derive --check``). The runtime
+has an environment of its own with the same settings (runtime/core/templates.py): derive and
+runtime never import each other.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jinja2
+
+ROOT = Path(__file__).resolve().parent.parent  # the derive package: template names are relative to it
+
+ENV = jinja2.Environment(loader=jinja2.FileSystemLoader(ROOT), undefined=jinja2.StrictUndefined,
+                         keep_trailing_newline=True, autoescape=False)
+
+
+def render(name: str, **fields) -> str:
+    """The template ``name`` (relative to the derive package) with its fields filled in."""
+    return ENV.get_template(name).render(**fields)
+
+
+def parameter_suffix(arguments) -> str:
+    """The trailing arguments of a kernel call or definition: ``, p_f0, p_s`` (empty without parameters)."""
+    return "".join(f", {a}" for a in arguments)
