@@ -48,13 +48,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
+from typing import ClassVar
 
 import numpy as np
 
 from . import templates
 from .aligned import aligned_rows
 from .bound import parameter_values
-from .compile import compiled_source, template_fields
+from .compile import STATUS_COLLISION, STATUS_NONFINITE, STATUS_OK, compiled_source, template_fields
 from .errors import UsageError
 
 SKELETON = "core/rk4.py.in"  # in the runtime's template environment (runtime.core.templates)
@@ -71,12 +72,14 @@ def parameter_fields(mod: ModuleType) -> dict[str, str]:
     return {"param_args": "".join(f", {n}" for n in names), "unpack_params": f"{', '.join(names)} = {values}"}
 
 
-def render(family: str, template: Path, mod: ModuleType) -> str:
-    """The stepper module of a generated module: the family's part (``template``) inside the skeleton."""
+def render(family: str, template: Path, mod: ModuleType, family_rows: int) -> str:
+    """The stepper module of a generated module: the family's part (``template``, with its ``family_rows``
+    scratch rows, the family stepper class's ``FAMILY_ROWS``) inside the skeleton."""
     fields = {**template_fields(mod), **parameter_fields(mod)}
-    part = templates.render(templates.template_name(template), **fields).strip("\n")
+    part = templates.render(templates.template_name(template), family_rows=family_rows, **fields).strip("\n")
     return templates.render(SKELETON, family=part, family_name=family, family_template=f"runtime/{family}/{template.name}",
-                            core_rows=CORE_ROWS, **fields)
+                            core_rows=CORE_ROWS, status_ok=STATUS_OK, status_nonfinite=STATUS_NONFINITE,
+                            status_collision=STATUS_COLLISION, **fields)
 
 
 @dataclass(frozen=True)
@@ -87,13 +90,16 @@ class RingStepper:
     params, forcing, obs)`` is the compiled call (rk4.py.in); ``params`` holds the model's parameter
     values (:func:`~runtime.core.bound.parameter_values`, empty without parameters)."""
 
+    #: The family part's scratch rows after the skeleton's CORE_ROWS (defined here, rendered into the template).
+    FAMILY_ROWS: ClassVar[int]
+
     model: ModuleType
     compiled: ModuleType
     params: np.ndarray = field(repr=False)
 
     @property
     def work_rows(self) -> int:
-        return self.compiled.WORK_ROWS
+        return CORE_ROWS + self.FAMILY_ROWS
 
     def workspace(self, n: int) -> np.ndarray:
         """The scratch rows of a call on n sites (allocate once per run, never per call)."""
@@ -124,5 +130,5 @@ class RingStepper:
 def compile_stepper(cls: type[RingStepper], family: str, template: Path, mod: ModuleType, prefix: str) -> RingStepper:
     """The family's stepper ``cls`` for the generated module ``mod`` (a plain or a bound one): rendered and
     compiled once per generated file, and given the parameter values ``mod`` stands for."""
-    compiled = compiled_source(render(family, template, mod), mod, prefix)
+    compiled = compiled_source(render(family, template, mod, cls.FAMILY_ROWS), mod, prefix)
     return cls(mod, compiled, np.array(parameter_values(mod), dtype=np.float64))

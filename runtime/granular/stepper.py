@@ -22,12 +22,12 @@ from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
 from ..families import require
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
-#: The skeleton's rows, then U~, phi', the noise, observation scratch and the tanh values.
-WORK_ROWS = CORE_ROWS + 5
 
 
 class Stepper(RingStepper):
     """A granular model's generated module and its compiled noisy RK4 stepper."""
+
+    FAMILY_ROWS = 5  # U~ at the bonds, phi' at the sites, the noise, observation scratch, the tanh values
 
     def advance_steps(self, h: np.ndarray, v: np.ndarray, state: np.ndarray, zeta: float, T: float, dt: float,
                       n_steps: int, first_step: int, steps_per_sample: int, rng: np.random.Generator,
@@ -94,6 +94,9 @@ def stepper_for(model: str | Path | ModuleType) -> Stepper:
 def check_family(mod: ModuleType) -> None:
     """Refuse a module of another family, pointing at the commands that run it (:func:`runtime.families.require`)."""
     require(mod, "spectrum", "the noisy simulation (eq. 1d_powder, U and phi)")
+
+
+WORK_ROWS = CORE_ROWS + Stepper.FAMILY_ROWS  # the skeleton's rows and the family's
 
 
 def new_workspace(n: int) -> np.ndarray:

@@ -22,12 +22,13 @@ from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
 from ..families import require
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
-WORK_ROWS = CORE_ROWS + 1  # the skeleton's rows and the products g
 _NO_FORCING = ()
 
 
 class Stepper(RingStepper):
     """A traffic model's generated module and its compiled RK4 stepper."""
+
+    FAMILY_ROWS = 1  # the products g
 
     def advance_steps(self, r: np.ndarray, v: np.ndarray, a: float, h: float, dt: float, n_steps: int, first_step: int,
                       steps_per_sample: int, work: np.ndarray, h_max: np.ndarray, h_min: np.ndarray
@@ -86,6 +87,9 @@ def stepper_for(model: str | Path | ModuleType) -> Stepper:
 def check_family(mod: ModuleType) -> None:
     """Refuse a module of another family, pointing at the commands that run it (:func:`runtime.families.require`)."""
     require(mod, "simulate", "simulate (the traffic lattice, eq. rOV2)")
+
+
+WORK_ROWS = CORE_ROWS + Stepper.FAMILY_ROWS  # the skeleton's rows and the family's
 
 
 def new_workspace(n: int) -> np.ndarray:

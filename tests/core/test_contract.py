@@ -24,7 +24,7 @@ def lint_rendered(mod, tmp_path) -> subprocess.CompletedProcess:
     """``ruff check --select F,E9`` on the stepper module rendered for ``mod``."""
     stepper = family_of(mod).stepper
     path = tmp_path / f"stepper_{mod.MODEL['name']}.py"
-    path.write_text(render(mod.MODEL["family"], stepper.TEMPLATE, mod), encoding="utf-8")
+    path.write_text(render(mod.MODEL["family"], stepper.TEMPLATE, mod, stepper.Stepper.FAMILY_ROWS), encoding="utf-8")
     return subprocess.run([sys.executable, "-m", "ruff", "check", "--isolated", "--no-cache", "--select", "F,E9", str(path)],
                           capture_output=True, text=True)
 
