@@ -6,7 +6,8 @@ traffic lattice in the headway deviations r (eq. rOV2), the granular one in the 
 four stages and their slopes, the update with the weights 1/6, 1/3, 1/3, 1/6, the flush of
 vanishing velocities, the health check and its status codes, the steps of a chunk that may
 begin and end inside a sample, the copy into aligned rows) is written once, in ``rk4.py.in``,
-and each family supplies its part as a template of its own (``runtime/<family>/stepper.py.in``):
+and each family supplies its part as a template of its own (``runtime/<family>/stepper.py.in``;
+both are Jinja2 templates of the runtime's one environment, :mod:`runtime.core.templates`):
 the model pass per stage, the slope of a site, the headway of a state, the noise of a step, an
 auxiliary pair riding along (the granular centre of mass) and the observables of a sample. The
 family part is inserted into the skeleton; the rendered module is one file per generated
@@ -14,8 +15,8 @@ module, compiled and cached by numba (:mod:`runtime.core.compile`), and plain Py
 linter reads (``ruff check --select F,E9`` on every rendered stepper is a test).
 
 Parameters of a parametric model (``PARAMETERS = {'f0': 0.5}``, kernels ``site(y, p_f0)``) are
-not rendered as numbers: the family part calls its kernels with ``{param_args}`` (``, p_f0``)
-after ``{unpack_params}`` (``p_f0 = params[0]``) read them from the float64 ``params`` argument,
+not rendered as numbers: the family part calls its kernels with ``{{ param_args }}`` (``, p_f0``)
+after ``{{ unpack_params }}`` (``p_f0 = params[0]``) read them from the float64 ``params`` argument,
 so one compiled stepper serves every value (:func:`runtime.core.bound.parameter_values`), and a
 model without parameters gets exactly the code it had before (an unused, empty ``params``).
 
@@ -47,15 +48,17 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
+from typing import ClassVar
 
 import numpy as np
 
+from . import templates
 from .aligned import aligned_rows
 from .bound import parameter_values
-from .compile import compiled_source, template_fields
+from .compile import STATUS_COLLISION, STATUS_NONFINITE, STATUS_OK, compiled_source, template_fields
 from .errors import UsageError
 
-SKELETON = (Path(__file__).parent / "rk4.py.in").read_text(encoding="utf-8")
+SKELETON = "core/rk4.py.in"  # in the runtime's template environment (runtime.core.templates)
 CORE_ROWS = 6  # x, v, y, k1, k2, k3 (rk4.py.in)
 
 
@@ -69,11 +72,14 @@ def parameter_fields(mod: ModuleType) -> dict[str, str]:
     return {"param_args": "".join(f", {n}" for n in names), "unpack_params": f"{', '.join(names)} = {values}"}
 
 
-def render(family: str, template: Path, mod: ModuleType) -> str:
-    """The stepper module of a generated module: the family's part (``template``) inside the skeleton."""
+def render(family: str, template: Path, mod: ModuleType, family_rows: int) -> str:
+    """The stepper module of a generated module: the family's part (``template``, with its ``family_rows``
+    scratch rows, the family stepper class's ``FAMILY_ROWS``) inside the skeleton."""
     fields = {**template_fields(mod), **parameter_fields(mod)}
-    part = template.read_text(encoding="utf-8").format(**fields).strip("\n")
-    return SKELETON.format(family=part, family_name=family, family_template=f"runtime/{family}/{template.name}", **fields)
+    part = templates.render(templates.template_name(template), family_rows=family_rows, **fields).strip("\n")
+    return templates.render(SKELETON, family=part, family_name=family, family_template=f"runtime/{family}/{template.name}",
+                            core_rows=CORE_ROWS, status_ok=STATUS_OK, status_nonfinite=STATUS_NONFINITE,
+                            status_collision=STATUS_COLLISION, **fields)
 
 
 @dataclass(frozen=True)
@@ -84,13 +90,16 @@ class RingStepper:
     params, forcing, obs)`` is the compiled call (rk4.py.in); ``params`` holds the model's parameter
     values (:func:`~runtime.core.bound.parameter_values`, empty without parameters)."""
 
+    #: The family part's scratch rows after the skeleton's CORE_ROWS (defined here, rendered into the template).
+    FAMILY_ROWS: ClassVar[int]
+
     model: ModuleType
     compiled: ModuleType
     params: np.ndarray = field(repr=False)
 
     @property
     def work_rows(self) -> int:
-        return self.compiled.WORK_ROWS
+        return CORE_ROWS + self.FAMILY_ROWS
 
     def workspace(self, n: int) -> np.ndarray:
         """The scratch rows of a call on n sites (allocate once per run, never per call)."""
@@ -121,5 +130,5 @@ class RingStepper:
 def compile_stepper(cls: type[RingStepper], family: str, template: Path, mod: ModuleType, prefix: str) -> RingStepper:
     """The family's stepper ``cls`` for the generated module ``mod`` (a plain or a bound one): rendered and
     compiled once per generated file, and given the parameter values ``mod`` stands for."""
-    compiled = compiled_source(render(family, template, mod), mod, prefix)
+    compiled = compiled_source(render(family, template, mod, cls.FAMILY_ROWS), mod, prefix)
     return cls(mod, compiled, np.array(parameter_values(mod), dtype=np.float64))
