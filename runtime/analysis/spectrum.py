@@ -47,7 +47,7 @@ Interval. Independent runs are the independent units (frequencies of one run are
 independent once a window is applied), so the runs are resampled with replacement; with s
 the standard deviation of alpha over the resamples, the interval is alpha +- t s sqrt(n/(n-1)),
 t the Student quantile with n - 1 degrees of freedom (n runs). On simulated ensembles with a
-known exponent it covers it in 93.8-95.1 % of repetitions at 10 to 100 runs (tests/core/
+known exponent it covers it in 93.8-95.1 % of repetitions at 10 to 100 runs (tests/runtime/analysis/
 test_coverage.py). The percentile interval of the same resamples does not: 85 %, 91 % and
 93 % at 10, 30 and 100 runs (a power law through the paper's estimator; 88 % and 93 % for an
 OU process with Hann at 10 and 30): the resampled spread is too small for few runs, and the

@@ -39,22 +39,22 @@ GOLDEN = ("test_checked_in_module_equals_a_fresh_derivation", "test_constants_ma
           "test_check_reports_no_drift_for_the_checked_in_module", "test_header_names_source_hash_and_command")
 GOLDEN_K = " or ".join(GOLDEN)
 
-PAPER_CONSTANTS = "tests/traffic/test_paper_constants.py"
-SYMBOLIC = "tests/traffic/test_symbolic.py"
-VERIFICATION = "tests/traffic/test_verification.py"
-TRAVELLING = "tests/traffic/test_travelling.py"
-SLOW = "tests/traffic/test_slow_dynamics.py"
-RUNTIME = "tests/traffic/test_runtime.py"
-PROFILE = "tests/traffic/test_profile.py"
-GRANULAR_DERIVE = "tests/granular/test_granular_derive.py"
-THEORY_SIDE = "tests/granular/test_theory_side.py"
-NOISY = "tests/granular/test_noisy.py"
-OBSERVABLES = "tests/granular/test_observables.py"
-RELAXATION_THEORY = "tests/granular/test_relaxation_theory.py"
-GRANULAR_VALIDATE = "tests/granular/test_granular_validate.py"
-SPECTRUM = "tests/core/test_spectrum.py"
-COVERAGE = "tests/core/test_coverage.py"
-DECIMALS = "tests/core/test_model_decimals.py"
+PAPER_CONSTANTS = "tests/derive/traffic/test_paper_constants.py"
+SYMBOLIC = "tests/derive/traffic/test_symbolic.py"
+VERIFICATION = "tests/derive/traffic/test_verification.py"
+TRAVELLING = "tests/runtime/traffic/test_travelling.py"
+SLOW = "tests/derive/traffic/test_slow_dynamics.py"
+RUNTIME = "tests/runtime/traffic/test_runtime.py"
+PROFILE = "tests/runtime/traffic/test_profile.py"
+GRANULAR_DERIVE = "tests/derive/granular/test_granular_derive.py"
+THEORY_SIDE = "tests/derive/granular/test_theory_side.py"
+NOISY = "tests/runtime/granular/test_noisy.py"
+OBSERVABLES = "tests/runtime/granular/test_observables.py"
+RELAXATION_THEORY = "tests/runtime/granular/test_relaxation_theory.py"
+GRANULAR_VALIDATE = "tests/runtime/granular/test_granular_validate.py"
+SPECTRUM = "tests/runtime/analysis/test_spectrum.py"
+COVERAGE = "tests/runtime/analysis/test_coverage.py"
+DECIMALS = "tests/derive/test_model_decimals.py"
 
 
 @dataclass(frozen=True)

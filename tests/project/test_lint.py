@@ -1,6 +1,6 @@
 """ruff on the hand-written code (the project's rule set, pyproject.toml) and on the code the pipeline writes: the
-checked-in generated modules (the steppers rendered for every shipped model are linted by tests/core/test_contract.py
-and tests/core/test_parameters.py with the same rules).
+checked-in generated modules (the steppers rendered for every shipped model are linted by tests/runtime/core/test_contract.py
+and tests/runtime/core/test_parameters.py with the same rules).
 
 The written code is held to pyflakes' rules (F: undefined or unused names, repeated keys, redefinitions) and E9
 (syntax errors): what signals a real defect in generated text. Style rules (line length, import order, ...) are left

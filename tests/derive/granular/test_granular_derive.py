@@ -11,7 +11,7 @@ import sympy as sp
 
 from derive.model import H
 from tests.conftest import GRANULAR_MODELS, load_generated
-from tests.traffic.test_paper_constants import assert_printed
+from tests.derive.traffic.test_paper_constants import assert_printed
 
 
 def test_paper_critical_point(granular_derivations):

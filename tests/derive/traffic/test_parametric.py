@@ -18,7 +18,7 @@ from derive.traffic import derive
 from runtime.core.bound import bind
 from runtime.core.errors import UsageError
 from tests.conftest import ROOT, load_generated
-from tests.traffic.test_paper_constants import PRINTED, assert_printed
+from tests.derive.traffic.test_paper_constants import PRINTED, assert_printed
 
 FAMILY = ROOT / "models" / "gov_family.py"
 

@@ -89,7 +89,7 @@ def test_ov_model_is_symmetric_with_gamma_five_sixths(derivations):
 def test_paper_result_is_wrong_for_another_f0(derivations):
     """For f0 = 1/2, eq. (result) evaluated at the model's beta (from its definition, by mpmath.diff of U and V)
     misses the general gamma* by 0.37 %; the lattice agrees with the general one (test_travelling.py)."""
-    from tests.traffic.test_paper_constants import beta_by_definition
+    from tests.derive.traffic.test_paper_constants import beta_by_definition
 
     der = derivations["gov_f0_half"]
     b = beta_by_definition(der.U, der.V, float(der.constants["H_C"]))

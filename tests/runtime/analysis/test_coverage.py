@@ -14,7 +14,7 @@ error is not counted against the interval):
 * a Gaussian process synthesised with E|X_k|^2 = k^(-4/3) (the paper's law) and the paper's estimator (boxcar,
   no detrend), whose periodogram is then unbiased at every k;
 * a sampled Ornstein-Uhlenbeck process (AR(1), exact spectrum known) with the default Hann window, fitted above its
-  corner (the window's smoothing there is below 1 %, tests/core/test_spectrum.py).
+  corner (the window's smoothing there is below 1 %, tests/runtime/analysis/test_spectrum.py).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Task functions for tests/core/test_engine.py: top-level in an importable module, so Dask workers can unpickle them."""
+"""Task functions for tests/runtime/core/test_engine.py: top-level in an importable module, so Dask workers can unpickle them."""
 
 from __future__ import annotations
 
@@ -42,13 +42,13 @@ def spin_forever(marker_dir: str, _task: int) -> float:
 
 
 def main(argv: list[str]) -> int:
-    """``python tests/core/engine_tasks.py MARKER_DIR``: a long engine job on 2 workers; 130 when interrupted (as the CLI)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+    """``python tests/runtime/core/engine_tasks.py MARKER_DIR``: a long engine job on 2 workers; 130 when interrupted (as the CLI)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[3]))
     from functools import partial
 
     from runtime.core.engine import run_tasks
     from runtime.core.errors import Interrupted
-    from tests.core.engine_tasks import spin_forever
+    from tests.runtime.core.engine_tasks import spin_forever
 
     try:
         run_tasks(partial(spin_forever, argv[0]), list(range(8)), workers=2, chunksize=1)

@@ -1,7 +1,7 @@
 """Every family's stepper through the same checks: the stepper rendered for every shipped module is
 lint-clean, and it equals textbook RK4 on the module's plain-Python rhs_reference (the oracle). The
 names a module exports (the user's contract and runtime.families.CONTRACT, what the runtime reads)
-are held in tests/core/test_family_contract.py."""
+are held in tests/families/test_family_contract.py."""
 
 from __future__ import annotations
 

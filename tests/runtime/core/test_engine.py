@@ -20,9 +20,9 @@ from runtime.core import engine as engine_module
 from runtime.core.engine import Engine, TaskError, plan_workers, run_tasks
 from runtime.granular.ensemble import SERIES, run_ensemble
 from runtime.granular.run import NoisySetup, run_noisy
-from tests.core import engine_tasks
+from tests.runtime.core import engine_tasks
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 SMALL = replace(NoisySetup(), N=64, t_max=32.0)  # the paper's setup, shorter and smaller: ~10 ms a run
 
 
@@ -155,7 +155,7 @@ def test_interrupt_cancels_the_job_and_stops_the_workers(tmp_path, sig):
     machine: the rest is the interpreter's exit), status 130, and no process of it survives."""
     markers = tmp_path / "started"
     markers.mkdir()
-    child = subprocess.Popen([sys.executable, str(ROOT / "tests" / "core" / "engine_tasks.py"), str(markers)], cwd=ROOT,
+    child = subprocess.Popen([sys.executable, str(ROOT / "tests" / "runtime" / "core" / "engine_tasks.py"), str(markers)], cwd=ROOT,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines: list[tuple[float, str]] = []
     reader = threading.Thread(target=lambda: lines.extend((time.monotonic(), ln) for ln in child.stdout), daemon=True)

@@ -16,7 +16,7 @@ from runtime.granular.stepper import stepper_for as noisy_stepper_for
 from runtime.traffic.simulate import simulate
 from runtime.traffic.stepper import stepper_for
 from runtime.traffic.travelling import travelling_wave
-from tests.core.test_contract import AGAINST_REFERENCE, lint_rendered
+from tests.runtime.core.test_contract import AGAINST_REFERENCE, lint_rendered
 
 
 def _modules(parametric, name):

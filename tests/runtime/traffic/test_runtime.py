@@ -1,4 +1,4 @@
-"""The RK4 simulator: order of accuracy, invariants (the compiled loop against plain Python: tests/core/test_contract.py),
+"""The RK4 simulator: order of accuracy, invariants (the compiled loop against plain Python: tests/runtime/core/test_contract.py),
 results on disk, seeding, blow-up reports, bad input, and a short validation against theory."""
 
 from __future__ import annotations

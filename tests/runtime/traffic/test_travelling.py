@@ -36,7 +36,7 @@ def test_lattice_rejects_the_papers_closed_form_for_another_f0():
     definition (mpmath.diff of the model's U and V), not the module's BETA."""
     from derive.model import load_model
     from tests.conftest import ROOT
-    from tests.traffic.test_paper_constants import beta_by_definition
+    from tests.derive.traffic.test_paper_constants import beta_by_definition
 
     mod, _, gam = _extrapolated("gov_f0_half")
     model = load_model(ROOT / "models" / "gov_f0_half.py")
