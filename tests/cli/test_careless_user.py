@@ -89,6 +89,7 @@ class Process:
         self.out_path, self.err_path = logs / f"{stem}.out", logs / f"{stem}.err"
         path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
         full_env = {**os.environ, "PYTHONPATH": path, **(env or {})}
+        full_env = {k: v for k, v in full_env.items() if v is not None}  # env={"NAME": None} unsets NAME
         limit = int(memory_gib * 2**30)
 
         def prepare() -> None:
@@ -323,27 +324,57 @@ IMPORT_STYLES = {
     "runtime": "from runtime import load_generated\ng = load_generated('generated/gov_paper.py')",
 }
 CALLS = "print(repr((g.neutral_curve(1.6), g.site(1.6), g.jam_velocity(0.5), g.coexistence_curve(1.6))))"
+# numba's own record of where each compiled function came from (wherever its cache lives: NUMBA_CACHE_DIR, beside
+# the module, or the user-wide folder numba falls back to): cache hits loaded, cache misses compiled
+CACHE_STATS = """
+import json
+from numba.core.registry import CPUDispatcher
+stats = [v.stats for v in vars(g).values() if isinstance(v, CPUDispatcher) and v._can_compile and v._cache.cache_path]
+print(json.dumps({"hits": sum(sum(s.cache_hits.values()) for s in stats),
+                  "misses": sum(sum(s.cache_misses.values()) for s in stats)}))
+"""
+#: Where numba's cache lives for the subprocesses: beside the module (no NUMBA_CACHE_DIR) or in NUMBA_CACHE_DIR.
+CACHE_PLACES = ("beside-module", "NUMBA_CACHE_DIR")
 
 
-def _import_and_call(run, proj: Path, style: str) -> str:
-    r = run(python_script(IMPORT_STYLES[style] + "\n" + CALLS), proj)
+def _cache_env(proj: Path, place: str, fresh: str) -> dict:
+    """The environment of one import order with an empty numba cache: numba's default place (generated/__pycache__,
+    emptied here) or a new NUMBA_CACHE_DIR."""
+    shutil.rmtree(proj / "generated" / "__pycache__", ignore_errors=True)
+    if place == "beside-module":
+        return {"NUMBA_CACHE_DIR": None}
+    return {"NUMBA_CACHE_DIR": str(proj.parent / f"numba-cache-{fresh}")}
+
+
+def _import_and_call(run, proj: Path, style: str, env: dict) -> tuple[str, dict]:
+    """The values of CALLS and numba's cache statistics of one import style in a fresh process."""
+    r = run(python_script(IMPORT_STYLES[style] + "\n" + CALLS + CACHE_STATS), proj, env=env)
     assert r.returncode == 0 and "<dynamic>" not in r.stderr, f"import style {style!r}:\n{r.describe()}"
-    return r.stdout.strip()
+    values, stats = r.stdout.strip().splitlines()[-2:]
+    return values, json.loads(stats)
 
 
-def _simulate_uses_the_cache(run, proj: Path) -> None:
-    """A simulate that calls the generated module's own compiled functions (the travelling-wave start)."""
+def _assert_cache_serves(stats: dict, who: str) -> None:
+    """The process compiled nothing: every function it called came from numba's cache written before."""
+    assert stats["misses"] == 0 and stats["hits"] > 0, f"{who} recompiled instead of loading numba's cache: {stats}"
+
+
+def _simulate_uses_the_cache(run, proj: Path, env: dict) -> None:
+    """A simulate that calls the generated module's own compiled functions (the travelling-wave start), then a fresh
+    process that loads the module through the runtime and compiles nothing."""
     r = run(runtime("simulate", "gov_paper", "--N", "32", "--eps", "0.5", "--init", "travelling", "--t-max", "2",
-                    "--out", "after.npz"), proj)
+                    "--out", "after.npz"), proj, env=env)
     assert r.returncode == 0 and "No module named" not in r.stderr, r.describe()
-    assert list((proj / "generated" / "__pycache__").glob("gov_paper.*.nbi")), "numba wrote no cache in generated/__pycache__"
+    _, stats = _import_and_call(run, proj, "runtime", env)
+    _assert_cache_serves(stats, "a fresh process after simulate")
 
 
 ROTATIONS = [("package", "importlib", "runtime"), ("importlib", "runtime", "package"), ("runtime", "package", "importlib")]
 
 
+@pytest.mark.parametrize("place", CACHE_PLACES)
 @pytest.mark.parametrize("rotation", ROTATIONS, ids="-".join)
-def test_generated_module_works_however_imported(run, proj, rotation, runslow):
+def test_generated_module_works_however_imported(run, proj, rotation, place, runslow):
     """Issue 9: "A generated module cannot be used as the README and DESIGN promise ("importable on its own"):
     after the quick start has run `validate`, `import generated.gov_paper as g; g.neutral_curve(1.6)` fails with
     `ModuleNotFoundError: No module named 'hn_generated_gov_paper'`; and a user script that loads
@@ -352,31 +383,33 @@ def test_generated_module_works_however_imported(run, proj, rotation, runslow):
     importable by `import generated.NAME`, by importlib from a path, and through `runtime.loader`, in any order,
     with numba's cache intact."
 
-    Each style in a fresh process, in this order, in a fresh copy of generated/ (empty __pycache__), then a
+    Each style in a fresh process, in this order, with an empty numba cache (beside the module, numba's default, or
+    in a NUMBA_CACHE_DIR): the first style writes the cache, every later style loads it and compiles nothing; then a
     simulate that loads the module's compiled functions from the cache. By default the three rotations (each style
     writes the cache first and is followed by both others: what breaks today depends on which style writes the cache
     first); with --runslow each rotation is followed by its reverse, so all six orders run."""
     orders = [rotation, rotation[::-1]] if runslow else [rotation]
-    for order in orders:
-        _fresh_cache(proj)
-        values = [_import_and_call(run, proj, style) for style in order]
+    for index, order in enumerate(orders):
+        env = _cache_env(proj, place, f"{index}")
+        results = [_import_and_call(run, proj, style, env) for style in order]
+        values = [v for v, _ in results]
         assert len(set(values)) == 1, f"the import styles disagree: {dict(zip(order, values, strict=True))}"
-        _simulate_uses_the_cache(run, proj)
+        assert results[0][1]["misses"] > 0, f"the first style ({order[0]}) found a cache that should be empty: {results[0][1]}"
+        for style, (_, stats) in zip(order[1:], results[1:], strict=True):
+            _assert_cache_serves(stats, f"import style {style!r} after {order[0]!r}")
+        _simulate_uses_the_cache(run, proj, env)
 
 
-def _fresh_cache(proj: Path) -> None:
-    """Empty generated/__pycache__, so the first import style of an order writes numba's cache."""
-    shutil.rmtree(proj / "generated" / "__pycache__", ignore_errors=True)
-
-
-def test_generated_module_all_import_styles_in_one_process(run, proj):
+@pytest.mark.parametrize("place", CACHE_PLACES)
+def test_generated_module_all_import_styles_in_one_process(run, proj, place):
     """Issue 9: "A generated module must work however it is imported" -- a user script that imports the module as a
     package, then by importlib, then through the runtime, in one process; then the runtime still works."""
+    env = _cache_env(proj, place, "one-process")
     script = "\n".join(f"{IMPORT_STYLES[s]}\n{CALLS}" for s in ("package", "importlib", "runtime"))
-    r = run(python_script(script), proj)
+    r = run(python_script(script), proj, env=env)
     assert r.returncode == 0, r.describe()
     assert len(set(r.stdout.split("\n")[:3])) == 1, r.stdout
-    _simulate_uses_the_cache(run, proj)
+    _simulate_uses_the_cache(run, proj, env)
 
 
 GUARDED_TARGETS = {
@@ -787,14 +820,26 @@ UNWRITABLE = {
 }
 
 
+def _empty_runtime_cache(tmp_path: Path) -> dict:
+    """A private, empty HN_RUNTIME_CACHE: the runtime renders a stepper there before it computes anything."""
+    (tmp_path / "runtime-cache").mkdir(exist_ok=True)
+    return {"HN_RUNTIME_CACHE": str(tmp_path / "runtime-cache")}
+
+
+def _assert_nothing_compiled(tmp_path: Path, r: Run) -> None:
+    """The refusal came before the work: no stepper was rendered, so nothing was compiled or run."""
+    rendered = sorted(p.name for p in (tmp_path / "runtime-cache").iterdir())
+    assert not rendered, f"the runtime prepared a run before refusing it ({rendered}):\n{r.describe()}"
+
+
 @pytest.mark.parametrize("case", sorted(UNWRITABLE))
-def test_unwritable_output_is_found_before_the_run(run, proj, case):
+def test_unwritable_output_is_found_before_the_run(run, proj, tmp_path, case):
     """Issue 9: "An unwritable `--out` or `--checkpoint` is discovered only after the whole run." -- "one place that
     validates inputs and output writability before any computation" (the target lies under a regular file)."""
     (proj / "afile").write_text("a file, not a folder\n")
-    r = run(runtime(*UNWRITABLE[case]), proj, timeout=15)
+    r = run(runtime(*UNWRITABLE[case]), proj, timeout=15, env=_empty_runtime_cache(tmp_path))
     assert_refused(r, "runtime", "afile")
-    assert r.seconds < 10, r.describe()
+    _assert_nothing_compiled(tmp_path, r)
 
 
 # =============================================================================================
@@ -873,13 +918,13 @@ MEMORY = {
 
 
 @pytest.mark.parametrize("case", sorted(MEMORY))
-def test_memory_is_checked_before_anything_is_allocated(run, proj, case):
+def test_memory_is_checked_before_anything_is_allocated(run, proj, tmp_path, case):
     """Issue 9: "memory errors for `--N 1000000000` or `--t-max 1e12` (say how much memory is needed)" -- refused up
     front with a line that says how much memory the run needs (the process runs under a 4 GiB address-space
     limit, so an attempt fails instead of swapping)."""
-    r = run(runtime(*MEMORY[case]), proj, timeout=20, memory_gib=4)
+    r = run(runtime(*MEMORY[case]), proj, timeout=20, memory_gib=4, env=_empty_runtime_cache(tmp_path))
     assert_refused(r, "runtime", "memory", r"\d\s*([kMGTP]i?B|bytes)\b")
-    assert r.seconds < 10, r.describe()
+    _assert_nothing_compiled(tmp_path, r)
 
 
 def test_derive_out_is_an_existing_file(run, proj):
