@@ -1,4 +1,9 @@
-"""Shared fixtures: one derivation per shipped model per session, and loading generated modules."""
+"""Shared fixtures (one derivation per shipped model per session, derived when a test first asks for it; loading
+generated modules) and the two tiers of the suite.
+
+The tiers (tests/tiers.py, docs/guide/testing.md): ``python -m pytest`` is the default tier, fast and covering every
+module; ``python -m pytest --full`` is the second tier: the tests marked ``full`` (left out of the default tier) and the
+tests marked ``slow`` at full length (the default tier runs them shortened; they read the ``runslow`` fixture)."""
 
 from __future__ import annotations
 
@@ -8,10 +13,13 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+from collections.abc import Mapping  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import mpmath  # noqa: E402
 import pytest  # noqa: E402
+
+from tests.tiers import pytest_addoption, pytest_collection_modifyitems, runslow  # noqa: E402, F401 (the tiers' hooks)
 
 mpmath.mp.dps = 40  # the precision the derivation carries (derive.core.precision.WORKING_DPS)
 
@@ -21,10 +29,6 @@ MODELS = ("gov_paper", "ov_bando", "gov_f0_half", "gov_exp_back")
 GRANULAR_MODELS = ("granular_paper", "granular_atan_exp")
 
 
-def pytest_addoption(parser):
-    parser.addoption("--runslow", action="store_true", help="run the full-length slow validation tests")
-
-
 @pytest.fixture(scope="session", autouse=True)
 def _private_caches(tmp_path_factory):
     """Each test session starts with empty caches, so the cold paths are what is tested."""
@@ -32,58 +36,81 @@ def _private_caches(tmp_path_factory):
     os.environ["HN_RUNTIME_CACHE"] = str(tmp_path_factory.mktemp("runtime-cache"))
 
 
-@pytest.fixture(scope="session")
-def runslow(request) -> bool:
-    """True with --runslow: slow tests run at full length; otherwise in their shortened form."""
-    return bool(request.config.getoption("--runslow"))
+class Derived(Mapping):
+    """{model name: (derivation, VERIFICATION record)} of shipped models, each derived and verified through its
+    family's implementation (derive.families) the first time a test asks for it, once per session."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self._names, self._done = names, {}
+
+    def __getitem__(self, name: str):
+        if name not in self._names:
+            raise KeyError(name)
+        if name not in self._done:
+            from derive.families import family
+            from derive.model import load_model
+
+            model = load_model(ROOT / "models" / f"{name}.py")
+            impl = family(model.family).implementation()
+            derived = impl.derive(model)
+            self._done[name] = (derived, impl.verify(derived))
+        return self._done[name]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
+class _Part(Mapping):
+    """One part (0: derivation, 1: VERIFICATION) of a :class:`Derived`, with the same laziness."""
+
+    def __init__(self, derived: Derived, part: int) -> None:
+        self._derived, self._part = derived, part
+
+    def __getitem__(self, name: str):
+        return self._derived[name][self._part]
+
+    def __iter__(self):
+        return iter(self._derived)
+
+    def __len__(self) -> int:
+        return len(self._derived)
 
 
 @pytest.fixture(scope="session")
-def _traffic():
-    return _derive_all(MODELS)
+def _traffic() -> Derived:
+    return Derived(MODELS)
 
 
 @pytest.fixture(scope="session")
-def _granular():
-    return _derive_all(GRANULAR_MODELS)
+def _granular() -> Derived:
+    return Derived(GRANULAR_MODELS)
 
 
 @pytest.fixture(scope="session")
-def derivations(_traffic):
-    """{model name: TrafficDerivation} for every shipped traffic model (derived and verified once)."""
-    return _traffic[0]
+def derivations(_traffic) -> Mapping:
+    """{model name: TrafficDerivation} for every shipped traffic model (each derived and verified once, when asked)."""
+    return _Part(_traffic, 0)
 
 
 @pytest.fixture(scope="session")
-def verifications(_traffic):
+def verifications(_traffic) -> Mapping:
     """{model name: VERIFICATION record} of the shipped traffic models."""
-    return _traffic[1]
+    return _Part(_traffic, 1)
 
 
 @pytest.fixture(scope="session")
-def granular_derivations(_granular):
-    """{model name: GranularDerivation} for every shipped granular model (derived and verified once)."""
-    return _granular[0]
+def granular_derivations(_granular) -> Mapping:
+    """{model name: GranularDerivation} for every shipped granular model (each derived and verified once, when asked)."""
+    return _Part(_granular, 0)
 
 
 @pytest.fixture(scope="session")
-def granular_verifications(_granular):
+def granular_verifications(_granular) -> Mapping:
     """{model name: VERIFICATION record} of the shipped granular models."""
-    return _granular[1]
-
-
-def _derive_all(names) -> tuple[dict, dict]:
-    """Derive and verify models through their family's implementation (derive.families)."""
-    from derive.families import family
-    from derive.model import load_model
-
-    derived, verified = {}, {}
-    for name in names:
-        model = load_model(ROOT / "models" / f"{name}.py")
-        impl = family(model.family).implementation()
-        derived[name] = impl.derive(model)
-        verified[name] = impl.verify(derived[name])
-    return derived, verified
+    return _Part(_granular, 1)
 
 
 def load_generated(name: str):

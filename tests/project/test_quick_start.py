@@ -1,6 +1,6 @@
 """The README's quick start and CI agree: `.ci/run` runs exactly the README's test command (the second command
-of "Quick start") as one of its lines, before it builds the documentation, and the first command derives, checks
-and validates the paper's two models."""
+of "Quick start", the default tier) as one of its lines, then the second tier (tests/tiers.py), before it builds the
+documentation, and the first command derives, checks and validates the paper's two models."""
 
 from __future__ import annotations
 
@@ -21,8 +21,10 @@ def test_ci_runs_the_readmes_test_command():
     ci_lines = [line for line in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
                 if line.strip() and not line.startswith("#")]
     assert commands[1] in ci_lines, f".ci/run does not run the README's test command {commands[1]!r}: its lines are {ci_lines}"
+    second = [i for i, line in enumerate(ci_lines) if line.startswith("python -m pytest --full")]
+    assert second and min(second) > ci_lines.index(commands[1]), f".ci/run runs the second tier after the first: {ci_lines}"
     docs = [i for i, line in enumerate(ci_lines) if line.startswith("python -m sphinx ")]
-    assert docs and min(docs) > ci_lines.index(commands[1]), ".ci/run builds the documentation after the tests"
+    assert docs and min(docs) > max(second), ".ci/run builds the documentation after the tests"
 
 
 def test_main_job_derives_checks_and_validates_both_paper_models():

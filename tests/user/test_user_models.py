@@ -17,6 +17,10 @@ condition number up to 1e4 and still catches any formula or semantics error abov
 
 Each model is derived once per test module, through the command line's entry point
 (derive.cli.main) in the test process, so the model-independent derivation is shared.
+
+Tiers (tests/tiers.py): the default tier runs the files of ``DEFAULT_TIER`` (a traffic model and its decimal twin,
+a clipped one, a granular one, two refusals: one before and one after the derivation); the second tier (``--full``)
+every other file of the corpus.
 """
 
 from __future__ import annotations
@@ -41,6 +45,8 @@ RTOL = 1e-12
 BETA_ATOL = 1e-12  # beta is 0 for every V = 1 model: compared absolutely as well
 TRAFFIC_KEYS = ("H_C", "A_C", "C0", "BETA", "GAMMA_PLUS", "GAMMA_MINUS", "GAMMA_STAR", "AMPLITUDE")
 GRANULAR_KEYS = ("H_C", "T_C", "C0", "PHI2")
+DEFAULT_TIER = frozenset({"gov_f0_rational.py", "gov_f0_decimal.py", "clipped_max.py", "granular_zeta_half.py",
+                          "complex_constant.py", "kink_at_hc_max.py"})
 
 
 _EXPECT = re.compile(r"^# expect: (?:(?P<derive>derive)|refuse: (?P<keywords>.+?))\s*$", re.M)
@@ -134,8 +140,10 @@ def _short(text: str, limit: int = 300) -> str:
     return first if len(first) <= limit else f"{first[:limit]}... ({len(first)} characters)"
 
 
-def _param(path: Path):
-    return pytest.param(path, id=path.name)
+def _param(path: Path, *others: Path):
+    """A corpus file (and the files it is compared with) as a parameter, marked full unless all are DEFAULT_TIER."""
+    full = any(p.name not in DEFAULT_TIER for p in (path, *others))
+    return pytest.param(path, *others, id="=".join(p.name for p in (path, *others)), marks=pytest.mark.full if full else ())
 
 
 @pytest.fixture(scope="module")
@@ -176,7 +184,7 @@ def test_corpus_size_and_headers():
         expectation(path)
 
 
-@pytest.mark.parametrize("path", [pytest.param(p, id=p.name) for p in FILES])
+@pytest.mark.parametrize("path", [_param(p) for p in FILES])
 def test_oracle_agrees_with_the_expectation(path):
     """The oracle derives exactly the files marked 'derive' and refuses the others."""
     exp = expectation(path)
@@ -255,9 +263,7 @@ def test_constants_agree_with_the_oracle(path, derived, oracle_values):
 SAME_AS = [(p, expectation(p).same_as) for p in FILES if expectation(p).same_as]
 
 
-@pytest.mark.parametrize("path, other", [pytest.param(p, o, id=f"{p.name}={o.name}",
-)
-                                         for p, o in SAME_AS])
+@pytest.mark.parametrize("path, other", [_param(p, o) for p, o in SAME_AS])
 def test_same_model_same_constants(path, other, derived):
     """A decimal means that decimal: 0.6 and Rational(3, 5) (or zeta = 2.0 and 2) give identical CONSTANTS_30."""
     a, b = derived(path), derived(other)

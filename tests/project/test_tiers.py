@@ -1,0 +1,52 @@
+"""The two tiers (tests/tiers.py) on a suite of their own: the default run leaves out the tests marked full and runs
+the slow ones short; --full runs exactly the full and slow ones, the slow ones long, with the second tier's hang
+guard; together each test runs once."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.tiers import FULL_TIMEOUT
+
+SUITE = f"""
+import pytest
+
+def test_plain(runslow):
+    assert not runslow
+
+@pytest.mark.slow
+def test_slow(runslow, request):
+    print("SLOW", "long" if runslow else "short", request.node.get_closest_marker("timeout"))
+
+@pytest.mark.full
+def test_full(request):
+    assert request.node.get_closest_marker("timeout").args == ({FULL_TIMEOUT},)
+
+@pytest.mark.full
+@pytest.mark.timeout(7)
+def test_full_with_its_own_limit(request):
+    assert request.node.get_closest_marker("timeout").args == (7,)
+"""
+
+CONFTEST = "from tests.tiers import pytest_addoption, pytest_collection_modifyitems, runslow  # noqa: F401\n"
+
+
+@pytest.fixture
+def suite(pytester):
+    pytester.makeconftest(CONFTEST)
+    pytester.makeini("[pytest]\nmarkers =\n    slow: s\n    full: f\n")
+    pytester.makepyfile(test_suite=SUITE)
+    return pytester
+
+
+def test_default_tier_leaves_out_full_and_runs_slow_short(suite):
+    result = suite.runpytest("-s", "-p", "no:cacheprovider")
+    result.assert_outcomes(passed=2, deselected=2)
+    result.stdout.fnmatch_lines(["*SLOW short None*"])
+
+
+@pytest.mark.parametrize("option", ["--full", "--runslow"])
+def test_second_tier_runs_only_full_and_slow_tests_long(suite, option):
+    result = suite.runpytest("-s", "-p", "no:cacheprovider", option)
+    result.assert_outcomes(passed=3, deselected=1)
+    result.stdout.fnmatch_lines([f"*SLOW long*timeout*{FULL_TIMEOUT}*"])
