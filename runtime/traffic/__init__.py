@@ -8,10 +8,10 @@
 from __future__ import annotations
 
 from ..core.results import Result
-from .simulate import SimulationError, resume, simulate
+from .simulate import SimulationError, describe, resume, simulate
 from .stepper import stepper_for
 from .travelling import TravellingWave, travelling_wave
 from .validate import validate
 
-__all__ = ["Result", "SimulationError", "TravellingWave", "resume", "simulate", "stepper_for", "travelling_wave",
+__all__ = ["Result", "SimulationError", "TravellingWave", "describe", "resume", "simulate", "stepper_for", "travelling_wave",
            "validate"]

@@ -39,4 +39,5 @@ def test_rendered_stepper_takes_rows_and_status_codes_from_python(name):
     assert compiled.WORK_ROWS == stepper.WORK_ROWS == stepper.new_workspace(8).shape[0]
     assert (compiled.STATUS_OK, compiled.STATUS_NONFINITE, compiled.STATUS_COLLISION) == (
         compile_mod.STATUS_OK, compile_mod.STATUS_NONFINITE, compile_mod.STATUS_COLLISION)
-    assert compiled.FAST is mod.FAST
+    # equal, not identical: another test may have loaded the same generated file as a second module object
+    assert compiled.FAST == mod.FAST
