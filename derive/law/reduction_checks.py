@@ -23,6 +23,7 @@ import sympy as sp
 
 from ..core.checks import record, rel
 from . import kdv
+from .reduction import QUADRATIC_RTOL
 
 #: Bernoulli series order of W = c B(d) r in the exact residual (d ~ eps: truncation ~ eps^(B_ORDER + 1)).
 B_ORDER = 8
@@ -97,6 +98,8 @@ def verify_reduction(F: sp.Expr, params: dict, h_c, v_c, red, *, control: sp.Sym
         ve = _ve_derivatives(F, params, control, h0)
         taylor = _dispersion_taylor(f, h0, v0, cv)
     method = "mpmath.diff of the bracketed root of F(h, 0, v, h) = 0"
+    # V_e'' against the natural size of a second derivative, sqrt(|V_e' V_e'''|): the reduction's decision
+    yardstick = mpmath.sqrt(abs(ve[1] * ve[3]))
     for j in range(1, 5):
         record(out, f"dispersion k{j}: mpmath.taylor of the ring root", abs(red.dispersion[j] - taylor[j]), 1e-15,
                "closed-form root of sigma^2 - b sigma - cc = 0, F's slopes by mpmath.diff", backs=("DISPERSION",))
@@ -105,11 +108,12 @@ def verify_reduction(F: sp.Expr, params: dict, h_c, v_c, red, *, control: sp.Sym
         record(out, "C0: V_e'(h_c)", rel(cs["C0"], ve[1]), 1e-15, method)
         record(out, "UV3: V_e'''(h_c)", rel(cs["UV3"], ve[3]), 1e-12, method)
         record(out, "UV4: V_e''''(h_c)", abs(cs["UV4"] - ve[4]) / max(abs(ve[3]), abs(ve[4])), 1e-10, method)
-        record(out, "REDUCTION: V_e''(h_c) = 0 (mKdV)", abs(ve[2]) / abs(ve[3]), 1e-12, method, backs=("REDUCTION",))
+        record(out, "REDUCTION: V_e''(h_c) = 0 (mKdV)", abs(ve[2]) / yardstick, QUADRATIC_RTOL, method,
+               backs=("REDUCTION",))
         out.update(_kink_checks(f, F, params, control, h0, cs, dps))
     else:
         k = red.kdv
-        record(out, "REDUCTION: V_e''(h_c) != 0 (KdV)", 0 if abs(ve[2]) > 1e-6 * abs(ve[1]) else 1, 0, method,
+        record(out, "REDUCTION: V_e''(h_c) != 0 (KdV)", QUADRATIC_RTOL * yardstick / abs(ve[2]), 1, method,
                backs=("REDUCTION",))
         record(out, "KDV speed: V_e'(h_c)", rel(k["speed"], ve[1]), 1e-15, method, backs=("KDV",))
         record(out, "KDV quadratic: V_e''(h_c)/2", rel(k["quadratic"], ve[2] / 2), 1e-12, method, backs=("KDV",))
