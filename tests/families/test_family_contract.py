@@ -12,6 +12,7 @@ names of its family's contract (docs/DESIGN.md) and the names the runtime reads
 from __future__ import annotations
 
 import hashlib
+import math
 
 import pytest
 
@@ -25,7 +26,8 @@ from tests.conftest import GRANULAR_MODELS, MODELS, ROOT, load_generated
 SHIPPED = sorted(p.stem for p in (ROOT / "models").glob("*.py"))
 
 DERIVE_INTERFACE = ("derive", "verify", "render_module", "render_report", "summary")
-RUNTIME_INTERFACE = {"traffic": ("validate", "simulate", "resume"), "granular": ("validate", "run_noisy", "run_ensemble")}
+RUNTIME_INTERFACE = {"traffic": ("validate", "simulate", "resume"), "granular": ("validate", "run_noisy", "run_ensemble"),
+                     "law": ("simulate",)}
 
 # The generated-module contract of each family (docs/DESIGN.md; issue 10 lists the traffic constants).
 CONTRACT = {
@@ -40,6 +42,12 @@ CONTRACT = {
                       "KAPPA4"),
         "functions": ("U", "phi", "neutral_curve", "growth_rate", "linear_coefficients", "bond", "force",
                       "scaled_variables", "rhs", "rhs_reference"),
+    },
+    # issue 19 (shared/DESIGN.md): H_C, CONTROL_C, V_C are nan where the law has no critical point (CRITICAL_REASON)
+    "law": {
+        "constants": ("H_C", "CONTROL_C", "V_C", "H_MIN", "H_LINEAR", "C0", "F_H", "F_DV", "F_V", "F_HB"),
+        "functions": ("acceleration", "acceleration_slopes", "equilibrium_speed", "linear_coefficients", "string_unstable",
+                      "platoon_stable", "neutral_curve", "growth_rate", "constants"),
     },
 }
 MODEL_KEYS = {"name", "family", "source", "sha256", "functions", "parameters", "is_paper_model", "derive_version"}
@@ -105,7 +113,8 @@ def test_module_exports_its_familys_contract(name):
     assert not missing, f"generated/{name}.py lacks {missing}"
     assert missing_names(mod) == [], f"generated/{name}.py lacks names the runtime reads (runtime.families.CONTRACT)"
     for key, digits in mod.CONSTANTS_30.items():
-        assert float(digits) == getattr(mod, key), (name, key)  # the float is the 30-digit value, rounded once
+        value = getattr(mod, key)  # the float is the 30-digit value, rounded once (nan: a law without a critical point)
+        assert float(digits) == value or (math.isnan(float(digits)) and math.isnan(value)), (name, key)
     assert set(contract["constants"]) - {"ZETA"} <= set(mod.CONSTANTS_30), name
     failed = {k: v for k, v in mod.VERIFICATION.items() if not v["residual"] <= v["tolerance"]}
     assert not failed, f"generated/{name}.py records failed checks: {failed}"
@@ -113,7 +122,7 @@ def test_module_exports_its_familys_contract(name):
         at_defaults = mod.constants(**mod.PARAMETERS)
         for key in contract["constants"]:
             if key in at_defaults:
-                assert at_defaults[key] == pytest.approx(getattr(mod, key), rel=1e-12, abs=1e-14), (name, key)
+                assert at_defaults[key] == pytest.approx(getattr(mod, key), rel=1e-12, abs=1e-14, nan_ok=True), (name, key)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
