@@ -208,13 +208,16 @@ _NON_SMOOTH = (sp.Heaviside, sp.Abs, sp.Max, sp.Min, sp.Piecewise, sp.sign, sp.f
 def _with_reduction(der: LawDerivation) -> LawDerivation:
     """The derivation with its reduction (:func:`derive.law.reduction.reduce_law`) at the critical point: KdV, mKdV,
     or none (no critical point; F not smooth at the uniform flow; the mKdV without kinks), with the reason."""
-    if der.critical.kind == "none":
-        return replace(der, reduction_kind="none", reduction_reason=f"no weakly nonlinear reduction: {der.critical.reason}")
     rough = sorted({type(f).__name__ for f in der.F.atoms(*_NON_SMOOTH)})
+    why = []
     if rough:
-        return replace(der, reduction_kind="none", reduction_reason=(
-            f"no weakly nonlinear reduction: F is not smooth at the uniform flow ({', '.join(rough)}), and the KdV / mKdV "
-            "expansion needs its derivatives there; the linear theory and the exact lattice still apply"))
+        why.append(f"F is not smooth at the uniform flow ({', '.join(rough)}), and the KdV / mKdV expansion needs its "
+                   "derivatives there")
+    if der.critical.kind == "none":
+        why.append(der.critical.reason)
+    if why:
+        return replace(der, reduction_kind="none", reduction_reason="no weakly nonlinear reduction: " + "; ".join(why)
+                       + " (the linear theory and the exact lattice still apply)")
     try:
         red = reduce_law(der.F, der.critical_params, der.critical.h, der.critical.v, dps=WORKING_DPS, control=der.control)
     except ValueError as exc:
