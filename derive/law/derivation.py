@@ -97,6 +97,7 @@ class Numeric:
         self.depends = der_parts["depends"]
         self.default = mpmath.mpf(sp.N(der_parts["params"][p], WORKING_DPS + 5))
         self.G = sp.lambdify((h, v, p), eq.G.xreplace(others), "mpmath")
+        self.G_np = sp.lambdify((h, v, p), eq.G.xreplace(others), "numpy")
         self.S = sp.lambdify((h, v, p), der_parts["S"].xreplace(others), "mpmath")
         self.S_np = sp.lambdify((h, v, p), der_parts["S"].xreplace(others), "numpy")
         S = der_parts["S"].xreplace(others)
@@ -111,9 +112,40 @@ class Numeric:
         """V_e(x) at control p (the default, or where V_e does not depend on it)."""
         if p is None or not self.depends:
             return self.eq.speed(x)
-        x = mpmath.mpf(x)
-        guess = mpmath.mpf(float(np.interp(float(x), self.eq.grid, self.eq.speeds)))
-        return mpmath.findroot(lambda y: self.G(x, y, p), guess)
+        x, p = mpmath.mpf(x), mpmath.mpf(p)
+        estimate = self.speeds_double(float(x), np.array([float(p)]))[0]
+        if not np.isfinite(estimate):
+            raise ArithmeticError(f"no positive equilibrium at h = {float(x):.6g}, {self.control} = {float(p):.6g}")
+        lo, hi = mpmath.mpf(estimate) * (1 - mpmath.mpf("1e-9")), mpmath.mpf(estimate) * (1 + mpmath.mpf("1e-9"))
+        def g(y):
+            return self.G(x, y, p)
+
+        if mpmath.sign(g(lo)) == mpmath.sign(g(hi)):
+            return mpmath.findroot(g, mpmath.mpf(estimate))
+        return refine_root(g, lo, hi)
+
+    def speeds_double(self, x: float, ps: np.ndarray) -> np.ndarray:
+        """V_e(x) at each control value of ps, in doubles (V_e depends on the control): the first sign change of G in v
+        on the equilibrium's speed grid, then vectorised bisection; nan where there is none."""
+        from .equilibrium import _V_GRID
+
+        speeds = _V_GRID[::4]
+        with np.errstate(all="ignore"):
+            table = np.asarray(self.G_np(x, speeds[None, :], ps[:, None]), dtype=float) * np.ones((len(ps), len(speeds)))
+        signs = np.where(np.isfinite(table), np.where(table >= 0, 1.0, -1.0), 0.0)
+        changes = (signs[:, :-1] * signs[:, 1:]) < 0
+        found = changes.any(axis=1)
+        first = np.argmax(changes, axis=1)
+        lo, hi = speeds[first].astype(float), speeds[first + 1].astype(float)
+        with np.errstate(all="ignore"):
+            g_lo = np.asarray(self.G_np(x, lo, ps), dtype=float) * np.ones(len(ps))
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                g_mid = np.asarray(self.G_np(x, mid, ps), dtype=float) * np.ones(len(ps))
+                left = np.sign(g_mid) == np.sign(g_lo)
+                lo, g_lo = np.where(left, mid, lo), np.where(left, g_mid, g_lo)
+                hi = np.where(left, hi, mid)
+        return np.where(found, 0.5 * (lo + hi), np.nan)
 
     def ve_derivative(self, k: int, x, p=None):
         p = self.default if p is None else p
@@ -126,7 +158,8 @@ class Numeric:
         """The sign change of S in p nearest the default on the logarithmic grid (double precision), or None."""
         grid = float(self.default) * np.logspace(-P_DECADES, P_DECADES, P_POINTS)
         if self.depends:
-            values = np.array([float(self.S(x, self.speed(x, mpmath.mpf(q)), q)) for q in grid])
+            with np.errstate(all="ignore"):
+                values = np.asarray(self.S_np(x, self.speeds_double(x, grid), grid), dtype=float) * np.ones(len(grid))
         else:
             speed = float(self.speed(x)) if speed is None else speed
             with np.errstate(all="ignore"):
@@ -135,17 +168,24 @@ class Numeric:
         idx = np.where(signs[:-1] * signs[1:] < 0)[0]
         if not idx.size:
             return None
-        i = idx[np.argmin(np.abs(idx - P_POINTS // 2))]
+        # the sign change bounding the stable end of the control's range (S < 0 there: the control value beyond which
+        # the flow at this headway is stable), else the one nearest the default (the kernel neutral_curve does the same)
+        finite = signs[signs != 0]
+        if finite[-1] < 0:
+            i = idx[-1]
+        elif finite[0] < 0:
+            i = idx[0]
+        else:
+            i = idx[np.argmin(np.abs(idx - P_POINTS // 2))]
         return grid[i], grid[i + 1]
 
     def refine_double(self, x: float, speed: float, lo: float, hi: float) -> float:
         """p_n(x) to double precision inside a bracket of :meth:`bracket` (bisection in log p): the grid's
         bracket alone (12% wide) is far too coarse to place the neutral curve's extremum."""
-        if self.depends:
-            return float(refine_root(lambda q: self.S(x, self.speed(x, q), q), mpmath.mpf(lo), mpmath.mpf(hi)))
-
         def s(q):
             with np.errstate(all="ignore"):
+                if self.depends:
+                    return float(self.S_np(x, self.speeds_double(x, np.array([q]))[0], q))
                 return float(self.S_np(x, speed, q))
 
         s_lo = s(lo)
