@@ -92,3 +92,41 @@ def test_a_law_in_other_units_gives_the_same_physics_scaled(tmp_path):
     for name, scale in (("H_C", 1e-3), ("V_C", 1e-3), ("CONTROL_C", 1e-3), ("C0", 1.0), ("H_MIN", 1e-3)):
         value = km.constants.get(name, None) if name != "H_MIN" else km.h_min.xreplace(km.params)
         assert float(value) == pytest.approx(getattr(metres, name) * scale, rel=1e-9), name
+
+
+@pytest.mark.full
+def test_a_control_that_moves_the_equilibrium(tmp_path):
+    """The IDM with control T (V_e depends on T): neutral_curve(h) is the largest T at which Wilson & Ward's margin
+    changes sign (stable above it), found here on a grid in mpmath; (H_C, CONTROL_C) is its maximum."""
+    from derive.cli import main
+    from runtime.core.loader import load_generated as load
+
+    text = (ROOT / "models" / "idm.py").read_text().replace("control = a", "control = T")
+    model = tmp_path / "idm_t.py"
+    model.write_text(text)
+    assert main([str(model), "--out", str(tmp_path / "g")]) == 0
+    mod = load(tmp_path / "g" / "idm_t.py")
+    assert mod.CONTROL == "T" and mod.CRITICAL_KIND == "extremum"
+    P = {k: mpmath.mpf(str(val)) for k, val in mod.PARAMETERS.items()}
+
+    def margin(x, t):
+        def f(y, dv, s):
+            s_star = P["s0"] + s * t - s * dv / (2 * mpmath.sqrt(P["a"] * P["b"]))
+            return P["a"] * (1 - (s / P["v0"]) ** 4 - (s_star / (y - P["l"])) ** 2)
+
+        s = mpmath.findroot(lambda w: f(x, 0, w), (mpmath.mpf("1e-20"), P["v0"]), solver="anderson")
+        f_h, f_dv = mpmath.diff(lambda y: f(y, 0, s), x), mpmath.diff(lambda y: f(x, y, s), 0)
+        f_v = mpmath.diff(lambda w: f(x, 0, w), s)
+        return f_h - (f_v**2 / 2 - f_dv * f_v)
+
+    def t_n(x):
+        grid = [mpmath.mpf("0.05") * 1.1**k for k in range(60)]
+        values = [margin(x, t) for t in grid]
+        last = max(i for i in range(len(grid) - 1) if values[i] * values[i + 1] < 0)
+        return mpmath.findroot(lambda t: margin(x, t), (grid[last], grid[last + 1]), solver="anderson")
+
+    p = tuple(mod.PARAMETERS.values())
+    for x in (20.0, 40.0, float(mod.H_C)):
+        assert mod.neutral_curve(x, *p) == pytest.approx(float(t_n(mpmath.mpf(x))), rel=1e-9), x
+    for dx in (-5.0, 5.0):
+        assert mod.neutral_curve(mod.H_C + dx, *p) < mod.CONTROL_C
