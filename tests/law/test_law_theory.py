@@ -186,3 +186,45 @@ def test_idm_platoon_stability_from_the_single_car_eigenvalues(idm):
             roots = mpmath.polyroots([1, -(f_v - f_dv), f_h])
             assert bool(idm.platoon_stable(x, *p)) == all(mpmath.re(r) < 0 for r in roots), (a, x)
             assert idm.linear_coefficients(x, *p) == pytest.approx((float(f_h), float(f_dv), float(f_v), 0.0), rel=1e-10)
+
+
+# ---------------------------------------------------------------------------------------------
+# the other shipped U, V models through the general path
+
+_AS_LAW = '''
+from sympy import symbols as _symbols
+v, h_back = _symbols("v h_back", real=True)
+a = _symbols("a", positive=True)
+F = a * (U * V.subs(h, h_back) - v)
+parameters = {**globals().get("parameters", {}), a: 1}
+control = a
+name = "%s_law"
+'''
+
+
+def _as_law(tmp_path, name: str):
+    """models/NAME.py with F = a (U(h) V(h_back) - v) appended (its U and V stay: the law's own names)."""
+    path = tmp_path / f"{name}_law.py"
+    path.write_text((ROOT / "models" / f"{name}.py").read_text() + _AS_LAW % name)
+    return load_model(path)
+
+
+@pytest.mark.parametrize("name", ["ov_bando", "gov_f0_half", "gov_family"])
+def test_shipped_uv_models_as_laws_give_their_generated_constants(tmp_path, name):
+    der = derive_law(_as_law(tmp_path, name))
+    exact = load_generated(name).CONSTANTS_30
+    law = {"H_C": der.critical.h, "A_C": der.critical.p, "C0": der.constants["C0"], **der.reduction.constants}
+    assert der.reduction_kind == "mKdV" and set(exact) <= set(law)
+    bad = {n: float(_rel(law[n], exact[n])) for n in exact if not _rel(law[n], exact[n]) <= 1e-12}
+    assert not bad, bad
+
+
+def test_gov_exp_back_as_a_law_is_refused_for_its_decreasing_equilibrium(tmp_path):
+    """V_e = U V = (tanh(h - 2) + tanh 2)(1 + e^-h / 2) falls (by 0.1%) beyond h ~ 5.4, where e^-h/2 outweighs U':
+    the traffic family accepts the model (U increasing, V decreasing), the law family refuses a V_e that decreases."""
+    from derive.errors import ModelError
+
+    with pytest.raises(ModelError, match=r"V_e is not increasing.*h = 5\.\d+"):
+        derive_law(_as_law(tmp_path, "gov_exp_back"))
+    x = mpmath.mpf(6)
+    assert mpmath.diff(lambda y: (mpmath.tanh(y - 2) + mpmath.tanh(2)) * (1 + mpmath.exp(-y) / 2), x) < 0
