@@ -130,3 +130,24 @@ def test_a_control_that_moves_the_equilibrium(tmp_path):
         assert mod.neutral_curve(x, *p) == pytest.approx(float(t_n(mpmath.mpf(x))), rel=1e-9), x
     for dx in (-5.0, 5.0):
         assert mod.neutral_curve(mod.H_C + dx, *p) < mod.CONTROL_C
+
+
+def test_set_derives_a_law_at_other_values(tmp_path, capsys):
+    """python -m derive models/idm.py --set b=2.0: a verified module at b = 2, whose constants equal the shipped
+    module's compiled constants(b=2.0)."""
+    from derive.cli import main
+    from runtime.core.loader import load_generated as load
+
+    assert main([str(ROOT / "models" / "idm.py"), "--set", "b=2.0", "--out", str(tmp_path)]) == 0
+    capsys.readouterr()
+    (path,) = tmp_path.glob("idm_b_*.py")
+    fixed, shipped = load(path), load_generated("idm")
+    assert fixed.PARAMETERS == {**shipped.PARAMETERS, "b": 2.0}
+    there = shipped.constants(b=2.0)
+    for name in ("H_C", "CONTROL_C", "V_C", "C0", "F_H", "F_DV", "F_V"):
+        assert getattr(fixed, name) == pytest.approx(there[name], rel=1e-9), name
+    assert fixed.REDUCTION == "KdV" and fixed.CONTROL_C != shipped.CONTROL_C
+    assert main([str(ROOT / "models" / "idm.py"), "--set", "a=-1", "--out", str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err
+    assert "a must be positive" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "bad").exists()
