@@ -112,7 +112,9 @@ def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
     chosen = {**dict(zip(plain.PARAMETERS, parameter_values(mod), strict=True)),
               **{k: float(v) for k, v in values.items()}}
     try:
-        constants = plain.constants(**chosen)
+        # a module without constants() (a law whose constants do not depend on its parameters, or one with
+        # none yet) binds its kernels only
+        constants = plain.constants(**chosen) if hasattr(plain, "constants") else {}
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if chosen == {k: float(v) for k, v in plain.PARAMETERS.items()}:
