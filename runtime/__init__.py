@@ -8,8 +8,9 @@ The public API (imported on first use, so ``python -m runtime`` starts fast):
   (SIGINT/SIGTERM under the command line) (:mod:`runtime.core.errors`);
 * :class:`Result` (:mod:`runtime.core.results`): the one result type (arrays and metadata, one
   ``.npz`` reader and writer) of simulations, noisy runs and ensembles;
-* traffic (:mod:`runtime.traffic`): :func:`simulate`, :class:`SimulationError`,
-  :func:`travelling_wave`, :class:`TravellingWave`;
+* traffic (:mod:`runtime.traffic`) and any acceleration law (:mod:`runtime.law`): :func:`simulate`
+  (the module's family's), :class:`SimulationError`;
+  traffic: :func:`travelling_wave`, :class:`TravellingWave`;
 * granular (:mod:`runtime.granular`): :class:`NoisySetup`, :func:`run_noisy`,
   :class:`NoisyRunError`, :func:`run_ensemble`, :func:`load_ensemble` (``Ensemble`` is Result);
 * both: :func:`resume` (a checkpoint of either family) and :func:`validate` (each looks the family
@@ -43,7 +44,6 @@ _API = {
     "UsageError": "runtime.core.errors",
     "Interrupted": "runtime.core.errors",
     "Result": "runtime.core.results",
-    "simulate": "runtime.traffic.simulate",
     "SimulationError": "runtime.traffic.simulate",
     "travelling_wave": "runtime.traffic.travelling",
     "TravellingWave": "runtime.traffic.travelling",
@@ -57,7 +57,35 @@ _API = {
     "fit_exponent": "runtime.analysis.spectrum",
 }
 
-__all__ = [*_API, "resume", "validate"]
+__all__ = [*_API, "resume", "simulate", "validate"]
+
+
+def simulate(model, n_cars: int, **options):
+    """Simulate a generated model on the ring with its family's simulate (looked up in :mod:`runtime.families`).
+
+    Parameters
+    ----------
+    model : module, str or Path
+        A generated traffic module (eq. rOV2: :func:`runtime.traffic.simulate`) or law module (any
+        x_n'' = F(h, dv, v, h_back): :func:`runtime.law.simulate`), plain or bound, its path or its name.
+    n_cars : int
+        Cars on the ring.
+    **options
+        The family's options, e.g. ``eps`` or ``a`` (traffic), ``h``, ``t_max``, ``init``, ``seed``.
+
+    Returns
+    -------
+    Result
+        The run (``t``, ``h_max``, ``h_min`` per sample, the final state, metadata).
+    """
+    from .core.loader import load_generated
+    from .families import family_of
+
+    mod = load_generated(model)
+    run = getattr(family_of(mod), "simulate", None)
+    if run is None:  # the traffic simulate refuses the module, naming the command that runs it
+        from .traffic.simulate import simulate as run
+    return run(mod, n_cars, **options)
 
 
 def resume(checkpoint, progress: bool = False):

@@ -36,6 +36,8 @@ PROG = "python -m runtime"
 #: The initial conditions of ``simulate --init`` (runtime.traffic.simulate.CLI_INITS, which imports scipy;
 #: a test holds the two equal).
 CLI_INITS = ("paper", "paper-exact", "uniform", "file", "continue", "travelling")
+#: Those of a law (runtime.law.simulate.CLI_INITS; a test holds the two equal).
+LAW_INITS = ("perturbed", "uniform")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -92,23 +94,28 @@ def _model(args):
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    sim = sub.add_parser("simulate", help="integrate eq. (rOV2) with fixed-step RK4 and save the result (.npz)",
-                         description="Integrate the ring lattice of a generated traffic model with fixed-step RK4.")
-    sim.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
+    sim = sub.add_parser("simulate", help="integrate eq. (rOV2) or any law with fixed-step RK4 and save the result (.npz)",
+                         description="Integrate the ring lattice of a generated traffic model (eq. rOV2) or of a "
+                                     "generated acceleration law with fixed-step RK4.")
+    sim.add_argument("model", help="generated module path or model name (e.g. gov_paper, idm)")
     sim.add_argument("--N", type=int, required=True, help="number of cars on the ring (>= 3)")
-    drag = sim.add_mutually_exclusive_group(required=True)
-    drag.add_argument("--eps", type=float, help="distance below the critical point: a = a_c (1 - eps^2), 0 <= eps < 1")
-    drag.add_argument("--a", type=float, help="drag coefficient a > 0 (instead of --eps)")
-    sim.add_argument("--h", type=float, default=None, help="mean headway (default: the model's h_c)")
+    drag = sim.add_mutually_exclusive_group()
+    drag.add_argument("--eps", type=float, help="distance below the critical point: a = a_c (1 - eps^2), 0 <= eps < 1 "
+                                                "(a law: its control parameter at CONTROL_C (1 - eps^2), h = H_C)")
+    drag.add_argument("--a", type=float, help="drag coefficient a > 0 (instead of --eps; traffic models: one of the two; "
+                                              "a law's parameters are set with --set)")
+    sim.add_argument("--h", type=float, default=None,
+                     help="mean headway (default: the model's h_c; a law needs --h or --eps)")
     sim.add_argument("--dt", type=float, default=2.0**-4, help="RK4 time step (default 2^-4, the paper's)")
     sim.add_argument("--t-max", type=float, default=1000.0,
                      help="integration time, a whole number of sample intervals (default 1000)")
     sim.add_argument("--sample-interval", type=float, default=1.0,
                      help="time between recorded headway extremes, a multiple of dt (default 1)")
-    sim.add_argument("--init", choices=CLI_INITS, default="paper",
-                     help="initial profile: paper (a kink pair in the model's scales), paper-exact (section 3.3's profile), "
-                          "uniform (seeded perturbation), file (--init-file, same N), continue (--init-file at another eps, "
-                          "rescaled), travelling (the Newton travelling wave)")
+    sim.add_argument("--init", choices=CLI_INITS + tuple(i for i in LAW_INITS if i not in CLI_INITS), default=None,
+                     help="initial profile: paper (a kink pair in the model's scales; the default), paper-exact (section "
+                          "3.3's profile), uniform (seeded perturbation), file (--init-file, same N), continue (--init-file "
+                          "at another eps, rescaled), travelling (the Newton travelling wave); a law: perturbed (the "
+                          "uniform flow, seeded displacements; the default) or uniform (exactly)")
     sim.add_argument("--init-file", type=Path, default=None, help="result .npz for --init file/continue")
     sim.add_argument("--seed", type=int, default=None, help="seed (>= 0) of the numpy SeedSequence (uniform init); recorded")
     sim.add_argument("--out", type=Path, required=True, help="output .npz (written atomically when the run completes)")
@@ -229,7 +236,6 @@ def _fail(args, line: str, status: int) -> int:
 
 def _simulate(args) -> int:
     from .core.outputs import check_output_file
-    from .traffic.simulate import simulate
 
     out = check_output_file(args.out, args.force)
     if args.command == "resume":
@@ -241,10 +247,12 @@ def _simulate(args) -> int:
             check_output_file(args.checkpoint, args.force, option="--checkpoint")
             if args.checkpoint.resolve() == out.resolve():
                 raise UsageError(f"--checkpoint {args.checkpoint} and --out are the same file; give two names")
-        result = simulate(_model(args), args.N, eps=args.eps, a=args.a, h=args.h, dt=args.dt, t_max=args.t_max,
-                          init=args.init, seed=args.seed, init_file=args.init_file,
-                          sample_interval=args.sample_interval, progress=True,
-                          checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval)
+        mod = _model(args)
+        simulate = _simulator(mod)
+        given = {k: v for k, v in (("init", args.init), ("init_file", args.init_file)) if v is not None}
+        result = simulate(mod, args.N, eps=args.eps, a=args.a, h=args.h, dt=args.dt, t_max=args.t_max,
+                          seed=args.seed, sample_interval=args.sample_interval, progress=True,
+                          checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval, **given)
     path = result.save(out)
     meta = result.metadata
     if meta.get("family") == "granular":
@@ -252,10 +260,27 @@ def _simulate(args) -> int:
         print(f"{path}: {meta['model']} noisy run, N = {s['N']}, mu = {s['mu']:g}, t = {s['t_max']:g} "
               f"({meta['wall_seconds']:.2f} s)")
         return EXIT_OK
+    from .families import family_named
+
+    describe = getattr(family_named(meta.get("family"), str(path)), "describe", None)
+    if describe is not None:  # the family's own line (runtime.law.describe)
+        print(describe(result, path))
+        return EXIT_OK
     p = meta["parameters"]
     print(f"{path}: {meta['model']} N = {p['N']}, a = {p['a']:.6g}, h = {p['h']:.6g}, t = {p['t_max']:g}; "
           f"final h_max = {result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({meta['wall_seconds']:.2f} s)")
     return EXIT_OK
+
+
+def _simulator(mod):
+    """The simulate of the module's family (runtime.families); the traffic one otherwise, which refuses the
+    module and names the command that runs it."""
+    from .families import family_of
+
+    simulate = getattr(family_of(mod), "simulate", None)
+    if simulate is None:
+        from .traffic.simulate import simulate
+    return simulate
 
 
 def _validate(args) -> int:

@@ -22,7 +22,7 @@ from types import ModuleType
 
 from .core.errors import UsageError
 
-PACKAGES = {"traffic": "runtime.traffic", "granular": "runtime.granular"}
+PACKAGES = {"traffic": "runtime.traffic", "granular": "runtime.granular", "law": "runtime.law"}
 
 _COMMON = ("MODEL", "H_C", "C0", "U", "neutral_curve", "linear_coefficients", "growth_rate", "rhs_reference")
 CONTRACT: dict[str, tuple[str, ...]] = {
@@ -30,6 +30,9 @@ CONTRACT: dict[str, tuple[str, ...]] = {
                 "site", "site_slopes", "coexistence_curve", "kink_profile", "kink_headway", "jam_velocity",
                 "relaxation_rate"),
     "granular": (*_COMMON, "T_C", "ZETA", "phi", "bond", "force", "SHARED_TANH", "scaled_variables"),
+    # any law x_n'' = F(h, dv, v, h_back) (issue 19; kernels take the parameters as trailing p_NAME arguments):
+    # what runtime.law reads; CONTROL_C and H_C only for eps, where the law has a critical point
+    "law": ("MODEL", "PARAMETERS", "CONTROL", "H_MIN", "acceleration", "acceleration_slopes", "equilibrium_speed"),
 }
 #: Names a granular module has when its SHARED_TANH is True (one tanh per particle, derive.granular.shared_tanh).
 SHARED_TANH_NAMES = ("site_tanh", "bond_from", "force_from")

@@ -7,7 +7,7 @@ the floor, RK4's rate), :mod:`.simulate` (problem, run, result, checkpoints).
 from __future__ import annotations
 
 from ..core.results import Result
-from .simulate import resume, simulate
+from .simulate import describe, resume, simulate
 from .stepper import stepper_for
 
-__all__ = ["Result", "resume", "simulate", "stepper_for"]
+__all__ = ["Result", "describe", "resume", "simulate", "stepper_for"]

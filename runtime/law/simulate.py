@@ -39,6 +39,8 @@ NOISE_KINDS = ("uniform", "gaussian")
 STATE_ARRAYS = ("x", "v", "h_max", "h_min", "v_mean")
 #: The default perturbation of init "perturbed": this fraction of h, the standard deviation of the displacements.
 PERTURBATION = 1e-3
+#: The uniform flow's speed error |F(h, 0, V_e, h) / F_v| accepted, relative to 1 + V_e.
+EQUILIBRIUM_TOL = 1e-8
 
 
 def critical_point(mod, eps: float):
@@ -60,8 +62,9 @@ def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: floa
     Refused (SimulationError, one line): N not an integer >= 3, a non-finite or non-positive dt, h,
     t_max or interval, an interval that is not a whole multiple of the one below it, a negative seed,
     negative or non-finite noise, an unknown noise kind, a mean headway at or below the law's minimum or
-    without a finite, non-negative equilibrium speed, a step beyond RK4's stability limit for the
-    fastest linear rate of the uniform flow, and a run whose arrays would not fit in memory."""
+    without a finite, non-negative equilibrium speed (V_e, or a V_e that is not a rest point of F), a step
+    beyond RK4's stability limit for the fastest linear rate of the uniform flow, and a run whose arrays
+    would not fit in memory."""
     name = mod.MODEL["name"]
     n_cars = problem["N"]
     if isinstance(n_cars, bool) or not (isinstance(n_cars, int | np.integer) and n_cars >= 3):
@@ -88,6 +91,13 @@ def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: floa
     u0 = float(kernel(mod, "equilibrium_speed")(h))
     if not (math.isfinite(u0) and u0 >= 0):
         raise SimulationError(f"{name}: no equilibrium speed at h = {h:g} (V_e = {u0!r}); choose another mean headway")
+    # the uniform flow must be a rest point of the law (the frame of the stepper assumes it): F(h, 0, u0, h) = 0,
+    # as a speed error F / F_v, to rounding of V_e
+    slope_v = float(kernel(mod, "acceleration_slopes")(h, 0.0, u0, h)[2])
+    residual = abs(float(kernel(mod, "acceleration")(h, 0.0, u0, h)) / slope_v) if slope_v else math.inf
+    if not residual <= EQUILIBRIUM_TOL * (1.0 + u0):
+        raise SimulationError(f"{name}: V_e(h = {h:g}) = {u0:.6g} is not an equilibrium of the law (F(h, 0, V_e, h) / "
+                              f"F_v = {residual:.3g}); choose another mean headway")
     rate = linear_rate(mod, h, u0)
     try:
         checks.rk4_step(name, rate, "the uniform flow's fastest linear rate |lambda|", dt)
@@ -300,3 +310,11 @@ def _stopped(name: str, status: int, step: int, dt: float, car: int, x: np.ndarr
                 "of the model, or a numerical instability: a smaller dt tells them apart")
     return (f"{name}: run stopped at t = {step * dt:.6g} (step {step}): car {car} has a non-finite value (a numerical "
             "instability: try a smaller dt)")
+
+
+def describe(result: Result, path: Path) -> str:
+    """The command line's line about a finished law simulation: model, parameters, ring, final headway extremes."""
+    meta, p = result.metadata, result.metadata["parameters"]
+    values = ", ".join(f"{k} = {v:.6g}" for k, v in meta["model_parameters"].items())
+    return (f"{path}: {meta['model']} ({values}) N = {p['N']}, h = {p['h']:.6g}, t = {p['t_max']:g}; final h_max = "
+            f"{result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({meta['wall_seconds']:.2f} s)")

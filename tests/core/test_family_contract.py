@@ -25,7 +25,8 @@ from tests.conftest import GRANULAR_MODELS, MODELS, ROOT, load_generated
 SHIPPED = sorted(p.stem for p in (ROOT / "models").glob("*.py"))
 
 DERIVE_INTERFACE = ("derive", "verify", "render_module", "render_report", "summary")
-RUNTIME_INTERFACE = {"traffic": ("validate", "simulate", "resume"), "granular": ("validate", "run_noisy", "run_ensemble")}
+RUNTIME_INTERFACE = {"traffic": ("validate", "simulate", "resume"), "granular": ("validate", "run_noisy", "run_ensemble"),
+                     "law": ("simulate", "resume", "stepper_for")}
 
 # The generated-module contract of each family (docs/DESIGN.md; issue 10 lists the traffic constants).
 CONTRACT = {
@@ -46,12 +47,14 @@ MODEL_KEYS = {"name", "family", "source", "sha256", "functions", "parameters", "
 
 
 def test_every_family_has_a_contract_and_both_implementations():
-    assert set(REGISTRY) == set(PACKAGES) == set(CONTRACT)
+    from importlib import import_module
+
+    # the law family (issue 19) is registered at run time first; its derive side comes with its own contract
+    assert set(REGISTRY) == set(CONTRACT) and set(REGISTRY) <= set(PACKAGES) == set(RUNTIME_INTERFACE)
     for name in REGISTRY:
         derive_impl = family(name).implementation()
         assert all(callable(getattr(derive_impl, f, None)) for f in DERIVE_INTERFACE), name
-        from importlib import import_module
-
+    for name in PACKAGES:
         runtime_impl = import_module(PACKAGES[name])
         assert all(callable(getattr(runtime_impl, f, None)) for f in RUNTIME_INTERFACE[name]), name
 

@@ -1,0 +1,44 @@
+"""The law modules of the law runtime's tests.
+
+``idm()`` is generated/idm.py where it exists, else the hand-written fixture tests/data/law_idm_fixture.py
+(the same contract; the IDM of Wilson & Ward 2011). ``gov_law()`` is the paper's model written as a law,
+F = a (U(h) V(h_back) - v), calling generated/gov_paper.py's own U and V (tests/data/law_gov_fixture.py).
+A fixture is imported under the canonical name the loader would give it (the rendered stepper imports
+its kernels by that name).
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+from runtime.core.loader import import_file, load_generated, module_name
+from tests.conftest import ROOT
+
+DATA = ROOT / "tests" / "data"
+#: The IDM of Wilson & Ward 2011 (Table 1), SI units: the expected parameters of the IDM module.
+WILSON_WARD = {"a": 0.73, "b": 1.67, "v0": 33.3, "T": 1.6, "s0": 2.0, "l": 5.0}
+
+
+def fixture(stem: str) -> ModuleType:
+    """A hand-written law fixture of tests/data, imported once under its canonical module name."""
+    path = (DATA / f"{stem}.py").resolve()
+    import sys
+
+    return sys.modules.get(module_name(path)) or import_file(path, module_name(path))
+
+
+def idm() -> ModuleType:
+    """The IDM law module: the generated one, else the fixture."""
+    generated = ROOT / "generated" / "idm.py"
+    return load_generated(generated) if generated.is_file() else fixture("law_idm_fixture")
+
+
+def gov_law() -> ModuleType:
+    """The paper's model as a law (a fixture calling gov_paper's U and V)."""
+    return fixture("law_gov_fixture")
+
+
+def idm_acceleration(h, dv, v, a, b, v0, T, s0, length):
+    """The IDM written out here (the tests' oracle, independent of the module's kernels); numpy arrays."""
+    star = s0 + v * T - v * dv / (2.0 * (a * b) ** 0.5)
+    return a * (1.0 - (v / v0) ** 4 - (star / (h - length)) ** 2)

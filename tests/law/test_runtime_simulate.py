@@ -1,0 +1,221 @@
+"""The law runtime (issue 19 item 5): any law at any mean headway, jams, collisions, noise, refusals.
+
+The IDM ring of Wilson & Ward 2011 (a = 0.73, 100 cars) jams inside the string-unstable band and relaxes
+to uniform flow outside it; the headways are chosen from the module's own string_unstable and
+growth_rate, not hard-coded. A collision stops the run naming the car and the time.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+import runtime
+from runtime import SimulationError, UsageError, bind
+from runtime.core.bound import kernel, parameter_values
+from runtime.law.simulate import simulate
+from tests.law.laws import WILSON_WARD, gov_law, idm
+
+N_CARS = 100
+HEADWAYS = np.linspace(6.0, 120.0, 229)  # a grid over which the band is located (not the band itself)
+THETAS = np.linspace(2 * np.pi / N_CARS, np.pi, 50)  # the ring's modes
+
+
+@pytest.fixture(scope="module")
+def ring():
+    return bind(idm(), {"a": 0.73})
+
+
+def band(mod: ModuleType) -> tuple[float, float, float]:
+    """(lowest, highest string-unstable headway on the grid, the headway of the fastest growth)."""
+    unstable = kernel(mod, "string_unstable")
+    rate = kernel(mod, "growth_rate")
+    inside = [h for h in HEADWAYS if unstable(h)]
+    assert inside and len(inside) < len(HEADWAYS), "the IDM at a = 0.73 has a bounded string-unstable band"
+    fastest = max(inside, key=lambda h: max(rate(t, h) for t in THETAS))
+    return inside[0], inside[-1], fastest
+
+
+def test_module_is_wilson_ward_idm(ring):
+    assert parameter_values(ring) == tuple(WILSON_WARD[k] for k in ring.PARAMETERS)
+    assert ring.CONTROL == "a" and ring.H_MIN == WILSON_WARD["l"]
+
+
+def test_idm_ring_jams_inside_the_unstable_band(ring):
+    low, high, h = band(ring)
+    assert low < h < high
+    res = runtime.simulate(ring, N_CARS, h=float(h), t_max=4000.0, init="perturbed", seed=1)
+    u0 = float(kernel(ring, "equilibrium_speed")(h))
+    start, end = res.h_max[0] - res.h_min[0], res.h_max[-1] - res.h_min[-1]
+    assert end > 100 * start and end > 0.5 * h  # the perturbation (1e-3 h) grew into a jam
+    assert res.v.min() < 0.5 * u0 < u0 < res.v.max()  # stopped-and-go: slow cars in the jam, fast ones out of it
+    assert res.h_min.min() > ring.H_MIN  # no collision
+    # the jam is a steady pattern by the end: its extremes move by little over the last tenth of the run
+    tail = slice(-400, None)
+    assert np.ptp(res.h_max[tail]) < 0.05 * end and np.ptp(res.h_min[tail]) < 0.05 * end
+
+
+def test_idm_ring_relaxes_outside_the_band(ring):
+    """Above the band (below it the IDM has no uniform flow with a positive speed)."""
+    low, high, _ = band(ring)
+    assert not np.isfinite(kernel(ring, "equilibrium_speed")(ring.H_MIN + 0.5 * (low - ring.H_MIN)))
+    h = float(high * 1.25)
+    assert not kernel(ring, "string_unstable")(h)
+    assert max(kernel(ring, "growth_rate")(t, h) for t in THETAS) < 0
+    res = simulate(ring, N_CARS, h=h, t_max=4000.0, init="perturbed", seed=1)
+    start, end = res.h_max[0] - res.h_min[0], res.h_max[-1] - res.h_min[-1]
+    assert end < 1e-3 * start  # back to uniform flow
+    assert abs(res.v_mean[-1] - float(kernel(ring, "equilibrium_speed")(h))) < 1e-9 * max(1.0, res.v_mean[-1])
+
+
+def test_result_records_model_parameters_seed_and_version(ring):
+    res = runtime.simulate(ring, 10, h=30.0, t_max=5.0, init="perturbed", seed=7)
+    meta = res.metadata
+    assert meta["family"] == "law" and meta["model"] == ring.MODEL["name"] and meta["seed"] == 7
+    assert meta["model_parameters"] == dict(zip(ring.PARAMETERS, parameter_values(ring), strict=True))
+    assert meta["runtime_version"] == runtime.__version__ and meta["generated_sha256"]
+    assert meta["parameters"]["h"] == 30.0 and meta["parameters"]["N"] == 10
+    assert res.t.shape == res.h_max.shape == res.h_min.shape == (5,)
+    assert np.all(res.h_min <= 30.0) and np.all(res.h_max >= 30.0)
+    np.testing.assert_allclose(res.headway.mean(), 30.0, rtol=1e-12)
+    again = runtime.simulate(ring, 10, h=30.0, t_max=5.0, init="perturbed", seed=7)
+    assert np.array_equal(again.h_max, res.h_max) and np.array_equal(again.x, res.x)
+
+
+def test_uniform_flow_stays_exactly_uniform(ring):
+    res = simulate(ring, 12, h=40.0, t_max=20.0, init="uniform", seed=0)
+    assert np.all(res.h_max == 40.0) and np.all(res.h_min == 40.0)
+    assert np.all(res.v == float(kernel(ring, "equilibrium_speed")(40.0)))
+
+
+def test_eps_runs_the_critical_point():
+    gov = gov_law()
+    eps = 0.5
+    res = simulate(gov, 16, eps=eps, t_max=4.0, seed=1)
+    meta = res.metadata
+    assert meta["parameters"]["h"] == gov.H_C
+    assert meta["model_parameters"][gov.CONTROL] == pytest.approx(gov.CONTROL_C * (1 - eps**2), rel=1e-15)
+
+
+# --------------------------------------------------------------------------------------------------------- collision
+
+
+def test_collision_stops_the_run_naming_car_and_time():
+    gov = bind(gov_law(), {"a": 0.6})  # the OV model well below a_c: the jam's headways go negative
+    with pytest.raises(SimulationError) as info:
+        simulate(gov, 50, h=gov.H_C, t_max=500.0, init="perturbed", seed=1)
+    message = str(info.value)
+    assert "\n" not in message and message.startswith("law_gov_fixture: collision at t = ")
+    car = int(message.split(": car ")[1].split()[0])
+    assert 0 <= car < 50 and f"from car {(car + 1) % 50} ahead" in message
+    t = float(message.split("collision at t = ")[1].split()[0])
+    assert 0 < t < 500
+    # the run up to just before that time is healthy, and its smallest headway was positive throughout
+    before = simulate(gov, 50, h=gov.H_C, t_max=float(np.floor(t)), init="perturbed", seed=1)
+    assert before.h_min.min() > 0
+
+
+def test_collision_at_the_laws_minimum_headway(ring):
+    gaps = np.full(10, 25.0)
+    gaps[3], gaps[4] = ring.H_MIN + 0.2, 50.0 - ring.H_MIN - 0.2
+    speeds = np.full(10, 10.0)
+    speeds[3] = 30.0  # closing at 20 m/s from 0.2 m: no braking of the law avoids it within a step
+    with pytest.raises(SimulationError, match=r"collision at t = 0.0625 \(step 1\): car \d+ .*at or below the law's "
+                                              r"minimum 5"):
+        simulate(ring, 10, h=25.0, t_max=10.0, init="state", state=(gaps, speeds))
+
+
+# ------------------------------------------------------------------------------------------------------------- noise
+
+
+@pytest.mark.parametrize("kind", ["uniform", "gaussian"])
+def test_noise_is_seeded(ring, kind):
+    def run(seed):
+        return simulate(ring, 20, h=40.0, t_max=30.0, init="uniform", seed=seed, noise=0.05, noise_kind=kind)
+
+    first, again, other = run(3), run(3), run(4)
+    assert np.array_equal(first.x, again.x) and np.array_equal(first.h_max, again.h_max)
+    assert not np.array_equal(first.x, other.x)
+    assert first.h_max[-1] > 40.0 > first.h_min[-1]  # the noise moved the uniform flow
+    assert first.metadata["parameters"]["noise"] == 0.05 and first.metadata["parameters"]["noise_kind"] == kind
+
+
+def test_noise_kinds_differ_and_scale(ring):
+    def spread(kind, amplitude):
+        res = simulate(ring, 20, h=60.0, t_max=30.0, init="uniform", seed=5, noise=amplitude, noise_kind=kind)
+        return float(np.std(res.headway - 60.0))
+
+    # a linear response outside the band: the headway spread is proportional to the noise amplitude
+    assert spread("uniform", 0.02) == pytest.approx(2 * spread("uniform", 0.01), rel=1e-3)
+    assert spread("uniform", 0.01) != spread("gaussian", 0.01)
+
+
+# ---------------------------------------------------------------------------------------------------------- refusals
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"h": 25.0, "init_file": "x.npz"}, "takes no init_file"),
+    ({"h": 25.0, "a": 1.0}, "a law takes no drag a"),
+    ({}, "give the mean headway h"),
+    ({"h": 25.0, "init": "paper"}, "unknown init 'paper'"),
+    ({"h": 25.0, "noise_kind": "pink"}, "unknown noise kind 'pink'"),
+    ({"h": 5.0}, "must exceed the law's minimum headway 5"),
+    ({"h": 25.0, "dt": 10.0, "sample_interval": 10.0}, "beyond RK4's stability limit"),
+    ({"h": 25.0, "seed": -1}, "seed"),
+    ({"h": 25.0, "noise": -0.1}, "noise"),
+    ({"h": 25.0, "perturbation": 0.0}, "perturbation"),
+    ({"h": 25.0, "t_max": 2.5}, "t_max"),
+    ({"h": 25.0, "eps": 0.5}, "eps needs the law's critical point"),
+])
+def test_refusals_name_model_and_parameter(ring, kwargs, match):
+    if "eps" in kwargs and hasattr(ring, "CONTROL_C"):
+        pytest.fail("the IDM module has a critical point: this case needs a law without one")
+    with pytest.raises(SimulationError, match=match) as info:
+        simulate(ring, 10, **kwargs)
+    assert str(info.value).startswith(ring.MODEL["name"]) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("n_cars", [2, True, 10.0])
+def test_refuses_a_ring_without_enough_cars(ring, n_cars):
+    with pytest.raises(SimulationError, match="N must be an integer >= 3"):
+        simulate(ring, n_cars, h=25.0)
+
+
+@pytest.mark.parametrize("eps", [1.0, -0.1])
+def test_refuses_eps_outside_the_unit_interval(eps):
+    with pytest.raises(SimulationError, match=r"eps must lie in \[0, 1\)"):
+        simulate(gov_law(), 10, eps=eps)
+
+
+def test_refuses_a_headway_without_equilibrium(ring):
+    low = band(ring)[0]
+    h = float(ring.H_MIN + 0.5 * (low - ring.H_MIN))  # the IDM below s0 + l: F(h, 0, 0) < 0, no flow moves forward
+    with pytest.raises(SimulationError, match=f"no equilibrium speed at h = {h:g}"):
+        simulate(ring, 10, h=h)
+
+
+def test_refuses_a_speed_that_is_not_an_equilibrium(ring):
+    broken = ModuleType(ring.__name__)
+    broken.__dict__.update(vars(ring))
+    broken.equilibrium_speed = lambda h: 1.0  # a wrong V_e: the stepper's frame would not be a rest point
+    with pytest.raises(SimulationError, match=r"V_e\(h = 25\) = 1 is not an equilibrium of the law"):
+        simulate(broken, 10, h=25.0)
+
+
+@pytest.mark.parametrize(("state", "match"), [
+    (None, r"needs state = \(headways, speeds\)"),
+    ((np.full(9, 25.0), np.full(9, 10.0)), r"needs state = \(headways, speeds\)"),
+    ((np.full(10, np.nan), np.full(10, 10.0)), "non-finite"),
+    ((np.full(10, 26.0), np.full(10, 10.0)), "mean headway 26"),
+    ((np.r_[5.0, np.full(9, 25.0 + 20.0 / 9)], np.full(10, 10.0)), "car 0 has headway 5, at or below"),
+])
+def test_refuses_a_bad_state(ring, state, match):
+    with pytest.raises(SimulationError, match=match):
+        simulate(ring, 10, h=25.0, init="state", state=state)
+
+
+def test_refuses_a_model_of_another_family():
+    with pytest.raises(UsageError, match="a traffic model, not a law"):
+        simulate("gov_paper", 10, h=2.0)
