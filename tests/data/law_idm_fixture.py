@@ -22,9 +22,11 @@ PARAMETERS = dict(MODEL["parameters"])
 PARAMETER_RANGES = {}
 CONTROL = "a"
 H_MIN = 5.0  # l: F is singular at h = l
+# the flags and inlining of derive's kernels (a generated module's acceleration is inlined into the stepper's pass)
+FAST = {"nsz", "arcp", "contract", "afn"}
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST, error_model="numpy", inline="always")
 def acceleration(h, dv, v, h_back, p_a, p_b, p_v0, p_T, p_s0, p_l):
     star = p_s0 + v * p_T - v * dv / (2.0 * math.sqrt(p_a * p_b))
     q = v / p_v0
