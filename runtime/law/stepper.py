@@ -36,6 +36,10 @@ _NO_RNG = np.random.default_rng(0)  # a typed placeholder: a run without noise n
 class Stepper(RingStepper):
     """A law's generated module and its compiled RK4 stepper."""
 
+    def workspace(self, n: int) -> np.ndarray:
+        """The scratch rows of a call on n cars: :func:`new_workspace` (one ghost column)."""
+        return new_workspace(n)
+
     def advance_steps(self, x: np.ndarray, v: np.ndarray, h: float, u0: float, floor: float, dt: float, n_steps: int,
                       first_step: int, steps_per_sample: int, work: np.ndarray, h_max: np.ndarray, h_min: np.ndarray,
                       v_mean: np.ndarray, rng: np.random.Generator | None = None, amplitude: float = 0.0,
@@ -70,6 +74,9 @@ class Stepper(RingStepper):
         """
         self.check_call(x, v, work, n_steps, first_step, steps_per_sample,
                         {"h_max": h_max, "h_min": h_min, "v_mean": v_mean})
+        if work.shape[1] < x.shape[0] + 1:
+            raise UsageError(f"law stepper ({self.model.MODEL.get('name')}): workspace of shape {work.shape} for "
+                             f"{x.shape[0]} cars: need {x.shape[0] + 1} columns, one ghost (new_workspace(n))")
         frame = np.array([h, u0, floor], dtype=np.float64)
         forcing = (_NO_RNG if rng is None else rng, float(amplitude), bool(gaussian))
         return self.compiled.advance_steps(x, v, np.zeros(2), frame, (0.0,), float(dt), int(n_steps), int(first_step),
@@ -104,5 +111,6 @@ def check_family(mod: ModuleType) -> None:
 
 
 def new_workspace(n: int) -> np.ndarray:
-    """Scratch space for the stepper (allocated once per run), as 64-byte aligned rows."""
-    return aligned_rows(WORK_ROWS, n)
+    """Scratch space for the stepper (allocated once per run), as 64-byte aligned rows of n + 1 columns (the
+    model pass's ghost column, a copy of car 0)."""
+    return aligned_rows(WORK_ROWS, n + 1)

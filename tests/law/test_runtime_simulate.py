@@ -85,9 +85,12 @@ def test_result_records_model_parameters_seed_and_version(ring):
 
 
 def test_uniform_flow_stays_exactly_uniform(ring):
+    """Every car does the same arithmetic, so the headways stay exactly h; the speed is V_e(h) up to the
+    round-off of F(h, 0, V_e) (the stepper's kernel may fuse multiply-adds that V_e's root finder did not)."""
     res = simulate(ring, 12, h=40.0, t_max=20.0, init="uniform", seed=0)
     assert np.all(res.h_max == 40.0) and np.all(res.h_min == 40.0)
-    assert np.all(res.v == float(kernel(ring, "equilibrium_speed")(40.0)))
+    assert np.all(res.v == res.v[0])
+    assert abs(res.v[0] - float(kernel(ring, "equilibrium_speed")(40.0))) < 1e-12
 
 
 def test_eps_runs_the_critical_point():

@@ -121,3 +121,13 @@ def test_rendered_law_stepper_passes_pyflakes(tmp_path, which):
 def test_law_stepper_refuses_another_family():
     with pytest.raises(ValueError, match="a traffic model, not a law"):
         law_stepper.stepper_for("gov_paper")
+
+
+def test_law_stepper_refuses_a_workspace_without_its_ghost_column():
+    stepper = law_stepper.stepper_for(bind(idm(), {"a": 0.73}))
+    x, w = np.zeros(16), np.zeros(16)
+    records = [np.empty(1) for _ in range(3)]
+    too_small = law_stepper.aligned_rows(law_stepper.WORK_ROWS, 16)  # 16 columns: no room for the ghost
+    with pytest.raises(ValueError, match="need 17 columns, one ghost"):
+        stepper.advance_steps(x, w, 25.0, 10.0, 5.0, 1 / 16, 4, 0, 16, too_small, *records)
+    assert stepper.workspace(16).shape[1] >= 17 and law_stepper.new_workspace(16).shape[1] >= 17
