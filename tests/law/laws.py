@@ -9,9 +9,10 @@ its kernels by that name).
 
 from __future__ import annotations
 
+from pathlib import Path
 from types import ModuleType
 
-from runtime.core.loader import import_file, load_generated, module_name
+from runtime.core.loader import HEADER_PREFIX, content_sha256, import_file, load_generated, module_name
 from tests.conftest import ROOT
 
 DATA = ROOT / "tests" / "data"
@@ -25,6 +26,22 @@ def fixture(stem: str) -> ModuleType:
     import sys
 
     return sys.modules.get(module_name(path)) or import_file(path, module_name(path))
+
+
+def sealed(stem: str, folder: Path) -> Path:
+    """A copy of a fixture of tests/data in folder that the command line accepts (it runs generated modules
+    only: derive's first line and a matching content sha256 line, runtime.core.loader.check_generated).
+
+    The header says what the copy is; a fixture that reads generated/ beside it reads this project's. For the
+    command line's tests while generated/idm.py does not exist (where it does, they run that)."""
+    text = (DATA / f"{stem}.py").read_text(encoding="utf-8")
+    text = text.replace("Path(__file__).resolve().parents[2]", f"Path({str(ROOT)!r})")
+    text = (f"{HEADER_PREFIX} tests/data/{stem}.py` -- NOT derived: a sealed copy of a hand-written test fixture "
+            f"(tests/law/laws.py)\n# content sha256: {'0' * 64}\n" + text)
+    digest = content_sha256(text)  # of the text with that line blanked
+    path = folder / f"{stem}.py"
+    path.write_text(text.replace("0" * 64, digest, 1), encoding="utf-8")
+    return path
 
 
 def idm() -> ModuleType:

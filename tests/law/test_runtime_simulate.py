@@ -57,6 +57,19 @@ def test_idm_ring_jams_inside_the_unstable_band(ring):
     assert np.ptp(res.h_max[tail]) < 0.05 * end and np.ptp(res.h_min[tail]) < 0.05 * end
 
 
+def test_the_issue_call_jams_the_idm_at_h_25():
+    """simulate(bind(mod, {"a": 0.73}), 100, h=25.0, t_max=4000.0, init="perturbed", seed=1), as issue 19 writes
+    it: h = 25 m is inside the module's own string-unstable band, and the headway extremes per sample show
+    the jam forming from the 1e-3 h perturbation."""
+    mod = bind(idm(), {"a": 0.73})
+    assert kernel(mod, "string_unstable")(25.0)
+    res = runtime.simulate(mod, 100, h=25.0, t_max=4000.0, init="perturbed", seed=1)
+    assert res.t.shape == res.h_max.shape == res.h_min.shape == (4000,) and res.t[-1] == 4000.0
+    assert np.all(res.h_min <= 25.0) and np.all(res.h_max >= 25.0)
+    assert res.h_max[0] - res.h_min[0] < 0.1 * 25.0 < 0.5 * 25.0 < res.h_max[-1] - res.h_min[-1]
+    assert res.h_min.min() > mod.H_MIN and res.metadata["seed"] == 1
+
+
 def test_idm_ring_relaxes_outside_the_band(ring):
     """Above the band (below it the IDM has no uniform flow with a positive speed)."""
     low, high, _ = band(ring)
