@@ -90,7 +90,8 @@ class Ring:
         """Advance (x, w) in place by t seconds in one compiled call; its thread CPU seconds."""
         steps = round(t / DT)
         work = new_workspace(x.size)
-        records = [np.empty(steps // STEPS_PER_SAMPLE) for _ in range(3)]
+        work.fill(0.0)  # its pages touched before the clock starts, as sim_idm.c's arrays are (memset in xalloc)
+        records = [np.zeros(steps // STEPS_PER_SAMPLE) for _ in range(3)]
         start = CLOCK()
         status = self.stepper.advance_steps(x, w, self.h, self.u0, self.floor, DT, steps, 0, STEPS_PER_SAMPLE, work,
                                             *records)[0]

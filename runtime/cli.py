@@ -163,7 +163,7 @@ def _parser() -> argparse.ArgumentParser:
     _common(spec)
     sw = sub.add_parser("sweep", help="a traffic model over a grid of parameters, eps and N (constants, travelling waves, "
                                       "optionally RK4), on Dask", description="Sweep a generated traffic model over a grid "
-                                      "and write DIR/sweep.json and a figure (runtime.analysis.sweep).")
+                                      "and write DIR/sweep.json and a figure (runtime.traffic.sweep).")
     sw.add_argument("model", help="generated module path or model name (e.g. gov_family)")
     sw.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2 | NAME=LOW:HIGH:COUNT",
                     help="parameter values of the grid (several --set: their product; the same name twice: both lists)")
@@ -180,23 +180,40 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _light_module(relative: str):
+    """A dependency-free module of this package, loaded from its file: importing it by name would run its
+    package's ``__init__`` (numpy and the compiled code), which ``--help`` must not wait for."""
+    from importlib.util import module_from_spec, spec_from_file_location
+
+    spec = spec_from_file_location(f"_light_{Path(relative).stem}", Path(__file__).parent / relative)
+    module = module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def _phase_parser(sub) -> argparse.ArgumentParser:
-    """The ``phase-diagram`` subcommand (runtime.traffic.phase.run_cli runs it)."""
+    """The ``phase-diagram`` subcommand (``_phase_diagram`` runs it); its defaults from runtime.traffic.phase_defaults."""
+    pd = _light_module("traffic/phase_defaults.py")
+
     ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model (JSON, figures)",
                         description="Follow the jammed travelling waves in a (pseudo-arclength), converge their plateaus "
                                     "in N, and write DIR/phase_diagram.json with the phase and fundamental diagrams.")
     ph.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
     ph.add_argument("--a", type=_floats, default=None,
-                    help="drags of the binodal table, comma-separated (default 0.99 ... 0.3 a_c, down to the branch end)")
-    ph.add_argument("--a-fundamental", type=float, default=None, help="drag of the fundamental diagram (default 0.8 a_c)")
-    ph.add_argument("--sweep-n", type=int, default=200, help="cars of the density sweeps (default 200)")
-    ph.add_argument("--sweep-t", type=float, default=6000.0, help="run length per density of the sweeps (default 6000)")
+                    help=f"drags of the binodal table, comma-separated (default {pd.DEFAULT_A_OVER_AC[0]} ... "
+                         f"{pd.DEFAULT_A_OVER_AC[-1]} a_c, down to the branch end)")
+    ph.add_argument("--a-fundamental", type=float, default=None,
+                    help=f"drag of the fundamental diagram (default {pd.A_FUNDAMENTAL_OVER_AC} a_c)")
+    ph.add_argument("--sweep-n", type=int, default=pd.SWEEP_N_CARS, help="cars of the density sweeps (default %(default)s)")
+    ph.add_argument("--sweep-t", type=float, default=pd.SWEEP_T_RUN,
+                    help="run length per density of the sweeps (default %(default)g)")
     ph.add_argument("--quick", action="store_true",
                     help="skip the checks: the eps -> 0 deviation fit (about a minute) and the mean-headway independence")
-    ph.add_argument("--tol", type=float, default=1e-12,
-                    help="rings are doubled until the plateaus change by less than this (default 1e-12)")
-    ph.add_argument("--seed", type=int, default=0,
-                    help="seed (>= 0) of the density sweeps' perturbations: SEED up, SEED + 1 down (default 0); recorded")
+    ph.add_argument("--tol", type=float, default=pd.TOL,
+                    help="rings are doubled until the plateaus change by less than this (default %(default)g)")
+    ph.add_argument("--seed", type=int, default=pd.SWEEP_SEED,
+                    help="seed (>= 0) of the density sweeps' perturbations: SEED up, SEED + 1 down (default %(default)s); "
+                         "recorded")
     ph.add_argument("--out", type=Path, required=True,
                     help="output folder (empty, or holding a phase diagram of the same model and mode)")
     return ph
@@ -254,21 +271,9 @@ def _simulate(args) -> int:
                           seed=args.seed, sample_interval=args.sample_interval, progress=True,
                           checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval, **given)
     path = result.save(out)
-    meta = result.metadata
-    if meta.get("family") == "granular":
-        s = meta["setup"]
-        print(f"{path}: {meta['model']} noisy run, N = {s['N']}, mu = {s['mu']:g}, t = {s['t_max']:g} "
-              f"({meta['wall_seconds']:.2f} s)")
-        return EXIT_OK
     from .families import family_named
 
-    describe = getattr(family_named(meta.get("family"), str(path)), "describe", None)
-    if describe is not None:  # the family's own line (runtime.law.describe)
-        print(describe(result, path))
-        return EXIT_OK
-    p = meta["parameters"]
-    print(f"{path}: {meta['model']} N = {p['N']}, a = {p['a']:.6g}, h = {p['h']:.6g}, t = {p['t_max']:g}; "
-          f"final h_max = {result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({meta['wall_seconds']:.2f} s)")
+    print(family_named(result.metadata.get("family"), str(path)).describe(result, path))  # the family's own line
     return EXIT_OK
 
 
@@ -286,21 +291,21 @@ def _simulator(mod):
 def _validate(args) -> int:
     from . import validate
 
-    print(validate(_model(args), quick=args.quick, out=args.out, progress=True, runs=args.runs, workers=args.workers,
-                   force=args.force, scheduler=args.scheduler))
+    print(validate(_model(args), quick=args.quick, out=args.out, progress=True, force=args.force, runs=args.runs,
+                   workers=args.workers, scheduler=args.scheduler))
     return EXIT_OK
 
 
 def _spectrum(args) -> int:
     from .core.outputs import check_output_file
+    from .families import require
     from .granular.ensemble import check_ensemble, run_ensemble
     from .granular.run import NoisySetup
-    from .granular.stepper import check_family
     from .granular.validate import check_record, exponents
 
     out = check_output_file(args.out, args.force)
     mod = _model(args)
-    check_family(mod)
+    require(mod, "spectrum")
     name = mod.MODEL["name"]
     setup = NoisySetup(N=args.N, mu=args.mu, X=args.X, noise=args.noise, conserve=args.conserve, dt=args.dt,
                        t_max=args.t_max)
@@ -320,7 +325,7 @@ def _spectrum(args) -> int:
 
 
 def _sweep(args) -> int:
-    from .analysis.sweep import run_sweep
+    from .traffic.sweep import run_sweep
 
     path = run_sweep(args.model, args.set, eps_values=args.eps, n_values=args.N, simulate=args.simulate,
                      workers=args.workers, scheduler=args.scheduler, out=args.out, progress=True, force=args.force)
@@ -333,10 +338,15 @@ def _sweep(args) -> int:
 
 
 def _phase_diagram(args) -> int:
-    from .traffic.phase import run_cli
+    from .traffic.phase import phase_diagram
 
-    args.model = _model(args)  # bound at its --set values (a plain parametric model at its defaults)
-    print(run_cli(args))
+    path = phase_diagram(_model(args), a_values=args.a, out=args.out, a_fundamental=args.a_fundamental,
+                         sweep={"n_cars": args.sweep_n, "t_run": args.sweep_t, "seed": args.seed}, tol=args.tol,
+                         checks=not args.quick, workers=args.workers, scheduler=args.scheduler, force=args.force)
+    data = json.loads(path.read_text(encoding="utf-8"))
+    rows, meta = data["binodal"], data["metadata"]
+    print(f"{path}: {meta['model']}, {len(rows)} binodal points, a = {rows[-1]['a']:.4g} .. {rows[0]['a']:.4g}; "
+          f"branch: {data['branch']['stopped_by']} ({meta['seconds']['total']:.0f} s, {meta['engine']['backend']})")
     return EXIT_OK
 
 

@@ -6,7 +6,8 @@ traffic lattice in the headway deviations r (eq. rOV2), the granular one in the 
 four stages and their slopes, the update with the weights 1/6, 1/3, 1/3, 1/6, the flush of
 vanishing velocities, the health check and its status codes, the steps of a chunk that may
 begin and end inside a sample, the copy into aligned rows) is written once, in ``rk4.py.in``,
-and each family supplies its part as a template of its own (``runtime/<family>/stepper.py.in``):
+and each family supplies its part as a template of its own (``runtime/<family>/stepper.py.in``;
+both are Jinja2 templates of the runtime's one environment, :mod:`runtime.core.templates`):
 the model pass per stage, the slope of a site, the headway of a state, the noise of a step, an
 auxiliary pair riding along (the granular centre of mass) and the observables of a sample. The
 family part is inserted into the skeleton; the rendered module is one file per generated
@@ -14,8 +15,8 @@ module, compiled and cached by numba (:mod:`runtime.core.compile`), and plain Py
 linter reads (``ruff check --select F,E9`` on every rendered stepper is a test).
 
 Parameters of a parametric model (``PARAMETERS = {'f0': 0.5}``, kernels ``site(y, p_f0)``) are
-not rendered as numbers: the family part calls its kernels with ``{param_args}`` (``, p_f0``)
-after ``{unpack_params}`` (``p_f0 = params[0]``) read them from the float64 ``params`` argument,
+not rendered as numbers: the family part calls its kernels with ``{{ param_args }}`` (``, p_f0``)
+after ``{{ unpack_params }}`` (``p_f0 = params[0]``) read them from the float64 ``params`` argument,
 so one compiled stepper serves every value (:func:`runtime.core.bound.parameter_values`), and a
 model without parameters gets exactly the code it had before (an unused, empty ``params``).
 
@@ -47,15 +48,17 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
+from typing import ClassVar
 
 import numpy as np
 
+from . import templates
 from .aligned import aligned_rows
 from .bound import parameter_values
-from .compile import compiled_source, template_fields
+from .compile import STATUS_COLLISION, STATUS_NONFINITE, STATUS_OK, compiled_source, template_fields
 from .errors import UsageError
 
-SKELETON = (Path(__file__).parent / "rk4.py.in").read_text(encoding="utf-8")
+SKELETON = "core/rk4.py.in"  # in the runtime's template environment (runtime.core.templates)
 CORE_ROWS = 6  # x, v, y, k1, k2, k3 (rk4.py.in)
 
 
@@ -69,11 +72,18 @@ def parameter_fields(mod: ModuleType) -> dict[str, str]:
     return {"param_args": "".join(f", {n}" for n in names), "unpack_params": f"{', '.join(names)} = {values}"}
 
 
-def render(family: str, template: Path, mod: ModuleType) -> str:
-    """The stepper module of a generated module: the family's part (``template``) inside the skeleton."""
+def render(family: str, template: Path, mod: ModuleType, family_rows: int, family_fields: dict | None = None,
+           ghost: int = 0) -> str:
+    """The stepper module of a generated module: the family's part (``template``, with its ``family_rows``
+    scratch rows, the family stepper class's ``FAMILY_ROWS``, and its own ``family_fields``, the class's
+    :meth:`RingStepper.family_fields`) inside the skeleton (with the class's ``GHOST``)."""
     fields = {**template_fields(mod), **parameter_fields(mod)}
-    part = template.read_text(encoding="utf-8").format(**fields).strip("\n")
-    return SKELETON.format(family=part, family_name=family, family_template=f"runtime/{family}/{template.name}", **fields)
+    part = templates.render(templates.template_name(template), family_rows=family_rows, **fields,
+                            **(family_fields or {})).strip("\n")
+    return templates.render(SKELETON, family=part, family_name=family, family_template=f"runtime/{family}/{template.name}",
+                            ghost=int(ghost),
+                            core_rows=CORE_ROWS, status_ok=STATUS_OK, status_nonfinite=STATUS_NONFINITE,
+                            status_collision=STATUS_COLLISION, **fields)
 
 
 @dataclass(frozen=True)
@@ -84,17 +94,27 @@ class RingStepper:
     params, forcing, obs)`` is the compiled call (rk4.py.in); ``params`` holds the model's parameter
     values (:func:`~runtime.core.bound.parameter_values`, empty without parameters)."""
 
+    #: The family part's scratch rows after the skeleton's CORE_ROWS (defined here, rendered into the template).
+    FAMILY_ROWS: ClassVar[int]
+    #: Columns of the rows beyond the sites (rk4.py.in's GHOST: 1 for a family whose slope reads the stage row y).
+    GHOST: ClassVar[int] = 0
+
     model: ModuleType
     compiled: ModuleType
     params: np.ndarray = field(repr=False)
 
+    @classmethod
+    def family_fields(cls, mod: ModuleType) -> dict[str, str]:
+        """Fields of the family's part beyond the shared ones, for the module ``mod`` (none by default)."""
+        return {}
+
     @property
     def work_rows(self) -> int:
-        return self.compiled.WORK_ROWS
+        return CORE_ROWS + self.FAMILY_ROWS
 
     def workspace(self, n: int) -> np.ndarray:
         """The scratch rows of a call on n sites (allocate once per run, never per call)."""
-        return aligned_rows(self.work_rows, n)
+        return aligned_rows(self.work_rows, n + self.GHOST)
 
     def check_call(self, x: np.ndarray, v: np.ndarray, work: np.ndarray, n_steps: int, first_step: int,
                    steps_per_sample: int, records: dict[str, np.ndarray]) -> None:
@@ -105,8 +125,8 @@ class RingStepper:
         if x.dtype != np.float64 or v.dtype != np.float64 or v.shape != (n,) or x.ndim != 1:
             raise UsageError(f"the state must be two float64 arrays of one length (got {x.dtype}{x.shape}, "
                              f"{v.dtype}{v.shape})")
-        if work.ndim != 2 or work.shape[0] < self.work_rows or work.shape[1] < n:
-            raise UsageError(f"workspace of shape {work.shape}: need at least ({self.work_rows}, {n}) "
+        if work.ndim != 2 or work.shape[0] < self.work_rows or work.shape[1] < n + self.GHOST:
+            raise UsageError(f"workspace of shape {work.shape}: need at least ({self.work_rows}, {n + self.GHOST}) "
                              "(stepper.workspace(n))")
         if n_steps < 0 or first_step < 0 or steps_per_sample < 1:
             raise UsageError(f"n_steps = {n_steps}, first_step = {first_step}, steps_per_sample = "
@@ -121,5 +141,6 @@ class RingStepper:
 def compile_stepper(cls: type[RingStepper], family: str, template: Path, mod: ModuleType, prefix: str) -> RingStepper:
     """The family's stepper ``cls`` for the generated module ``mod`` (a plain or a bound one): rendered and
     compiled once per generated file, and given the parameter values ``mod`` stands for."""
-    compiled = compiled_source(render(family, template, mod), mod, prefix)
+    compiled = compiled_source(render(family, template, mod, cls.FAMILY_ROWS, cls.family_fields(mod), cls.GHOST), mod,
+                                prefix)
     return cls(mod, compiled, np.array(parameter_values(mod), dtype=np.float64))

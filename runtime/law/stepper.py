@@ -8,9 +8,10 @@ displacement xi_n from the uniform motion x_n = n h + u0 t (u0 = V_e(h), the gen
 ``equilibrium_speed``) and its velocity w_n = v_n - u0: the numbers stay of the size of the
 perturbation instead of growing with the distance driven (positions of 10^5 m would leave 10^-11 m
 of headway resolution), and the ring's wrap-around (car N-1 follows car 0 at x_0 + L) is exact.
-The model pass evaluates the generated ``acceleration`` once per car per stage at the stage
-positions and velocities (the skeleton's ``next_velocity`` hook hands it each car's stage
-velocity); the health check after each step refuses a headway at or below the law's floor (its
+The stage and update passes evaluate the generated ``acceleration`` once per car per stage at the
+stage positions and velocities (the skeleton's ``slope`` hook, which sees the stage positions, and
+``next_velocity``, which hands it each car's stage velocity): one pass per stage, with no pass of
+the law's own; the health check after each step refuses a headway at or below the law's floor (its
 minimum headway where the model has one, else 0) as a collision and names the car. Optional
 noise: a uniform (or Gaussian) acceleration per car, drawn once per step from the run's numpy
 Generator and held for the four stages, as in the granular family.
@@ -18,6 +19,7 @@ Generator and held for the four stages, as in the granular family.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from types import ModuleType
 
@@ -29,16 +31,19 @@ from ..core.loader import load_generated
 from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
-WORK_ROWS = CORE_ROWS + 3  # the skeleton's rows, the stage velocities, the accelerations, the noise
 _NO_RNG = np.random.default_rng(0)  # a typed placeholder: a run without noise never draws from it
 
 
 class Stepper(RingStepper):
     """A law's generated module and its compiled RK4 stepper."""
 
-    def workspace(self, n: int) -> np.ndarray:
-        """The scratch rows of a call on n cars: :func:`new_workspace` (one ghost column)."""
-        return new_workspace(n)
+    FAMILY_ROWS = 3  # the stage velocities, the stage positions behind (a law with h_back), the noise
+    GHOST = 1  # the stage positions and velocities have a column for car 0's values (stepper.py.in)
+
+    @classmethod
+    def family_fields(cls, mod: ModuleType) -> dict[str, str]:
+        """USES_BACK of the template: whether F reads h_back (:func:`uses_back`)."""
+        return {"uses_back": repr(uses_back(mod))}
 
     def advance_steps(self, x: np.ndarray, v: np.ndarray, h: float, u0: float, floor: float, dt: float, n_steps: int,
                       first_step: int, steps_per_sample: int, work: np.ndarray, h_max: np.ndarray, h_min: np.ndarray,
@@ -74,12 +79,10 @@ class Stepper(RingStepper):
         """
         self.check_call(x, v, work, n_steps, first_step, steps_per_sample,
                         {"h_max": h_max, "h_min": h_min, "v_mean": v_mean})
-        if work.shape[1] < x.shape[0] + 1:
-            raise UsageError(f"law stepper ({self.model.MODEL.get('name')}): workspace of shape {work.shape} for "
-                             f"{x.shape[0]} cars: need {x.shape[0] + 1} columns, one ghost (new_workspace(n))")
         frame = np.array([h, u0, floor], dtype=np.float64)
+        coef = (float(h), float(u0), *(float(p) for p in self.params))  # by value: in registers in the passes
         forcing = (_NO_RNG if rng is None else rng, float(amplitude), bool(gaussian))
-        return self.compiled.advance_steps(x, v, np.zeros(2), frame, (0.0,), float(dt), int(n_steps), int(first_step),
+        return self.compiled.advance_steps(x, v, np.zeros(2), frame, coef, float(dt), int(n_steps), int(first_step),
                                            int(steps_per_sample), work, self.params, forcing,
                                            (h_max, h_min, v_mean, frame))
 
@@ -110,7 +113,20 @@ def check_family(mod: ModuleType) -> None:
                          "x_n'' = F(h, dv, v, h_back) of a generated law module)")
 
 
+WORK_ROWS = CORE_ROWS + Stepper.FAMILY_ROWS  # the skeleton's rows and the family's
+
+
 def new_workspace(n: int) -> np.ndarray:
     """Scratch space for the stepper (allocated once per run), as 64-byte aligned rows of n + 1 columns (the
-    model pass's ghost column, a copy of car 0)."""
-    return aligned_rows(WORK_ROWS, n + 1)
+    ghost column of the stage positions and velocities)."""
+    return aligned_rows(WORK_ROWS, n + Stepper.GHOST)
+
+
+_H_BACK = re.compile(r"\bh_back\b")
+
+
+def uses_back(mod: ModuleType) -> bool:
+    """Whether the law's F reads h_back: from F's text in MODEL["functions"]["F"] (derive writes it); True where
+    the module does not say (the stepper then keeps the positions behind, which is right for every law)."""
+    text = mod.MODEL.get("functions", {}).get("F")
+    return True if not isinstance(text, str) else bool(_H_BACK.search(text))

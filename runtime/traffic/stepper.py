@@ -20,14 +20,16 @@ from ..core.aligned import aligned_rows
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
+from ..families import require
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
-WORK_ROWS = CORE_ROWS + 1  # the skeleton's rows and the products g
 _NO_FORCING = ()
 
 
 class Stepper(RingStepper):
     """A traffic model's generated module and its compiled RK4 stepper."""
+
+    FAMILY_ROWS = 1  # the products g
 
     def advance_steps(self, r: np.ndarray, v: np.ndarray, a: float, h: float, dt: float, n_steps: int, first_step: int,
                       steps_per_sample: int, work: np.ndarray, h_max: np.ndarray, h_min: np.ndarray
@@ -84,13 +86,15 @@ def stepper_for(model: str | Path | ModuleType) -> Stepper:
 
 
 def check_family(mod: ModuleType) -> None:
-    """Refuse a module of another family, pointing at the command that runs it."""
-    family = mod.MODEL.get("family")
-    if family != "traffic":
-        name = mod.MODEL.get("name")
-        raise UsageError(f"{name} is a {family} model, not a traffic model: simulate integrates the traffic lattice "
-                         f"(eq. rOV2); run a {family} model with `python -m runtime spectrum {name}` "
-                         f"(or `python -m runtime validate {name}`)")
+    """Refuse a module of another family, pointing at the commands that run it (:func:`runtime.families.require`)."""
+    entry = require(mod, "simulate", "simulate (the traffic lattice, eq. rOV2)")
+    if entry.package != __package__:  # another family that simulate runs (a law): its own simulate, not this one
+        raise UsageError(f"{mod.MODEL.get('name')} is a {entry.name} model: runtime.traffic integrates eq. rOV2 only; "
+                         f"runtime.simulate and `python -m runtime simulate` run {entry.equation} with "
+                         f"{entry.package}.simulate")
+
+
+WORK_ROWS = CORE_ROWS + Stepper.FAMILY_ROWS  # the skeleton's rows and the family's
 
 
 def new_workspace(n: int) -> np.ndarray:

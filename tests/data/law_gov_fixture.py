@@ -14,6 +14,7 @@ from runtime.core.loader import load_generated
 
 _GOV = load_generated(Path(__file__).resolve().parents[2] / "generated" / "gov_paper.py")
 _U, _V, _SLOPES = _GOV.U, _GOV.V, _GOV.site_slopes
+FAST = _GOV.FAST  # the fast-math flags the rendered stepper imports from its module (gov_paper's own)
 
 MODEL = {"name": "law_gov_fixture", "family": "law", "source": "tests/data/law_gov_fixture.py (hand-written fixture)",
          "sha256": "hand-written test fixture (not derived)",

@@ -17,6 +17,8 @@ from numba import njit
 
 MODEL = {"name": "law_idm_fixture", "family": "law", "source": "tests/data/law_idm_fixture.py (hand-written fixture)",
          "sha256": "hand-written test fixture (not derived)",
+         # F as derive's MODEL records it (str of the sympy expression): the law stepper reads whether F has h_back
+         "functions": {"F": "a*(1 - v**4/v0**4 - (s0 + T*v - dv*v/(2*sqrt(a*b)))**2/(h - l)**2)"},
          "parameters": {"a": 0.73, "b": 1.67, "v0": 33.3, "T": 1.6, "s0": 2.0, "l": 5.0}, "control": "a"}
 PARAMETERS = dict(MODEL["parameters"])
 PARAMETER_RANGES = {}
