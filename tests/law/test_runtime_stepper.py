@@ -138,3 +138,21 @@ def test_uses_back_reads_f_from_the_module():
 
     assert law_stepper.uses_back(law("a*(U(h)*V(h_back) - v)")) is True
     assert law_stepper.uses_back(law("a*(U(h) - v) + my_h_back_gain")) is False
+
+
+def test_law_stepper_refuses_a_workspace_without_the_ghost_column():
+    stepper = law_stepper.stepper_for(bind(idm(), {"a": 0.73}))
+    x, w = np.zeros(16), np.zeros(16)
+    records = [np.empty(1) for _ in range(3)]
+    too_small = law_stepper.aligned_rows(law_stepper.WORK_ROWS, 16)  # 16 columns: no room for car 0's copy
+    assert too_small.shape[1] == 16
+    rows = law_stepper.WORK_ROWS
+    with pytest.raises(ValueError, match=rf"workspace of shape \({rows}, 16\): need at least \({rows}, 17\)"):
+        stepper.advance_steps(x, w, 25.0, 10.0, 5.0, 1 / 16, 4, 0, 16, too_small, *records)
+    assert stepper.workspace(16).shape[1] >= 17 and law_stepper.new_workspace(16).shape[1] >= 17
+
+
+def test_traffic_simulate_refuses_a_law():
+    mod = idm()
+    with pytest.raises(ValueError, match=rf"{mod.MODEL['name']} is a law model: runtime.traffic integrates eq. rOV2 only"):
+        simulate_traffic(mod, 16, h=25.0, t_max=1.0)
