@@ -31,7 +31,6 @@ from ..core.loader import load_generated
 from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
-_NO_RNG = np.random.default_rng(0)  # a typed placeholder: a run without noise never draws from it
 
 
 class Stepper(RingStepper):
@@ -81,7 +80,10 @@ class Stepper(RingStepper):
                         {"h_max": h_max, "h_min": h_min, "v_mean": v_mean})
         frame = np.array([h, u0, floor], dtype=np.float64)
         coef = (float(h), float(u0), *(float(p) for p in self.params))  # by value: in registers in the passes
-        forcing = (_NO_RNG if rng is None else rng, float(amplitude), bool(gaussian))
+        if amplitude != 0.0 and rng is None:
+            raise UsageError(f"law stepper ({self.model.MODEL.get('name')}): noise amplitude {amplitude!r} needs a "
+                             "numpy Generator rng")
+        forcing = (None if amplitude == 0.0 else rng, float(amplitude), bool(gaussian))
         return self.compiled.advance_steps(x, v, np.zeros(2), frame, coef, float(dt), int(n_steps), int(first_step),
                                            int(steps_per_sample), work, self.params, forcing,
                                            (h_max, h_min, v_mean, frame))

@@ -156,3 +156,11 @@ def test_traffic_simulate_refuses_a_law():
     mod = idm()
     with pytest.raises(ValueError, match=rf"{mod.MODEL['name']} is a law model: runtime.traffic integrates eq. rOV2 only"):
         simulate_traffic(mod, 16, h=25.0, t_max=1.0)
+
+
+def test_law_stepper_refuses_noise_without_a_generator():
+    stepper = law_stepper.stepper_for(bind(idm(), {"a": 0.73}))
+    x, w = np.zeros(16), np.zeros(16)
+    records = [np.empty(1) for _ in range(3)]
+    with pytest.raises(ValueError, match=r"noise amplitude 0.1 needs a numpy Generator rng"):
+        stepper.advance_steps(x, w, 25.0, 10.0, 5.0, 1 / 16, 4, 0, 16, stepper.workspace(16), *records, None, 0.1)
