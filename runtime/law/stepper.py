@@ -86,7 +86,7 @@ class Stepper(RingStepper):
         forcing = (None if amplitude == 0.0 else rng, float(amplitude), bool(gaussian))
         return self.compiled.advance_steps(x, v, np.zeros(2), frame, coef, float(dt), int(n_steps), int(first_step),
                                            int(steps_per_sample), work, self.params, forcing,
-                                           (h_max, h_min, v_mean, frame))
+                                           (h_max, h_min, v_mean, frame, None if amplitude == 0.0 else True))
 
 
 def stepper_for(model: str | Path | ModuleType) -> Stepper:
