@@ -32,16 +32,17 @@ from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
 
+from hn_errors import EXIT_DRIFT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, HNError
+
 from .codegen.files import project_root, source_label, write_atomically
 from .codegen.module import drift_view, replace_verification
 from .core.parallel import fork_map, workers_available
 from .core.timing import phase
-from .errors import ModelError, UsageError, VerificationError
+from .errors import UsageError
 from .families import family
 from .model import Model, load_model
 from .parametric import fixed_name, parse_settings, verify_family
 
-EXIT_OK, EXIT_DRIFT, EXIT_USAGE, EXIT_CHECK, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 70, 130
 PROG = "python -m derive"
 
 
@@ -239,16 +240,11 @@ def main(argv: list[str] | None = None) -> int:
         name = "SIGTERM" if isinstance(exc, _Interrupted) else "SIGINT"
         print(f"derive: interrupted ({name}); nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (ModelError, UsageError) as exc:
+    except HNError as exc:  # a ModelError or UsageError (2), a VerificationError (3): hn_errors' table
         if args.debug:
             traceback.print_exc()
-        print(f"derive: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except VerificationError as exc:
-        if args.debug:
-            traceback.print_exc()
-        print(f"derive: verification failed: {exc}", file=sys.stderr)
-        return EXIT_CHECK
+        print(f"derive: {exc.label}: {exc}", file=sys.stderr)
+        return exc.exit_status
     except Exception as exc:
         if args.debug:
             traceback.print_exc()

@@ -1,16 +1,21 @@
 """The error types of the derivation: a model that cannot be derived, a failed check, unusable arguments.
 
-A :class:`ModelError` is what the command line turns into a one-line message and exit
-status 2. Its text names the model file, the function concerned and the condition that
-failed, so a user can fix the file without reading a traceback. A :class:`UsageError` (an
-output that would overwrite another model's files, two models with one name) is exit 2 as
-well; a :class:`VerificationError` is exit 3.
+They belong to the one hierarchy both command lines share (:mod:`hn_errors`, which also holds the
+exit codes). A :class:`ModelError` is a :class:`~hn_errors.UsageError`: the command line turns it
+into a one-line message and exit status 2, its text naming the model file, the function concerned
+and the condition that failed, so a user can fix the file without reading a traceback. A plain
+:class:`UsageError` (an output that would overwrite another model's files, two models with one
+name) is exit 2 as well; a :class:`VerificationError` is a :class:`~hn_errors.CheckFailed`, exit 3.
 """
 
 from __future__ import annotations
 
+from hn_errors import CheckFailed, UsageError
 
-class ModelError(Exception):
+__all__ = ["ModelError", "UsageError", "VerificationError"]
+
+
+class ModelError(UsageError):
     """A model file is unusable: bad syntax, missing or ill-behaved functions, no critical point."""
 
     def __init__(self, source: str, function: str | None, condition: str) -> None:
@@ -24,9 +29,7 @@ class ModelError(Exception):
         return (type(self), (self.source, self.function, self.condition))
 
 
-class VerificationError(Exception):
+class VerificationError(CheckFailed):
     """An independent numerical check disagreed with the derivation: nothing is written."""
 
-
-class UsageError(Exception):
-    """The command line cannot do what it was asked (an output path, two models with one name): exit 2."""
+    label = "verification failed"

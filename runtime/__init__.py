@@ -76,10 +76,10 @@ def resume(checkpoint, progress: bool = False):
         The run's result, as the function that started it returns it.
     """
     from .core.results import read_metadata
-    from .families import family_named
+    from .families import checkpoint_family, family_named
 
     info = read_metadata(checkpoint) or {}
-    return family_named(info.get("family", "traffic"), str(checkpoint)).resume(checkpoint, progress=progress)
+    return family_named(checkpoint_family(info), str(checkpoint)).resume(checkpoint, progress=progress)
 
 
 def validate(model, quick: bool = False, out=None, progress: bool = False, force: bool = False, **options):

@@ -18,12 +18,11 @@ import traceback
 from pathlib import Path
 
 from .core.errors import (
-    EXIT_CHECK,
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_USAGE,
-    CheckFailed,
+    HNError,
     Interrupted,
     UsageError,
 )
@@ -202,10 +201,8 @@ def main(argv: list[str] | None = None) -> int:
         detail = exc.detail if isinstance(exc, Interrupted) else "; ".join(getattr(exc, "__notes__", []))
         print(f"runtime: interrupted ({name}){' ' + detail if detail else ''}", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except UsageError as exc:
-        return _fail(args, f"runtime: error: {exc}", EXIT_USAGE)
-    except CheckFailed as exc:
-        return _fail(args, f"runtime: check failed: {exc}", EXIT_CHECK)
+    except HNError as exc:  # a UsageError (2) or a CheckFailed (3): hn_errors' table
+        return _fail(args, f"runtime: {exc.label}: {exc}", exc.exit_status)
     except MemoryError as exc:
         return _fail(args, f"runtime: error: out of memory ({exc or 'an allocation failed'}): choose a smaller run",
                      EXIT_USAGE)

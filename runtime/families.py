@@ -74,6 +74,9 @@ REGISTRY: dict[str, RuntimeFamily] = {
         ("spectrum", "validate"), "the noisy granular lattice (eq. 1d_powder)",
         validate_options=("runs", "workers", "scheduler"), flagged={"SHARED_TANH": SHARED_TANH_NAMES}),
 }
+#: The family of a checkpoint that records none: format 1, written when traffic was the only family with
+#: checkpoints (the traffic family then refuses it as an older runtime's, naming what to do).
+UNRECORDED_CHECKPOINT_FAMILY = "traffic"
 PACKAGES = {name: f.package for name, f in REGISTRY.items()}
 CONTRACT: dict[str, tuple[str, ...]] = {name: f.contract for name, f in REGISTRY.items()}
 
@@ -83,6 +86,11 @@ def entry_named(name: str | None, model: str | None = None) -> RuntimeFamily:
     if name not in REGISTRY:
         raise UsageError(f"{model}: unknown model family {name!r} (known: {', '.join(REGISTRY)})")
     return REGISTRY[name]
+
+
+def checkpoint_family(info: dict) -> str:
+    """The family a checkpoint's metadata records (:data:`UNRECORDED_CHECKPOINT_FAMILY` for one that records none)."""
+    return info.get("family", UNRECORDED_CHECKPOINT_FAMILY)
 
 
 def entry_of(mod: ModuleType) -> RuntimeFamily:

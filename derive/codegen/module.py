@@ -91,7 +91,10 @@ def header(m, family: str, equation: list[str], functions: dict[str, sp.Expr]) -
 def model_block(m, family: str, functions: dict[str, sp.Expr], is_paper: bool, paper_note: str,
                 parameters: dict | None = None) -> list[str]:
     """MODEL: name, family, source, sha256, functions, its numbers (constants such as zeta and the
-    defaults of free parameters), whether it is the paper's model, the derive version."""
+    defaults of free parameters), whether it is the paper's model, the derive version.
+
+    ``paper_note`` (which of the paper's equations the model is) is written beside ``is_paper_model``
+    only when it is True: it describes the paper's model, not this one."""
     params = ", ".join(f"{k!r}: {as_double(v)}" for k, v in {**m.constants, **(parameters or {})}.items())
     funcs = ", ".join(f"{k!r}: {str(v)!r}" for k, v in functions.items())
     return [
@@ -102,7 +105,7 @@ def model_block(m, family: str, functions: dict[str, sp.Expr], is_paper: bool, p
         f"    'sha256': {m.sha256!r},",
         f"    'functions': {{{funcs}}},",
         f"    'parameters': {{{params}}},",
-        f"    'is_paper_model': {is_paper!r},  # {paper_note}",
+        f"    'is_paper_model': {is_paper!r},{f'  # the paper: {paper_note}' if is_paper else ''}",
         f"    'derive_version': {__version__!r},",
         "}",
         "",

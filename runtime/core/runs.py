@@ -28,6 +28,7 @@ from types import ModuleType
 import numpy as np
 
 from .. import __version__
+from ..families import checkpoint_family
 from . import signals
 from .bound import bind, parameter_values
 from .errors import Interrupted, UsageError
@@ -93,7 +94,7 @@ class Run:
         _, info = load_npz(path, (), what="usable checkpoint", error=error)
         try:
             if family is not None and str(info.get("format", "")).startswith("hn-runtime checkpoint") \
-                    and info.get("family", "traffic") != family:
+                    and checkpoint_family(info) != family:
                 raise error(f"{path}: a checkpoint of a {info.get('family')} run, not of a {family} run "
                             "(`python -m runtime resume` continues either)")
             found = str(info.get("format", ""))
@@ -103,7 +104,7 @@ class Run:
                 raise ValueError("not a checkpoint of this runtime: resume continues files written with a checkpoint path")
             lists = tuple(info.get("lists", ()))
             arrays, _ = load_npz(path, (*names, *lists), what="usable checkpoint", error=error)
-            run = cls(info.get("family", "traffic"), info["problem"], info["meta"], {k: arrays[k] for k in names},
+            run = cls(checkpoint_family(info), info["problem"], info["meta"], {k: arrays[k] for k in names},
                       int(info["n_samples"]), int(info["steps_per_sample"]), {k: list(arrays[k]) for k in lists},
                       {k: int(w) for k, w in info.get("widths", {}).items()}, int(info["done"]),
                       int(info.get("substeps", 0)), float(info["wall"]), dict(info.get("extra", {})))

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import checks
+from ..core import inputs
 from ..core.bound import bind
 from ..core.engine import Engine, TaskError
 from ..core.errors import UsageError
@@ -82,10 +82,10 @@ def check_ensemble(name: str, setup: NoisySetup, runs, seed, workers) -> int | N
     setup.check(name)
     if isinstance(runs, bool) or not (isinstance(runs, int | np.integer) and runs >= 1):
         raise UsageError(f"{name}: runs = {runs!r}: need an integer >= 1")
-    checks.seed_value(name, seed, allow_none=False)
-    workers = checks.engine_backend(name, workers)
+    inputs.seed_value(name, seed, allow_none=False)
+    workers = inputs.engine_backend(name, workers)
     per_run = 8.0 * setup.n_samples * (4 + 2 * len(setup.modes))
-    checks.memory(name, 2 * runs * per_run + setup.run_bytes,
+    inputs.memory(name, 2 * runs * per_run + setup.run_bytes,
                   f"{runs} runs of {setup.n_samples:g} samples, kept and stacked")
     return workers
 

@@ -36,7 +36,7 @@ from types import ModuleType
 
 import numpy as np
 
-from ..core import checks
+from ..core import inputs
 from ..core.bound import kernel
 from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
 from ..core.errors import UsageError
@@ -116,12 +116,12 @@ class NoisySetup:
             bad("sample_interval", f"must be a positive multiple of dt = {self.dt}")
         if not (np.isfinite(self.t_max) and self.t_max >= self.sample_interval):
             bad("t_max", "need at least one sample interval")
-        checks.whole_multiple(model, "t_max", self.t_max, "sample interval", self.sample_interval)
+        inputs.whole_multiple(model, "t_max", self.t_max, "sample interval", self.sample_interval)
         if any(int(m) != m or m < 1 for m in self.modes) or list(self.modes) != sorted(set(self.modes)):
             bad("modes", "need distinct ascending positive integers")
         if not (np.isfinite(self.detector_width) and self.detector_width > 0):
             bad("detector_width", "must be a finite number > 0")
-        checks.memory(model, self.run_bytes, f"N = {self.N}, {self.n_samples:g} samples per run")
+        inputs.memory(model, self.run_bytes, f"N = {self.N}, {self.n_samples:g} samples per run")
 
     def as_dict(self) -> dict:
         """The setup as JSON (what results and checkpoints record); :meth:`from_dict` reads it back."""
@@ -204,9 +204,9 @@ def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random
     name = mod.MODEL["name"]
     setup.check(name)
     if not isinstance(seed, np.random.SeedSequence):
-        seed = np.random.SeedSequence(checks.seed_value(name, seed, allow_none=False))
+        seed = np.random.SeedSequence(inputs.seed_value(name, seed, allow_none=False))
     if checkpoint is not None:
-        checks.whole_multiple(name, "checkpoint_interval", checkpoint_interval, "sample interval", setup.sample_interval)
+        inputs.whole_multiple(name, "checkpoint_interval", checkpoint_interval, "sample interval", setup.sample_interval)
     n, ns = setup.N, setup.n_samples
     arrays = {"h": np.full(n, mod.H_C), "v": np.zeros(n), "state": np.array([0.0, kernel(mod, "U")(mod.H_C)]),
               "rho": np.empty(ns), "mean_h": np.empty(ns), "modes": np.empty((ns, len(setup.modes)), dtype=complex),

@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.checks import engine_backend, seed_value
 from ..core.engine import Engine
 from ..core.errors import UsageError
+from ..core.inputs import engine_backend, seed_value
 from ..core.loader import generated_sha256
 from ..core.outputs import check_output_folder
 from ..core.provenance import code_version

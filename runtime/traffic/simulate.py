@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import checks
+from ..core import inputs
 from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
 from ..core.errors import UsageError
 from ..core.loader import load_generated
@@ -56,7 +56,7 @@ def _number(name: str, what: str, value, *, positive: bool = True) -> float:
 
 def _whole(name: str, what: str, value: float, unit_name: str, unit: float) -> int:
     try:
-        return checks.whole_multiple(name, what, value, unit_name, unit)
+        return inputs.whole_multiple(name, what, value, unit_name, unit)
     except UsageError as exc:
         raise SimulationError(str(exc)) from None
 
@@ -96,8 +96,8 @@ def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: floa
     if problem["init"] == "travelling" and n_cars < 8:
         raise SimulationError(f"{name}: init 'travelling' needs N >= 8 cars (the Newton travelling wave), got N = {n_cars}")
     try:
-        checks.seed_value(name, problem.get("seed"))
-        checks.rk4_step(name, problem["a"], "a", dt)
+        inputs.seed_value(name, problem.get("seed"))
+        inputs.rk4_step(name, problem["a"], "a", dt)
     except UsageError as exc:
         raise SimulationError(str(exc)) from None
     n_snap = sizes["n_samples"] // sizes["per_snapshot"] if sizes["per_snapshot"] else 0
@@ -111,7 +111,7 @@ def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: floa
         what += f", a travelling wave on {m} points"
     if memory:
         try:
-            checks.memory(name, needed, what)
+            inputs.memory(name, needed, what)
         except UsageError as exc:
             raise SimulationError(str(exc)) from None
     return sizes

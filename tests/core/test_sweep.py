@@ -66,3 +66,11 @@ def test_sweep_simulates_every_point_to_its_travelling_wave(tmp_path):
         assert sim["amplitude"] == pytest.approx(wave["amplitude"], rel=1e-4), p["parameters"]
         amplitudes.append(wave["amplitude"])
     assert abs(amplitudes[0] - amplitudes[1]) > 0.05
+
+
+@pytest.mark.parametrize("workers, scheduler, why", [(-1, None, "integer >= 0"), (1.5, None, "integer >= 0"),
+                                                     (2, "tcp://localhost:8786", "not both")])
+def test_sweep_refuses_engine_arguments_before_it_computes(tmp_path, workers, scheduler, why):
+    with pytest.raises(UsageError, match=why):
+        run_sweep(FAMILY, ["f0=0.4"], eps_values=[0.25], workers=workers, scheduler=scheduler, out=tmp_path / "a")
+    assert not (tmp_path / "a").exists()
