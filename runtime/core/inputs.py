@@ -1,9 +1,12 @@
-"""Input checks shared by the families: finite numbers, whole ratios of times, seeds, memory.
+"""The runtime's input checks, each in one place: numbers, counts, whole ratios of times, seeds, the
+engine's arguments, RK4's step, memory.
 
 Each raises a one-line :class:`~runtime.core.errors.UsageError` that names the model, the
-parameter and what would work. The families call them before they compile or allocate
-(:func:`runtime.traffic.simulate.check_problem`, :meth:`runtime.granular.run.NoisySetup.check`,
-:func:`runtime.granular.ensemble.run_ensemble`).
+parameter and what would work, or the subclass a family passes as ``error`` (its own
+``SimulationError``, ``NoisyRunError``...: still a UsageError, exit 2). The families call them before
+they compile or allocate (:func:`runtime.traffic.simulate.check_problem`,
+:meth:`runtime.granular.run.NoisySetup.check`, :func:`runtime.granular.ensemble.check_ensemble`,
+the sweep and the phase diagram). The derivation's checks of a model are :mod:`derive.core.checks`.
 """
 
 from __future__ import annotations
@@ -20,35 +23,54 @@ from .errors import UsageError
 RK4_REAL_LIMIT = 2.785
 
 
-def positive_number(model: str, name: str, value, allow_zero: bool = False) -> float:
-    """value as a float, refused unless finite and > 0 (>= 0 with allow_zero)."""
+def number(model: str, name: str, value, *, minimum: str | None = "> 0", why: str = "",
+           error: type[UsageError] = UsageError) -> float:
+    """value as a finite float, refused (``error``, one line) unless it is one and satisfies ``minimum``
+    ("> 0", ">= 0", or None: any finite number); ``why`` is added to the message (what the value means)."""
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise UsageError(f"{model}: {name} must be a number, got {value!r}") from None
-    if not (math.isfinite(x) and (x >= 0 if allow_zero else x > 0)):
-        raise UsageError(f"{model}: {name} must be a finite number {'>= 0' if allow_zero else '> 0'}, got {value!r}")
+        raise error(f"{model}: {name} must be a number, got {value!r}{why}") from None
+    allowed = {"> 0": x > 0, ">= 0": x >= 0, None: True}[minimum]
+    if not (math.isfinite(x) and allowed):
+        kind = {"> 0": "a positive finite number", ">= 0": "a finite number >= 0", None: "a finite number"}[minimum]
+        raise error(f"{model}: {name} must be {kind}, got {value!r}{why}")
     return x
 
 
-def whole_multiple(model: str, name: str, value: float, unit_name: str, unit: float) -> int:
+def positive_number(model: str, name: str, value, allow_zero: bool = False,
+                    error: type[UsageError] = UsageError) -> float:
+    """value as a float, refused unless finite and > 0 (>= 0 with allow_zero): :func:`number`."""
+    return number(model, name, value, minimum=">= 0" if allow_zero else "> 0", error=error)
+
+
+def integer(model: str, name: str, value, minimum: int, why: str = "", error: type[UsageError] = UsageError) -> int:
+    """value as an int, refused unless an integer (a numpy one too, never a bool) >= minimum; ``why``
+    says what the bound is for (" (a ring needs a car ahead and behind)")."""
+    if isinstance(value, bool) or not (isinstance(value, int | np.integer) and value >= minimum):
+        raise error(f"{model}: {name} = {value!r}: need an integer >= {minimum}{why}")
+    return int(value)
+
+
+def whole_multiple(model: str, name: str, value: float, unit_name: str, unit: float,
+                   error: type[UsageError] = UsageError) -> int:
     """value / unit as a positive integer; refused (not rounded) otherwise, with the nearest choices."""
-    value = positive_number(model, name, value)
+    value = positive_number(model, name, value, error=error)
     ratio = value / unit
     nearest = round(ratio)
     if nearest < 1 or abs(ratio - nearest) > 1e-9 * max(1.0, ratio):
         low, high = max(1, math.floor(ratio)) * unit, max(1, math.ceil(ratio)) * unit
         choices = f"{low:g}" if low == high else f"{low:g} or {high:g}"
-        raise UsageError(f"{model}: {name} = {value:g} is not a whole number of {unit_name}s ({unit:g}): use {choices}")
+        raise error(f"{model}: {name} = {value:g} is not a whole multiple of {unit_name} ({unit:g}): use {choices}")
     return int(nearest)
 
 
-def seed_value(model: str, seed, allow_none: bool = True) -> int | None:
+def seed_value(model: str, seed, allow_none: bool = True, error: type[UsageError] = UsageError) -> int | None:
     """A seed of numpy's SeedSequence: None (fresh entropy, recorded) or an integer >= 0."""
     if seed is None and allow_none:
         return None
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise UsageError(f"{model}: seed = {seed!r}: need an integer >= 0 (the root of numpy's SeedSequence)")
+        raise error(f"{model}: seed = {seed!r}: need an integer >= 0 (the root of numpy's SeedSequence)")
     return int(seed)
 
 
@@ -62,10 +84,10 @@ def engine_backend(model: str, workers, scheduler=None) -> int | None:
     return None if workers is None else int(workers)
 
 
-def rk4_step(model: str, rate: float, rate_name: str, dt: float) -> None:
+def rk4_step(model: str, rate: float, rate_name: str, dt: float, error: type[UsageError] = UsageError) -> None:
     """Refuse a step beyond RK4's real-axis stability limit for a relaxation rate (the drag's eigenvalue -rate)."""
     if rate * dt > RK4_REAL_LIMIT:
-        raise UsageError(f"{model}: dt = {dt:g} is beyond RK4's stability limit for {rate_name} = {rate:.6g} "
+        raise error(f"{model}: dt = {dt:g} is beyond RK4's stability limit for {rate_name} = {rate:.6g} "
                          f"({rate_name} dt = {rate * dt:.3g} > {RK4_REAL_LIMIT}): use dt <= {RK4_REAL_LIMIT / rate:.3g}")
 
 
@@ -103,9 +125,9 @@ def available_memory() -> float:
     return avail
 
 
-def memory(model: str, needed: float, what: str) -> None:
+def memory(model: str, needed: float, what: str, error: type[UsageError] = UsageError) -> None:
     """Refuse a run whose arrays would not fit in the memory available now (what: the sizes that ask for it)."""
     avail = available_memory()
     if needed > avail:
-        raise UsageError(f"{model}: this run needs about {format_bytes(needed)} of memory ({what}), "
+        raise error(f"{model}: this run needs about {format_bytes(needed)} of memory ({what}), "
                          f"{format_bytes(avail)} available: choose a smaller size")

@@ -80,8 +80,7 @@ def check_ensemble(name: str, setup: NoisySetup, runs, seed, workers) -> int | N
     """Every check of an ensemble before a run starts (the setup, runs >= 1, seed >= 0, workers >= 0, memory
     for the stacked series); returns the number of workers asked for (None: every core)."""
     setup.check(name)
-    if isinstance(runs, bool) or not (isinstance(runs, int | np.integer) and runs >= 1):
-        raise UsageError(f"{name}: runs = {runs!r}: need an integer >= 1")
+    inputs.integer(name, "runs", runs, 1)
     inputs.seed_value(name, seed, allow_none=False)
     workers = inputs.engine_backend(name, workers)
     per_run = 8.0 * setup.n_samples * (4 + 2 * len(setup.modes))

@@ -101,26 +101,21 @@ class NoisySetup:
         def bad(name, why):
             raise UsageError(f"{model}: {name} = {_plain(getattr(self, name))}: {why}")
 
-        if isinstance(self.N, bool) or not (isinstance(self.N, int | np.integer) and self.N >= 3):
-            bad("N", "need an integer >= 3 particles")
+        inputs.integer(model, "N", self.N, 3, " particles")
         if not (np.isfinite(self.mu) and self.mu < 1):
             bad("mu", "need T = T_c (1 - mu) > 0, i.e. a finite mu < 1")
         if not (np.isfinite(self.X) and self.X >= 0):
             bad("X", "the noise amplitude must be finite and >= 0")
         if self.noise not in NOISE_KINDS:
             bad("noise", f"expected one of {NOISE_KINDS}")
-        if not (np.isfinite(self.dt) and self.dt > 0):
-            bad("dt", "the time step must be > 0")
-        steps = self.sample_interval / self.dt
-        if not (self.sample_interval > 0 and abs(steps - round(steps)) < 1e-9 and round(steps) >= 1):
-            bad("sample_interval", f"must be a positive multiple of dt = {self.dt}")
+        inputs.number(model, "dt", self.dt, why=" (the time step)")
+        inputs.whole_multiple(model, "sample_interval", self.sample_interval, "dt", self.dt)
         if not (np.isfinite(self.t_max) and self.t_max >= self.sample_interval):
             bad("t_max", "need at least one sample interval")
-        inputs.whole_multiple(model, "t_max", self.t_max, "sample interval", self.sample_interval)
+        inputs.whole_multiple(model, "t_max", self.t_max, "the sample interval", self.sample_interval)
         if any(int(m) != m or m < 1 for m in self.modes) or list(self.modes) != sorted(set(self.modes)):
             bad("modes", "need distinct ascending positive integers")
-        if not (np.isfinite(self.detector_width) and self.detector_width > 0):
-            bad("detector_width", "must be a finite number > 0")
+        inputs.number(model, "detector_width", self.detector_width)
         inputs.memory(model, self.run_bytes, f"N = {self.N}, {self.n_samples:g} samples per run")
 
     def as_dict(self) -> dict:
@@ -206,7 +201,7 @@ def run_noisy(model: str | Path | ModuleType, setup: NoisySetup, seed: np.random
     if not isinstance(seed, np.random.SeedSequence):
         seed = np.random.SeedSequence(inputs.seed_value(name, seed, allow_none=False))
     if checkpoint is not None:
-        inputs.whole_multiple(name, "checkpoint_interval", checkpoint_interval, "sample interval", setup.sample_interval)
+        inputs.whole_multiple(name, "checkpoint_interval", checkpoint_interval, "the sample interval", setup.sample_interval)
     n, ns = setup.N, setup.n_samples
     arrays = {"h": np.full(n, mod.H_C), "v": np.zeros(n), "state": np.array([0.0, kernel(mod, "U")(mod.H_C)]),
               "rho": np.empty(ns), "mean_h": np.empty(ns), "modes": np.empty((ns, len(setup.modes)), dtype=complex),

@@ -43,24 +43,6 @@ class SimulationError(UsageError):
     """Bad parameters, an unusable input file, or a run that blew up (named time, car and value)."""
 
 
-def _number(name: str, what: str, value, *, positive: bool = True) -> float:
-    """A finite float (> 0 when positive), or a SimulationError naming it."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise SimulationError(f"{name}: {what} must be a number, got {value!r}") from None
-    if not math.isfinite(x) or (positive and x <= 0):
-        raise SimulationError(f"{name}: {what} must be a {'positive ' if positive else ''}finite number, got {value!r}")
-    return x
-
-
-def _whole(name: str, what: str, value: float, unit_name: str, unit: float) -> int:
-    try:
-        return inputs.whole_multiple(name, what, value, unit_name, unit)
-    except UsageError as exc:
-        raise SimulationError(str(exc)) from None
-
-
 def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: float | None = None,
                   memory: bool = True) -> dict:
     """Every check of a run's parameters, before anything is compiled or allocated; returns the run's
@@ -71,35 +53,26 @@ def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: floa
     of the one below it (dt, then sample_interval; t_max = 10.5 is refused, not shortened), a
     negative seed, a step beyond RK4's stability limit (a dt <= 2.785), and a run whose arrays would
     not fit in the memory available."""
-    name = mod.MODEL["name"]
-    n_cars = problem["N"]
-    if isinstance(n_cars, bool) or not (isinstance(n_cars, int | np.integer) and n_cars >= 3):
-        raise SimulationError(f"{name}: N must be an integer >= 3 (a ring needs a car ahead and behind), got {n_cars!r}")
-    dt = _number(name, "dt", problem["dt"])
-    if not (math.isfinite(problem["a"]) and problem["a"] > 0):
-        raise SimulationError(f"{name}: the drag a must be positive, got {problem['a']!r} "
-                              "(a = a_c (1 - eps^2) needs 0 <= eps < 1)")
-    if not (math.isfinite(problem["h"]) and problem["h"] > 0):
-        raise SimulationError(f"{name}: the mean headway h must be positive, got {problem['h']!r}")
-    t_max = _number(name, "t_max", problem["t_max"])
-    interval = _number(name, "sample_interval", problem["sample_interval"])
-    sizes = {"steps_per_sample": 0, "n_samples": 0, "per_snapshot": 0, "per_checkpoint": 0}
-    ratio = interval / dt
-    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-        raise SimulationError(f"{name}: sample_interval ({interval}) must be a positive multiple of dt ({dt})")
-    sizes["steps_per_sample"] = round(ratio)
-    sizes["n_samples"] = _whole(name, "t_max", t_max, "sample interval", interval)
+    name, err = mod.MODEL["name"], SimulationError
+    n_cars = inputs.integer(name, "N", problem["N"], 3, " (a ring needs a car ahead and behind)", error=err)
+    dt = inputs.number(name, "dt", problem["dt"], error=err)
+    inputs.number(name, "the drag a", problem["a"], why=" (a = a_c (1 - eps^2) needs 0 <= eps < 1)", error=err)
+    inputs.number(name, "the mean headway h", problem["h"], error=err)
+    t_max = inputs.number(name, "t_max", problem["t_max"], error=err)
+    interval = inputs.number(name, "sample_interval", problem["sample_interval"], error=err)
+    sizes = {"steps_per_sample": inputs.whole_multiple(name, "sample_interval", interval, "dt", dt, error=err),
+             "n_samples": inputs.whole_multiple(name, "t_max", t_max, "the sample interval", interval, error=err),
+             "per_snapshot": 0, "per_checkpoint": 0}
     if problem.get("snapshot_interval") is not None:
-        sizes["per_snapshot"] = _whole(name, "snapshot_interval", problem["snapshot_interval"], "sample interval", interval)
+        sizes["per_snapshot"] = inputs.whole_multiple(name, "snapshot_interval", problem["snapshot_interval"],
+                                                      "the sample interval", interval, error=err)
     if checkpoint is not None:
-        sizes["per_checkpoint"] = _whole(name, "checkpoint_interval", checkpoint_interval, "sample interval", interval)
+        sizes["per_checkpoint"] = inputs.whole_multiple(name, "checkpoint_interval", checkpoint_interval,
+                                                        "the sample interval", interval, error=err)
     if problem["init"] == "travelling" and n_cars < 8:
         raise SimulationError(f"{name}: init 'travelling' needs N >= 8 cars (the Newton travelling wave), got N = {n_cars}")
-    try:
-        inputs.seed_value(name, problem.get("seed"))
-        inputs.rk4_step(name, problem["a"], "a", dt)
-    except UsageError as exc:
-        raise SimulationError(str(exc)) from None
+    inputs.seed_value(name, problem.get("seed"), error=err)
+    inputs.rk4_step(name, problem["a"], "a", dt, error=err)
     n_snap = sizes["n_samples"] // sizes["per_snapshot"] if sizes["per_snapshot"] else 0
     needed = 8.0 * ((WORK_ROWS + 7) * n_cars + 2 * sizes["n_samples"] + n_snap * n_cars)
     what = f"N = {n_cars} cars, {sizes['n_samples']} samples, {n_snap} snapshots"
@@ -110,10 +83,7 @@ def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: floa
         needed += 64.0 * (m + 1) ** 2  # the dense spectral matrices and Jacobian of the Newton solve
         what += f", a travelling wave on {m} points"
     if memory:
-        try:
-            inputs.memory(name, needed, what)
-        except UsageError as exc:
-            raise SimulationError(str(exc)) from None
+        inputs.memory(name, needed, what, error=err)
     return sizes
 
 
@@ -205,14 +175,14 @@ def simulate(
             raise SimulationError(f"{name}: eps must lie in [0, 1) (a = a_c (1 - eps^2) > 0), got {eps!r}")
         a = mod.A_C * (1.0 - eps * eps)
     else:
-        a = _number(name, "the drag a", a, positive=False)  # its range is checked with the others
+        a = inputs.number(name, "the drag a", a, minimum=None, error=SimulationError)  # its range is checked with the others
         if 0 < a < mod.A_C:
             eps = math.sqrt(1.0 - a / mod.A_C)
-    h = mod.H_C if h is None else _number(name, "the mean headway h", h, positive=False)
+    h = mod.H_C if h is None else inputs.number(name, "the mean headway h", h, minimum=None, error=SimulationError)
     if init not in INITS:
         raise SimulationError(f"{name}: unknown init {init!r}; choose one of {', '.join(INITS)}")
     if snapshot_interval is None and steady is not None:
-        interval = _number(name, "sample_interval", sample_interval)
+        interval = inputs.number(name, "sample_interval", sample_interval, error=SimulationError)
         snapshot_interval = interval * max(1, round(50.0 / interval))
     problem = {"N": n_cars, "eps": eps, "a": float(a), "h": h, "dt": dt, "t_max": t_max,
                "sample_interval": sample_interval, "init": init, "init_file": str(init_file) if init_file else None,

@@ -81,7 +81,7 @@ def test_noisy_chunks_change_nothing(monkeypatch):
 
 
 def test_setup_refuses_a_fractional_record_and_too_much_memory():
-    with pytest.raises(UsageError, match=r"t_max = 64\.5 is not a whole number"):
+    with pytest.raises(UsageError, match=r"t_max = 64\.5 is not a whole multiple"):
         NoisySetup(N=16, t_max=64.5).check("granular_paper")
     with pytest.raises(UsageError, match=r"needs about .* of memory"):
         replace(NoisySetup(), t_max=1e13).check("granular_paper")

@@ -92,7 +92,7 @@ def test_collision_is_reported_with_time_and_particle():
 
 
 @pytest.mark.parametrize(("field", "value", "fragment"), [
-    ("N", 2, "N = 2"), ("dt", 0.0, "dt = 0.0"), ("noise", "cauchy", "noise = 'cauchy'"), ("mu", 1.5, "mu = 1.5"),
+    ("N", 2, "N = 2"), ("dt", 0.0, "dt must be a positive"), ("noise", "cauchy", "noise = 'cauchy'"), ("mu", 1.5, "mu = 1.5"),
     ("sample_interval", 0.1, "multiple of dt"), ("modes", (4, 2), "ascending"), ("X", -1.0, "X = -1.0"),
 ])
 def test_bad_setup_is_named(field, value, fragment):

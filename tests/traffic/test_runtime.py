@@ -112,12 +112,12 @@ def test_collision_stops_the_run_with_time_car_and_value(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"n_cars": 2, "eps": 0.5}, "N must be an integer >= 3"),
+        ({"n_cars": 2, "eps": 0.5}, "N = 2: need an integer >= 3"),
         ({"n_cars": 32, "eps": 0.5, "dt": 0.0}, "dt must be a positive"),
         ({"n_cars": 32, "eps": 0.5, "dt": -0.1}, "dt must be a positive"),
         ({"n_cars": 32, "eps": 1.2}, "eps must lie in"),
-        ({"n_cars": 32, "a": -1.0}, "drag a must be positive"),
-        ({"n_cars": 32, "eps": 0.5, "h": -1.0}, "mean headway h must be positive"),
+        ({"n_cars": 32, "a": -1.0}, "drag a must be a positive"),
+        ({"n_cars": 32, "eps": 0.5, "h": -1.0}, "mean headway h must be a positive"),
         ({"n_cars": 32, "eps": 0.5, "sample_interval": 0.1}, "multiple of dt"),
         ({"n_cars": 32, "eps": 0.5, "init": "bogus"}, "unknown init"),
         ({"n_cars": 32}, "exactly one of eps and a"),
