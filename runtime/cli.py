@@ -26,11 +26,15 @@ from .core.errors import (
     Interrupted,
     UsageError,
 )
-from .core.outputs import check_output_file
 from .core.signals import interruptible
-from .traffic.simulate import CLI_INITS
+
+# numpy, scipy, numba and dask are imported by the commands that use them, not here: `python -m runtime --help`
+# (and a refused argument) answers without them (tests/cli/test_cli_imports.py; benchmarks/bench_cli.py)
 
 PROG = "python -m runtime"
+#: The initial conditions of ``simulate --init`` (runtime.traffic.simulate.CLI_INITS, which imports scipy;
+#: a test holds the two equal).
+CLI_INITS = ("paper", "paper-exact", "uniform", "file", "continue", "travelling")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -161,7 +165,27 @@ def _parser() -> argparse.ArgumentParser:
     _engine_options(sw)
     sw.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a sweep of the same model)")
     _common(sw)
-    from .traffic import phase_defaults as pd
+    ph = _phase_parser(sub)
+    _settings(ph)
+    _engine_options(ph)
+    _common(ph)
+    return parser
+
+
+def _light_module(relative: str):
+    """A dependency-free module of this package, loaded from its file: importing it by name would run its
+    package's ``__init__`` (numpy and the compiled code), which ``--help`` must not wait for."""
+    from importlib.util import module_from_spec, spec_from_file_location
+
+    spec = spec_from_file_location(f"_light_{Path(relative).stem}", Path(__file__).parent / relative)
+    module = module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _phase_parser(sub) -> argparse.ArgumentParser:
+    """The ``phase-diagram`` subcommand (``_phase_diagram`` runs it); its defaults from runtime.traffic.phase_defaults."""
+    pd = _light_module("traffic/phase_defaults.py")
 
     ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model (JSON, figures)",
                         description="Follow the jammed travelling waves in a (pseudo-arclength), converge their plateaus "
@@ -184,10 +208,7 @@ def _parser() -> argparse.ArgumentParser:
                          "recorded")
     ph.add_argument("--out", type=Path, required=True,
                     help="output folder (empty, or holding a phase diagram of the same model and mode)")
-    _settings(ph)
-    _engine_options(ph)
-    _common(ph)
-    return parser
+    return ph
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -221,6 +242,7 @@ def _fail(args, line: str, status: int) -> int:
 
 
 def _simulate(args) -> int:
+    from .core.outputs import check_output_file
     from .traffic.simulate import simulate
 
     out = check_output_file(args.out, args.force)
@@ -253,6 +275,7 @@ def _validate(args) -> int:
 
 
 def _spectrum(args) -> int:
+    from .core.outputs import check_output_file
     from .families import require
     from .granular.ensemble import check_ensemble, run_ensemble
     from .granular.run import NoisySetup
