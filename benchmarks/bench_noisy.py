@@ -2,7 +2,7 @@
 
 Run `python benchmarks/bench_noisy.py [--runs 16]`. Reports, for the paper's section-4 setup
 (granular_paper, N = 256, dt = 1/16, t = 2^11, uniform noise, observables every unit time):
-* ns per particle per RK4 step, noise included, of one run (runtime.noisy.run_noisy);
+* ns per particle per RK4 step, noise included, of one run (runtime.granular.run.run_noisy);
 * the same loop with the noise amplitude 0 (the cost of drawing the noise is the difference);
 * ensemble throughput (runs per second) with 1 and 2 worker processes and the scaling ratio;
   both ensembles are checked to be bitwise identical.

@@ -1,6 +1,6 @@
 """Slow dynamics of one kink-antikink pair on a finite ring: d gamma / d tau and its decay rate.
 
-Notation of :mod:`derive.kink`: R(z) with z = eps sqrt(6 gamma) (n + c0 t - eps^2 c0 int gamma dt)
+Notation of :mod:`derive.traffic.kink`: R(z) with z = eps sqrt(6 gamma) (n + c0 t - eps^2 c0 int gamma dt)
 and r = eps A0 sqrt(gamma) R, A0^2 = 6 c0/|(UV)'''| (eq. scaling). The derivation, in steps that
 each function below carries out or checks (docs/slow_dynamics.md):
 
@@ -25,7 +25,7 @@ each function below carries out or checks (docs/slow_dynamics.md):
    headway), <Psi0, d_z(zR0)> = L - sum_k J(1/theta_k^2)/|theta_k|, J(p) = 2/p, so
    = L - 2 (theta+ - theta-) (:func:`kink_extent`; the paper's "L - (theta+ - theta-)" with its
    L the half ring of eq. b-eff). Force: alpha_k (Phi0_k, M) = 2 sgn(theta_k) sqrt(gamma)
-   (A_k + B_k/gamma)/n_k with the integrals of :func:`derive.kink.solvability`; their sum is
+   (A_k + B_k/gamma)/n_k with the integrals of :func:`derive.traffic.kink.solvability`; their sum is
    exactly alpha sqrt(gamma) (1/gamma - 1/gamma*) (:func:`ring_force`), alpha = (w+ + w-)/eta.
 3. Hence, L = eps sqrt(6 gamma) N the ring length in z,
 
@@ -104,8 +104,8 @@ def time_normalisation(dispersion: list[sp.Expr] | None = None) -> dict[str, sp.
     In the frame X = n + c0 (1 - eps^2 gamma) t, d_t r = sigma_+(d_X) r + N/a leaves, on r =
     eps A0 sqrt(gamma) R(z), z = eps k X, the O(eps^4) linear terms eps^3 c0 gamma k R' (frame)
     and i k_3 (eps k)^3 R''' with k_3 the exact theta^3 coefficient of sigma_+ at a = a_n (= -i c0/6,
-    :func:`derive.linear.dispersion_coefficients`; a - a_c = O(eps^2) changes it at O(eps^2)). They are equal (so that they combine into
-    d_z(R + R'')) iff k^2 = 6 gamma, and then both are eps^3 c0 gamma sqrt(6 gamma) R': the unit
+    :func:`derive.core.linear.dispersion_coefficients`; a - a_c = O(eps^2) changes it at O(eps^2)). They are
+    equal (so that they combine into d_z(R + R'')) iff k^2 = 6 gamma, and then both are eps^3 c0 gamma sqrt(6 gamma) R': the unit
     of T. Returns k^2, the unit, and tau/t = eps T_unit / gamma^(3/2). ``dispersion``: the k_j if already
     computed (:func:`derive.core.linear.dispersion_coefficients`).
     """
@@ -286,8 +286,8 @@ def generic_checks(plus: kink.Solvability | None = None, minus: kink.Solvability
                    gstar: sp.Expr | None = None, dispersion: list[sp.Expr] | None = None) -> dict[str, sp.Expr]:
     """Every symbolic identity of the derivation (each must be 0), decided exactly (:mod:`derive.core.identity`).
 
-    The kink integrals and gamma* default to a fresh :func:`derive.kink.solvability`; pass those
-    of ``derive.traffic.generic_traffic()`` (plus, minus, gamma_star) to reuse its cache, and its
+    The kink integrals and gamma* default to a fresh :func:`derive.traffic.kink.solvability`; pass those
+    of ``derive.traffic.derivation.generic_traffic()`` (plus, minus, gamma_star) to reuse its cache, and its
     dispersion coefficients to skip recomputing them.
     """
     plus = plus or kink.solvability(kink.theta_p)

@@ -22,7 +22,7 @@ PAPER = load_generated("gov_paper")
 
 def _binodal_at(mod, a: float, tol: float = 1e-11) -> P.BinodalPoint:
     """The N -> infinity plateaus at a (rings doubled from 64 cars until they change by < tol),
-    solved directly from runtime.travelling's start."""
+    solved directly from runtime.traffic.travelling's start."""
     return P.converge_in_n(C.start(mod, P.eps_of(mod, a), 64), tol=tol)
 
 
