@@ -80,6 +80,9 @@ REGISTRY: dict[str, RuntimeFamily] = {
         ("MODEL", "FAST", "PARAMETERS", "CONTROL", "H_MIN", "acceleration", "acceleration_slopes", "equilibrium_speed"),
         ("simulate",), "a car-following law x_n'' = F(h, dv, v, h_back)"),
 }
+#: The family of a checkpoint that records none: format 1, written when traffic was the only family with
+#: checkpoints (the traffic family then refuses it as an older runtime's, naming what to do).
+UNRECORDED_CHECKPOINT_FAMILY = "traffic"
 PACKAGES = {name: f.package for name, f in REGISTRY.items()}
 CONTRACT: dict[str, tuple[str, ...]] = {name: f.contract for name, f in REGISTRY.items()}
 
@@ -89,6 +92,11 @@ def entry_named(name: str | None, model: str | None = None) -> RuntimeFamily:
     if name not in REGISTRY:
         raise UsageError(f"{model}: unknown model family {name!r} (known: {', '.join(REGISTRY)})")
     return REGISTRY[name]
+
+
+def checkpoint_family(info: dict) -> str:
+    """The family a checkpoint's metadata records (:data:`UNRECORDED_CHECKPOINT_FAMILY` for one that records none)."""
+    return info.get("family", UNRECORDED_CHECKPOINT_FAMILY)
 
 
 def entry_of(mod: ModuleType) -> RuntimeFamily:
