@@ -33,7 +33,9 @@ from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .errors import ModelError, UsageError, VerificationError
+from hn_errors import EXIT_DRIFT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, HNError
+
+from .errors import UsageError
 
 if TYPE_CHECKING:
     from .model import Model
@@ -41,7 +43,6 @@ if TYPE_CHECKING:
 # sympy, mpmath and numpy are imported by the functions that use them, not here: `python -m derive --help`
 # (and a refused argument) answers without them (tests/cli/test_cli_imports.py; benchmarks/bench_cli.py)
 
-EXIT_OK, EXIT_DRIFT, EXIT_USAGE, EXIT_CHECK, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 70, 130
 PROG = "python -m derive"
 
 
@@ -253,16 +254,11 @@ def main(argv: list[str] | None = None) -> int:
         name = "SIGTERM" if isinstance(exc, _Interrupted) else "SIGINT"
         print(f"derive: interrupted ({name}); nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (ModelError, UsageError) as exc:
+    except HNError as exc:  # a ModelError or UsageError (2), a VerificationError (3): hn_errors' table
         if args.debug:
             traceback.print_exc()
-        print(f"derive: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except VerificationError as exc:
-        if args.debug:
-            traceback.print_exc()
-        print(f"derive: verification failed: {exc}", file=sys.stderr)
-        return EXIT_CHECK
+        print(f"derive: {exc.label}: {exc}", file=sys.stderr)
+        return exc.exit_status
     except Exception as exc:
         if args.debug:
             traceback.print_exc()

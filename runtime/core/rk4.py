@@ -72,12 +72,16 @@ def parameter_fields(mod: ModuleType) -> dict[str, str]:
     return {"param_args": "".join(f", {n}" for n in names), "unpack_params": f"{', '.join(names)} = {values}"}
 
 
-def render(family: str, template: Path, mod: ModuleType, family_rows: int) -> str:
+def render(family: str, template: Path, mod: ModuleType, family_rows: int, family_fields: dict | None = None,
+           ghost: int = 0) -> str:
     """The stepper module of a generated module: the family's part (``template``, with its ``family_rows``
-    scratch rows, the family stepper class's ``FAMILY_ROWS``) inside the skeleton."""
+    scratch rows, the family stepper class's ``FAMILY_ROWS``, and its own ``family_fields``, the class's
+    :meth:`RingStepper.family_fields`) inside the skeleton (with the class's ``GHOST``)."""
     fields = {**template_fields(mod), **parameter_fields(mod)}
-    part = templates.render(templates.template_name(template), family_rows=family_rows, **fields).strip("\n")
+    part = templates.render(templates.template_name(template), family_rows=family_rows, **fields,
+                            **(family_fields or {})).strip("\n")
     return templates.render(SKELETON, family=part, family_name=family, family_template=f"runtime/{family}/{template.name}",
+                            ghost=int(ghost),
                             core_rows=CORE_ROWS, status_ok=STATUS_OK, status_nonfinite=STATUS_NONFINITE,
                             status_collision=STATUS_COLLISION, **fields)
 
@@ -92,10 +96,17 @@ class RingStepper:
 
     #: The family part's scratch rows after the skeleton's CORE_ROWS (defined here, rendered into the template).
     FAMILY_ROWS: ClassVar[int]
+    #: Columns of the rows beyond the sites (rk4.py.in's GHOST: 1 for a family whose slope reads the stage row y).
+    GHOST: ClassVar[int] = 0
 
     model: ModuleType
     compiled: ModuleType
     params: np.ndarray = field(repr=False)
+
+    @classmethod
+    def family_fields(cls, mod: ModuleType) -> dict[str, str]:
+        """Fields of the family's part beyond the shared ones, for the module ``mod`` (none by default)."""
+        return {}
 
     @property
     def work_rows(self) -> int:
@@ -103,7 +114,7 @@ class RingStepper:
 
     def workspace(self, n: int) -> np.ndarray:
         """The scratch rows of a call on n sites (allocate once per run, never per call)."""
-        return aligned_rows(self.work_rows, n)
+        return aligned_rows(self.work_rows, n + self.GHOST)
 
     def check_call(self, x: np.ndarray, v: np.ndarray, work: np.ndarray, n_steps: int, first_step: int,
                    steps_per_sample: int, records: dict[str, np.ndarray]) -> None:
@@ -114,8 +125,8 @@ class RingStepper:
         if x.dtype != np.float64 or v.dtype != np.float64 or v.shape != (n,) or x.ndim != 1:
             raise UsageError(f"the state must be two float64 arrays of one length (got {x.dtype}{x.shape}, "
                              f"{v.dtype}{v.shape})")
-        if work.ndim != 2 or work.shape[0] < self.work_rows or work.shape[1] < n:
-            raise UsageError(f"workspace of shape {work.shape}: need at least ({self.work_rows}, {n}) "
+        if work.ndim != 2 or work.shape[0] < self.work_rows or work.shape[1] < n + self.GHOST:
+            raise UsageError(f"workspace of shape {work.shape}: need at least ({self.work_rows}, {n + self.GHOST}) "
                              "(stepper.workspace(n))")
         if n_steps < 0 or first_step < 0 or steps_per_sample < 1:
             raise UsageError(f"n_steps = {n_steps}, first_step = {first_step}, steps_per_sample = "
@@ -130,5 +141,6 @@ class RingStepper:
 def compile_stepper(cls: type[RingStepper], family: str, template: Path, mod: ModuleType, prefix: str) -> RingStepper:
     """The family's stepper ``cls`` for the generated module ``mod`` (a plain or a bound one): rendered and
     compiled once per generated file, and given the parameter values ``mod`` stands for."""
-    compiled = compiled_source(render(family, template, mod, cls.FAMILY_ROWS), mod, prefix)
+    compiled = compiled_source(render(family, template, mod, cls.FAMILY_ROWS, cls.family_fields(mod), cls.GHOST), mod,
+                                prefix)
     return cls(mod, compiled, np.array(parameter_values(mod), dtype=np.float64))
