@@ -228,3 +228,17 @@ def test_gov_exp_back_as_a_law_is_refused_for_its_decreasing_equilibrium(tmp_pat
         derive_law(_as_law(tmp_path, "gov_exp_back"))
     x = mpmath.mpf(6)
     assert mpmath.diff(lambda y: (mpmath.tanh(y - 2) + mpmath.tanh(2)) * (1 + mpmath.exp(-y) / 2), x) < 0
+
+
+def test_idm_growth_rate_is_the_exact_ring_root_for_every_wavenumber(idm):
+    """max Re lambda of x_n = X exp(lambda t + i theta n) linearised: lambda^2 - lambda [F_v + F_dv (e^{i theta} - 1)]
+    - F_h (e^{i theta} - 1) = 0, with mpmath's slopes and polyroots; small theta: its sign is string_unstable's."""
+    p = tuple(idm.PARAMETERS.values())
+    for x in (12.0, 25.0, 60.0):
+        f_h, f_dv, f_v = _slopes(x, idm.PARAMETERS["a"])
+        for theta in (1e-3, 0.1, 0.5, 1.5, 3.0):
+            z = mpmath.expj(theta) - 1
+            roots = mpmath.polyroots([1, -(f_v + f_dv * z), -f_h * z])
+            expected = max(mpmath.re(r) for r in roots)
+            assert idm.growth_rate(theta, x, *p) == pytest.approx(float(expected), rel=1e-9, abs=1e-15), (x, theta)
+        assert (idm.growth_rate(1e-3, x, *p) > 0) == bool(idm.string_unstable(x, *p))
