@@ -381,12 +381,6 @@ def _constants(F, params, control, num: Numeric, critical: Critical, eq: Equilib
     return out, dispersion
 
 
-def _mpc(expr: sp.Expr, subs: dict) -> mpmath.mpc:
-    value = sp.N(sp.sympify(expr).xreplace(subs), WORKING_DPS)
-    re, im = value.as_real_imag()
-    return mpmath.mpc(mpmath.mpf(sp.Float(re, WORKING_DPS)._mpf_), mpmath.mpf(sp.Float(im, WORKING_DPS)._mpf_))
-
-
 def _float(x) -> sp.Float:
     return sp.Float(mpmath.nstr(x, WORKING_DPS + 5), WORKING_DPS + 5)
 
