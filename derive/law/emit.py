@@ -50,9 +50,21 @@ def exported_constants(der: LawDerivation) -> dict[str, mpmath.mpf]:
     """Every named constant of the module at 40 digits: LAW_CONSTANTS, then the kink's (mKdV only)."""
     out = {**der.constants, "H_MIN": mpmath.mpf(sp.N(der.h_min.xreplace(der.params), 40))}
     out = {n: out[n] for n in LAW_CONSTANTS}
+    if der.reduction_kind == "mKdV":  # the reduction decided V_e''(h_c) = 0 (QUADRATIC_RTOL): the root's noise is no number
+        out["VE2"] = mpmath.mpf(0)
     if der.reduction_kind == "mKdV":
         out.update({n: der.reduction.constants[n] for n in KINK_CONSTANTS})
     return out
+
+
+def exported_kdv(der: LawDerivation) -> dict[str, mpmath.mpf]:
+    """KDV: the reduction's KdV coefficients and soliton laws ({} unless KdV)."""
+    if der.reduction is None or not der.reduction.kdv:
+        return {}
+    kdv = dict(der.reduction.kdv)
+    if "speed_of_control" in kdv and not der.depends:  # V_e, hence c0, does not depend on the control: exactly 0
+        kdv["speed_of_control"] = mpmath.mpf(0)
+    return kdv
 
 
 def _reduction_block(der: LawDerivation) -> list[str]:
@@ -63,7 +75,7 @@ def _reduction_block(der: LawDerivation) -> list[str]:
     lines = ["# C_mn of eq. (N[r]) for the law: N[r]/(-F_v) = sum C_mn d_x^n r^m + ... at the critical point", "C_MN = {"]
     lines += [f"    {key!r}: {as_double(val)}," for key, val in sorted(red.c_mn.items())]
     lines.append("}")
-    kdv = red.kdv or {}
+    kdv = exported_kdv(der)
     lines += ["# the KdV at the critical point (derive.law.reduction.kdv_coefficients): r_t = speed r_n + dispersive r_nnn",
               "# + quadratic (r^2)_n + eps^2 diffusion r_nn; soliton r = eps^2 amplitude sech^2(eps (n + c t) / width),",
               "# c = speed + eps^2 speed_shift, at control = CONTROL_C (1 - control_side eps^2)", "KDV = {"]

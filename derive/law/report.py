@@ -7,7 +7,7 @@ import sympy as sp
 
 from ..codegen.files import model_label
 from .derivation import LawDerivation
-from .emit import KINK_CONSTANTS, LAW_CONSTANTS, exported_constants, reduction_of
+from .emit import KINK_CONSTANTS, LAW_CONSTANTS, exported_constants, exported_kdv, reduction_of
 
 _MEANING = {
     "H_C": "critical headway", "CONTROL_C": "control on the neutral curve at h_c", "V_C": "V_e(h_c)",
@@ -51,7 +51,7 @@ def render_report(der: LawDerivation, verification: dict[str, dict]) -> str:
         lines += [f"| {n} | {mpmath.nstr(consts[n], 15)} |" for n in KINK_CONSTANTS]
     elif der.reduction_kind == "KdV":
         lines += ["", "## The KdV at the critical point (KDV)", "", "| name | value |", "|---|---|"]
-        lines += [f"| {n} | {mpmath.nstr(val, 15)} |" for n, val in der.reduction.kdv.items()]
+        lines += [f"| {n} | {mpmath.nstr(val, 15)} |" for n, val in exported_kdv(der).items()]
     lines += ["", "## Independent checks", "", "| check | residual | tolerance | method |", "|---|---|---|---|"]
     lines += [f"| {k} | {r['residual']:.3g} | {r['tolerance']:.3g} | {r['method']} |" for k, r in verification.items()]
     return "\n".join(lines) + "\n"

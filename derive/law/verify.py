@@ -19,7 +19,7 @@ from .derivation import LawDerivation
 from .reduction import verify_reduction
 from .variables import VARIABLES
 
-_THETA = mpmath.mpf("1e-10")
+_THETA = "1e-10"  # made an mpf at the working precision where used (not at import: the ambient precision varies)
 
 
 class Oracle:
@@ -44,10 +44,11 @@ class Oracle:
         """Re lambda(theta) / theta^2 of the exact slow root at a small theta (the long-wave coefficient k_2)."""
         speed = self.speed(x, p, guess)
         fh, fdv, fv, fhb = self.slopes(x, p, speed)
-        z = mpmath.expj(_THETA) - 1
-        b, c = fv + fdv * z, fh * z + fhb * (1 - mpmath.expj(-_THETA))
+        theta = mpmath.mpf(_THETA)
+        z = mpmath.expj(theta) - 1
+        b, c = fv + fdv * z, fh * z + fhb * (1 - mpmath.expj(-theta))
         lam = 2 * c / (mpmath.sqrt(b * b + 4 * c) - b)
-        return lam.real / _THETA**2
+        return lam.real / theta**2
 
 
 def _dv_slope(g):
@@ -89,9 +90,10 @@ def verify_law(der: LawDerivation) -> dict[str, dict]:
                    abs(k2) / scale, 1e-12, "exact ring dispersion at theta = 1e-10, numerical slopes")
             _check_critical(der, oracle, out)
         _check_dispersion(der, fh, fdv, fv, fhb, out)
-    if der.reduction is not None:  # the reduction's own independent checks (derive.law.reduction_checks)
-        out.update(verify_reduction(der.F, der.critical_params, der.critical.h, der.critical.v, der.reduction,
-                                    control=der.control, dps=30))
+    if der.reduction is not None:  # the reduction's own independent checks (derive.law.reduction_checks), at a fixed
+        with mpmath.workdps(WORKING_DPS):  # ambient precision: the record must not depend on the caller's mp.dps
+            out.update(verify_reduction(der.F, der.critical_params, der.critical.h, der.critical.v, der.reduction,
+                                        control=der.control, dps=30))
     return accept(der, out)
 
 
