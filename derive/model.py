@@ -88,10 +88,9 @@ class Model:
         """The fixed-value model at the given parameter values (the defaults for the others)."""
         if not self.parameters:
             return self
-        if self.family == "law":  # a law keeps every parameter symbolic (the control above all): new defaults
-            from .law.load import law_at
-
-            return law_at(self, values or {}, name)
+        model_at = getattr(REGISTRY[self.family].implementation(), "model_at", None)
+        if model_at is not None:  # a family that keeps every parameter symbolic (a law: the control above all)
+            return model_at(self, values or {}, name)
         unknown = set(values or {}) - set(self.parameters)
         if unknown:
             raise ModelError(self.source, "parameters", f"{', '.join(sorted(unknown))}: not a parameter of the model "
@@ -264,17 +263,22 @@ def _model_name(src: str, path: Path, namespace: dict) -> str:
     return path.stem
 
 
+def _u_families() -> list[Family]:
+    """The registered families whose model files define U(h) and the family's marker function (V or phi)."""
+    return [f for f in REGISTRY.values() if f.functions[0] == "U"]
+
+
 def _family_of(src: str, namespace: dict) -> Family:
     """The registered family whose identifying function (V, phi) the file defines; exactly one must."""
     if "U" not in namespace:
-        markers = " or ".join(f"{f.marker} ({f.name})" for f in REGISTRY.values() if f.name != "law")
+        markers = " or ".join(f"{f.marker} ({f.name})" for f in _u_families())
         raise ModelError(src, "U", f"not defined: a model must define U(h) and either {markers}, or a law F (h, dv, v, h_back)")
-    found = [f for f in REGISTRY.values() if f.marker in namespace and f.name != "law"]
+    found = [f for f in _u_families() if f.marker in namespace]
     if len(found) > 1:
         raise ModelError(src, "/".join(f.marker for f in found),
                          "both defined: define " + " or ".join(f"{f.marker} for the {f.name} family" for f in found) + ", not both")
     if not found:
-        others = [f for f in REGISTRY.values() if f.name != "law"]
+        others = _u_families()
         raise ModelError(src, "/".join(f.marker for f in others), "neither defined: define "
                          + " or ".join(f"{f.marker}(h) ({f.name} family)" for f in others))
     return found[0]

@@ -155,6 +155,26 @@ def seal(text: str) -> str:
     return text.replace(CONTENT_BLANK, CONTENT_PREFIX + digest, 1)
 
 
+def report_drift_view(text: str) -> str:
+    """The part of a derivation report that must not change between runs: all but the residual column of its
+    table of independent checks (``| check | residual | tolerance | method |``), for the reason of
+    :func:`drift_view` (residuals near the working precision's floor differ in their last digits between
+    processes)."""
+    out, in_table = [], False
+    for line in text.splitlines(keepends=True):
+        if line.startswith("| check | residual |"):
+            in_table = True
+        elif in_table and not line.startswith("|"):
+            in_table = False
+        elif in_table and not line.startswith("|---"):
+            cells = line.split(" | ")
+            if len(cells) >= 4:
+                cells[-3] = "(measured)"
+                line = " | ".join(cells)
+        out.append(line)
+    return "".join(out)
+
+
 def drift_view(text: str) -> str:
     """The part of a generated module that must not change between runs: all but the version line,
     the content hash and the VERIFICATION block (residuals are measured, not derived)."""

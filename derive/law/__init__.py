@@ -6,7 +6,8 @@ model's ``control``, is the parameter of the neutral curve and the critical poin
 paper is the law F = a (U(h) V(h_back) - v) with control a.
 
 ``derive`` (:mod:`.derivation`), ``verify`` (:mod:`.verify`), ``render_module`` (:mod:`.emit`),
-``render_report`` (:mod:`.report`), ``summary``: the interface of :mod:`derive.families`.
+``render_report`` (:mod:`.report`), ``summary``: the interface of :mod:`derive.families`; ``model_at``
+(:func:`.load.law_at`): a law at new parameter values keeps them symbolic (:meth:`derive.model.Model.at`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 # would be replaced by the submodule on the package at its first import (the second law of a run then failed)
 from .derivation import derive_law as derive
 from .emit import render_module
+from .load import law_at as model_at
 from .report import render_report
 from .verify import verify_law as verify
 
@@ -30,4 +32,4 @@ def summary(der, verification: dict[str, dict]) -> str:
     return f"{head}; reduction: {der.reduction_kind}; {len(verification)} independent checks passed"
 
 
-__all__ = ["derive", "render_module", "render_report", "summary", "verify"]
+__all__ = ["derive", "model_at", "render_module", "render_report", "summary", "verify"]

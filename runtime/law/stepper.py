@@ -29,6 +29,7 @@ from ..core.aligned import aligned_rows
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
+from ..families import require
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
 
@@ -108,10 +109,10 @@ def stepper_for(model: str | Path | ModuleType) -> Stepper:
 
 
 def check_family(mod: ModuleType) -> None:
-    """Refuse a module of another family."""
-    family = mod.MODEL.get("family")
-    if family != "law":
-        raise UsageError(f"{mod.MODEL.get('name')}: a {family} model, not a law (the law stepper integrates "
+    """Refuse a module of another family (:func:`runtime.families.require`)."""
+    entry = require(mod, "simulate", "simulate (a law x_n'' = F(h, dv, v, h_back))")
+    if entry.package != __package__:  # another family that simulate runs (the U, V lattice): its own stepper
+        raise UsageError(f"{mod.MODEL.get('name')}: a {entry.name} model, not a law (the law stepper integrates "
                          "x_n'' = F(h, dv, v, h_back) of a generated law module)")
 
 

@@ -17,7 +17,7 @@ import math
 import pytest
 
 from derive.cli import render
-from derive.codegen.module import drift_view
+from derive.codegen.module import drift_view, report_drift_view
 from derive.families import REGISTRY, family
 from derive.model import load_model
 from runtime.families import PACKAGES, family_of, missing_names
@@ -92,7 +92,8 @@ def test_checked_in_module_and_report_equal_a_fresh_derivation(rendered, name):
     module, report = rendered[name]
     on_disk = (ROOT / "generated" / f"{name}.py").read_text(encoding="utf-8")
     assert drift_view(on_disk) == drift_view(module), f"generated/{name}.py drifted: run python -m derive models/{name}.py"
-    assert (ROOT / "generated" / f"{name}.md").read_text(encoding="utf-8") == report, (
+    on_disk_report = (ROOT / "generated" / f"{name}.md").read_text(encoding="utf-8")
+    assert report_drift_view(on_disk_report) == report_drift_view(report), (
         f"generated/{name}.md drifted: run python -m derive models/{name}.py")
 
 
@@ -131,3 +132,14 @@ def test_module_exports_its_familys_contract(name):
 def test_runtime_routes_the_module_to_its_family(name):
     mod = load_generated(name)
     assert family_of(mod).__name__ == PACKAGES[mod.MODEL["family"]]
+
+
+def test_report_drift_view_ignores_measured_residuals_only():
+    """A residual may differ in its last digits between processes; a tolerance, a method or a constant may not."""
+    report = (ROOT / "generated" / "gov_paper.md").read_text(encoding="utf-8")
+    row = next(ln for ln in report.splitlines() if ln.startswith("| ") and " | " in ln and "e-" in ln.split(" | ")[1])
+    cells = row.split(" | ")
+    residual_changed = report.replace(row, " | ".join([cells[0], "9.99e-99", *cells[2:]]))
+    tolerance_changed = report.replace(row, " | ".join([*cells[:2], "1e+00", *cells[3:]]))
+    assert report_drift_view(residual_changed) == report_drift_view(report)
+    assert report_drift_view(tolerance_changed) != report_drift_view(report)
