@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import checks
+from ..core import inputs
 from ..core.bound import bind, kernel
 from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
 from ..core.errors import UsageError
@@ -50,6 +50,10 @@ def critical_point(mod, eps: float):
     if missing:
         raise SimulationError(f"{name}: eps needs the law's critical point ({', '.join(missing)} not in the generated "
                               "module: the law has no critical point); give the mean headway h instead")
+    if not (math.isfinite(mod.CONTROL_C) and math.isfinite(mod.H_C)):
+        reason = getattr(mod, "CRITICAL_REASON", "CONTROL_C and H_C are nan")
+        raise SimulationError(f"{name}: eps needs the law's critical point, and the law has none ({reason}); give the "
+                              "mean headway h instead")
     if not (isinstance(eps, int | float) and 0 <= eps < 1):
         raise SimulationError(f"{name}: eps must lie in [0, 1) (control = CONTROL_C (1 - eps^2)), got {eps!r}")
     return bind(mod, {mod.CONTROL: mod.CONTROL_C * (1.0 - eps * eps)}), float(mod.H_C)
@@ -70,17 +74,17 @@ def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: floa
     if isinstance(n_cars, bool) or not (isinstance(n_cars, int | np.integer) and n_cars >= 3):
         raise SimulationError(f"{name}: N must be an integer >= 3 (a ring needs a car ahead and behind), got {n_cars!r}")
     try:
-        dt = checks.positive_number(name, "dt", problem["dt"])
-        h = checks.positive_number(name, "the mean headway h", problem["h"])
-        interval = checks.positive_number(name, "sample_interval", problem["sample_interval"])
-        steps_per_sample = checks.whole_multiple(name, "sample_interval", interval, "time step", dt)
-        n_samples = checks.whole_multiple(name, "t_max", problem["t_max"], "sample interval", interval)
+        dt = inputs.positive_number(name, "dt", problem["dt"])
+        h = inputs.positive_number(name, "the mean headway h", problem["h"])
+        interval = inputs.positive_number(name, "sample_interval", problem["sample_interval"])
+        steps_per_sample = inputs.whole_multiple(name, "sample_interval", interval, "time step", dt)
+        n_samples = inputs.whole_multiple(name, "t_max", problem["t_max"], "sample interval", interval)
         per_checkpoint = 0
         if checkpoint is not None:
-            per_checkpoint = checks.whole_multiple(name, "checkpoint_interval", checkpoint_interval, "sample interval",
+            per_checkpoint = inputs.whole_multiple(name, "checkpoint_interval", checkpoint_interval, "sample interval",
                                                    interval)
-        checks.seed_value(name, problem.get("seed"))
-        checks.positive_number(name, "the noise amplitude", problem["noise"], allow_zero=True)
+        inputs.seed_value(name, problem.get("seed"))
+        inputs.positive_number(name, "the noise amplitude", problem["noise"], allow_zero=True)
     except UsageError as exc:
         raise SimulationError(str(exc)) from None
     if problem["noise_kind"] not in NOISE_KINDS:
@@ -100,9 +104,9 @@ def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: floa
                               f"F_v = {residual:.3g}); choose another mean headway")
     rate = linear_rate(mod, h, u0)
     try:
-        checks.rk4_step(name, rate, "the uniform flow's fastest linear rate |lambda|", dt)
+        inputs.rk4_step(name, rate, "the uniform flow's fastest linear rate |lambda|", dt)
         if memory:
-            checks.memory(name, 8.0 * ((WORK_ROWS + 8) * n_cars + 3 * n_samples),
+            inputs.memory(name, 8.0 * ((WORK_ROWS + 8) * n_cars + 3 * n_samples),
                           f"N = {n_cars} cars, {n_samples} samples")
     except UsageError as exc:
         raise SimulationError(str(exc)) from None
@@ -251,7 +255,7 @@ def _initial_state(mod, problem: dict, state, rng: np.random.Generator) -> tuple
     if problem["init"] == "perturbed":
         amplitude = PERTURBATION * h if problem["perturbation"] is None else problem["perturbation"]
         try:
-            amplitude = checks.positive_number(name, "perturbation", amplitude)
+            amplitude = inputs.positive_number(name, "perturbation", amplitude)
         except UsageError as exc:
             raise SimulationError(str(exc)) from None
         x = amplitude * rng.standard_normal(n_cars)

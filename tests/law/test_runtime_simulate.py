@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import runtime
-from runtime import SimulationError, UsageError, bind
+from runtime import SimulationError, UsageError, bind, load_generated
 from runtime.core.bound import kernel, parameter_values
 from runtime.law.simulate import simulate
 from tests.law.laws import WILSON_WARD, gov_law, idm
@@ -183,14 +183,28 @@ def test_noise_kinds_differ_and_scale(ring):
     ({"h": 25.0, "noise": -0.1}, "noise"),
     ({"h": 25.0, "perturbation": 0.0}, "perturbation"),
     ({"h": 25.0, "t_max": 2.5}, "t_max"),
-    ({"h": 25.0, "eps": 0.5}, "eps needs the law's critical point"),
 ])
 def test_refusals_name_model_and_parameter(ring, kwargs, match):
-    if "eps" in kwargs and hasattr(ring, "CONTROL_C"):
-        pytest.fail("the IDM module has a critical point: this case needs a law without one")
     with pytest.raises(SimulationError, match=match) as info:
         simulate(ring, 10, **kwargs)
     assert str(info.value).startswith(ring.MODEL["name"]) and "\n" not in str(info.value)
+
+
+def test_eps_refused_for_a_law_without_a_critical_point():
+    """The generalized force model has none (its CONTROL_C and H_C are nan, CRITICAL_REASON says why)."""
+    gfm = load_generated("gfm")
+    assert not np.isfinite(gfm.CONTROL_C)
+    with pytest.raises(SimulationError, match=r"^gfm: eps needs the law's critical point, and the law has none \(") as info:
+        simulate(gfm, 10, eps=0.5, t_max=1.0)
+    assert gfm.CRITICAL_REASON in str(info.value) and "\n" not in str(info.value)
+
+
+def test_eps_runs_the_idm_at_its_critical_point(ring):
+    if not np.isfinite(getattr(ring, "CONTROL_C", np.nan)):
+        pytest.skip("the IDM fixture has no critical point (generated/idm.py has)")
+    res = simulate(ring, 20, eps=0.5, t_max=4.0, seed=1)
+    assert res.metadata["parameters"]["h"] == ring.H_C
+    assert res.metadata["model_parameters"]["a"] == pytest.approx(ring.CONTROL_C * 0.75, rel=1e-15)
 
 
 @pytest.mark.parametrize("n_cars", [2, True, 10.0])
