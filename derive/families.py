@@ -40,11 +40,24 @@ class Family:
     constants: tuple[ModelConstant, ...]
     package: str
     equation: str  # the lattice equation, for messages and docs
+    #: "module:function" that loads a model file of this family itself, from the executed file's namespace
+    #: (load(src, path, raw, text, namespace, conversions) -> Model); "" for the families of U(h) and one more
+    #: function of h, which derive.model loads. A family with its own loader is tried first, by its marker.
+    loader: str = ""
+    #: "module:function" giving such a family's model at other parameter values (at(model, values, name) -> Model)
+    at: str = ""
+    #: the arguments of the marker function, for messages ("h" for the families of functions of the headway)
+    arguments: str = "h"
 
     @property
     def marker(self) -> str:
-        """The function whose presence in a model file selects this family (V or phi)."""
+        """The function whose presence in a model file selects this family (V, phi, F)."""
         return self.functions[-1]
+
+    def hook(self, which: str):
+        """The function named by :attr:`loader` or :attr:`at` (``which``), imported on first use."""
+        module, _, function = getattr(self, which).partition(":")
+        return getattr(import_module(module), function)
 
     def implementation(self) -> ModuleType:
         """The family's package (derive, verify, render_module, render_report, summary)."""
@@ -59,7 +72,8 @@ REGISTRY: dict[str, Family] = {
                        "(eq. 1d_powder)"),
     # a law is identified by F alone (it defines no U): derive.model tries it before the U-based families
     "law": Family("law", ("F",), (), "derive.law",
-                  "x_n'' = F(h_n, dv_n, v_n; h_back_n), h_n = x_{n+1} - x_n, dv_n = v_{n+1} - v_n, h_back_n = x_n - x_{n-1}"),
+                  "x_n'' = F(h_n, dv_n, v_n; h_back_n), h_n = x_{n+1} - x_n, dv_n = v_{n+1} - v_n, h_back_n = x_n - x_{n-1}",
+                  loader="derive.law.load:load_law", at="derive.law.load:law_at", arguments="h, dv, v, h_back"),
 }
 
 

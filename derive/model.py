@@ -39,6 +39,7 @@ import sympy as sp
 
 from .errors import ModelError
 from .families import REGISTRY, Family
+from .families import family as family_entry
 
 #: The headway symbol used inside the derivation; a model's own symbol is mapped onto it.
 H = sp.Symbol("h", positive=True)
@@ -88,10 +89,9 @@ class Model:
         """The fixed-value model at the given parameter values (the defaults for the others)."""
         if not self.parameters:
             return self
-        if self.family == "law":  # a law keeps every parameter symbolic (the control above all): new defaults
-            from .law.load import law_at
-
-            return law_at(self, values or {}, name)
+        entry = family_entry(self.family)
+        if entry.at:  # e.g. a law keeps every parameter symbolic (the control above all): new defaults
+            return entry.hook("at")(self, values or {}, name)
         unknown = set(values or {}) - set(self.parameters)
         if unknown:
             raise ModelError(self.source, "parameters", f"{', '.join(sorted(unknown))}: not a parameter of the model "
@@ -147,10 +147,9 @@ def load_model(path: str | Path) -> Model:
     text = raw.decode("utf-8", errors="replace")
     conversions: list[Conversion] = []
     namespace = _execute(src, text, conversions)
-    if "F" in namespace:  # a general acceleration law (derive.law)
-        from .law.load import load_law
-
-        return load_law(src, path, raw, text, namespace, conversions)
+    for entry in REGISTRY.values():  # a family that loads its own files (a general acceleration law: derive.law)
+        if entry.loader and entry.marker in namespace:
+            return entry.hook("loader")(src, path, raw, text, namespace, conversions)
 
     family = _family_of(src, namespace)
     headway = _headway_symbol(src, namespace, family)
@@ -266,17 +265,18 @@ def _model_name(src: str, path: Path, namespace: dict) -> str:
 
 def _family_of(src: str, namespace: dict) -> Family:
     """The registered family whose identifying function (V, phi) the file defines; exactly one must."""
+    of_h = [f for f in REGISTRY.values() if not f.loader]  # the families of U(h) and one more function of h
     if "U" not in namespace:
-        markers = " or ".join(f"{f.marker} ({f.name})" for f in REGISTRY.values() if f.name != "law")
-        raise ModelError(src, "U", f"not defined: a model must define U(h) and either {markers}, or a law F (h, dv, v, h_back)")
-    found = [f for f in REGISTRY.values() if f.marker in namespace and f.name != "law"]
+        markers = " or ".join(f"{f.marker} ({f.name})" for f in of_h)
+        own = "".join(f", or a {f.name} {f.marker} ({f.arguments})" for f in REGISTRY.values() if f.loader)
+        raise ModelError(src, "U", f"not defined: a model must define U(h) and either {markers}{own}")
+    found = [f for f in of_h if f.marker in namespace]
     if len(found) > 1:
         raise ModelError(src, "/".join(f.marker for f in found),
                          "both defined: define " + " or ".join(f"{f.marker} for the {f.name} family" for f in found) + ", not both")
     if not found:
-        others = [f for f in REGISTRY.values() if f.name != "law"]
-        raise ModelError(src, "/".join(f.marker for f in others), "neither defined: define "
-                         + " or ".join(f"{f.marker}(h) ({f.name} family)" for f in others))
+        raise ModelError(src, "/".join(f.marker for f in of_h), "neither defined: define "
+                         + " or ".join(f"{f.marker}(h) ({f.name} family)" for f in of_h))
     return found[0]
 
 
