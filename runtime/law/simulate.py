@@ -23,7 +23,6 @@ import numpy as np
 from ..core import inputs
 from ..core.bound import bind, kernel
 from ..core.compile import STATUS_COLLISION, STATUS_NONFINITE
-from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.results import Result
 from ..core.runs import Run, checkpoint_module, result_metadata, run_meta
@@ -69,24 +68,19 @@ def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: floa
     without a finite, non-negative equilibrium speed (V_e, or a V_e that is not a rest point of F), a step
     beyond RK4's stability limit for the fastest linear rate of the uniform flow, and a run whose arrays
     would not fit in memory."""
-    name = mod.MODEL["name"]
-    n_cars = problem["N"]
-    if isinstance(n_cars, bool) or not (isinstance(n_cars, int | np.integer) and n_cars >= 3):
-        raise SimulationError(f"{name}: N must be an integer >= 3 (a ring needs a car ahead and behind), got {n_cars!r}")
-    try:
-        dt = inputs.positive_number(name, "dt", problem["dt"])
-        h = inputs.positive_number(name, "the mean headway h", problem["h"])
-        interval = inputs.positive_number(name, "sample_interval", problem["sample_interval"])
-        steps_per_sample = inputs.whole_multiple(name, "sample_interval", interval, "time step", dt)
-        n_samples = inputs.whole_multiple(name, "t_max", problem["t_max"], "sample interval", interval)
-        per_checkpoint = 0
-        if checkpoint is not None:
-            per_checkpoint = inputs.whole_multiple(name, "checkpoint_interval", checkpoint_interval, "sample interval",
-                                                   interval)
-        inputs.seed_value(name, problem.get("seed"))
-        inputs.positive_number(name, "the noise amplitude", problem["noise"], allow_zero=True)
-    except UsageError as exc:
-        raise SimulationError(str(exc)) from None
+    name, err = mod.MODEL["name"], SimulationError
+    n_cars = inputs.integer(name, "N", problem["N"], 3, " (a ring needs a car ahead and behind)", error=err)
+    dt = inputs.number(name, "dt", problem["dt"], error=err)
+    h = inputs.number(name, "the mean headway h", problem["h"], error=err)
+    interval = inputs.number(name, "sample_interval", problem["sample_interval"], error=err)
+    steps_per_sample = inputs.whole_multiple(name, "sample_interval", interval, "dt", dt, error=err)
+    n_samples = inputs.whole_multiple(name, "t_max", problem["t_max"], "the sample interval", interval, error=err)
+    per_checkpoint = 0
+    if checkpoint is not None:
+        per_checkpoint = inputs.whole_multiple(name, "checkpoint_interval", checkpoint_interval, "the sample interval",
+                                               interval, error=err)
+    inputs.seed_value(name, problem.get("seed"), error=err)
+    inputs.number(name, "the noise amplitude", problem["noise"], minimum=">= 0", error=err)
     if problem["noise_kind"] not in NOISE_KINDS:
         raise SimulationError(f"{name}: unknown noise kind {problem['noise_kind']!r}; choose one of {', '.join(NOISE_KINDS)}")
     floor = law_floor(mod)
@@ -103,13 +97,10 @@ def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: floa
         raise SimulationError(f"{name}: V_e(h = {h:g}) = {u0:.6g} is not an equilibrium of the law (F(h, 0, V_e, h) / "
                               f"F_v = {residual:.3g}); choose another mean headway")
     rate = linear_rate(mod, h, u0)
-    try:
-        inputs.rk4_step(name, rate, "the uniform flow's fastest linear rate |lambda|", dt)
-        if memory:
-            inputs.memory(name, 8.0 * ((WORK_ROWS + 8) * n_cars + 3 * n_samples),
-                          f"N = {n_cars} cars, {n_samples} samples")
-    except UsageError as exc:
-        raise SimulationError(str(exc)) from None
+    inputs.rk4_step(name, rate, "the uniform flow's fastest linear rate |lambda|", dt, error=err)
+    if memory:
+        inputs.memory(name, 8.0 * ((WORK_ROWS + 8) * n_cars + 3 * n_samples), f"N = {n_cars} cars, {n_samples} samples",
+                      error=err)
     return {"steps_per_sample": steps_per_sample, "n_samples": n_samples, "per_checkpoint": per_checkpoint,
             "u0": u0, "floor": floor}
 
@@ -254,10 +245,7 @@ def _initial_state(mod, problem: dict, state, rng: np.random.Generator) -> tuple
         return np.zeros(n_cars), np.zeros(n_cars)
     if problem["init"] == "perturbed":
         amplitude = PERTURBATION * h if problem["perturbation"] is None else problem["perturbation"]
-        try:
-            amplitude = inputs.positive_number(name, "perturbation", amplitude)
-        except UsageError as exc:
-            raise SimulationError(str(exc)) from None
+        amplitude = inputs.number(name, "perturbation", amplitude, error=SimulationError)
         x = amplitude * rng.standard_normal(n_cars)
         return x - x.mean(), np.zeros(n_cars)
     if state is None or len(state) != 2 or any(np.shape(s) != (n_cars,) for s in state):

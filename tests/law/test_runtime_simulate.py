@@ -209,7 +209,7 @@ def test_eps_runs_the_idm_at_its_critical_point(ring):
 
 @pytest.mark.parametrize("n_cars", [2, True, 10.0])
 def test_refuses_a_ring_without_enough_cars(ring, n_cars):
-    with pytest.raises(SimulationError, match="N must be an integer >= 3"):
+    with pytest.raises(SimulationError, match=r"N = .*: need an integer >= 3"):
         simulate(ring, n_cars, h=25.0)
 
 
