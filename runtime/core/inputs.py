@@ -38,12 +38,6 @@ def number(model: str, name: str, value, *, minimum: str | None = "> 0", why: st
     return x
 
 
-def positive_number(model: str, name: str, value, allow_zero: bool = False,
-                    error: type[UsageError] = UsageError) -> float:
-    """value as a float, refused unless finite and > 0 (>= 0 with allow_zero): :func:`number`."""
-    return number(model, name, value, minimum=">= 0" if allow_zero else "> 0", error=error)
-
-
 def integer(model: str, name: str, value, minimum: int, why: str = "", error: type[UsageError] = UsageError) -> int:
     """value as an int, refused unless an integer (a numpy one too, never a bool) >= minimum; ``why``
     says what the bound is for (" (a ring needs a car ahead and behind)")."""
@@ -55,7 +49,7 @@ def integer(model: str, name: str, value, minimum: int, why: str = "", error: ty
 def whole_multiple(model: str, name: str, value: float, unit_name: str, unit: float,
                    error: type[UsageError] = UsageError) -> int:
     """value / unit as a positive integer; refused (not rounded) otherwise, with the nearest choices."""
-    value = positive_number(model, name, value, error=error)
+    value = number(model, name, value, error=error)
     ratio = value / unit
     nearest = round(ratio)
     if nearest < 1 or abs(ratio - nearest) > 1e-9 * max(1.0, ratio):
