@@ -55,7 +55,8 @@ def _engine_options(p: argparse.ArgumentParser, what: str = "") -> None:
     """--workers / --scheduler (runtime.core.engine), one or the other; ``what`` prefixes the help."""
     group = p.add_mutually_exclusive_group()
     group.add_argument("--workers", type=int, default=None,
-                       help=f"{what}local Dask worker processes (default: all cores; 0 or 1: in this process)")
+                       help=f"{what}local Dask worker processes (default: chosen by the work: this process and its threads, "
+                            "a local cluster of every core only for long jobs; 0 or 1: in this process)")
     group.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help=f"{what}run on an existing Dask cluster (tcp://host:8786, see docs/engine.md) instead of "
                             "local workers")

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from .loader import import_file, module_name
+from .loader import IMPORT_LOCK, import_file, module_name
 from .results import atomic_file
 
 #: Status codes the compiled loops return (status, step, site).
@@ -45,13 +45,14 @@ def compiled_source(source: str, mod: ModuleType, prefix: str) -> ModuleType:
     source_path = Path(mod.__file__)
     digest = hashlib.sha256(source_path.read_bytes() + source.encode()).hexdigest()[:16]
     name = f"{prefix}_{source_path.stem}_{digest}"
-    if name in sys.modules:
-        return sys.modules[name]
-    folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{name}.py"
-    if not path.exists():
-        with atomic_file(path) as tmp:
-            Path(tmp).write_text(source, encoding="utf-8")
-    return import_file(path, name)
+    with IMPORT_LOCK:  # one thread renders and imports it; the others wait and take it whole
+        if name in sys.modules:
+            return sys.modules[name]
+        folder = cache_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{name}.py"
+        if not path.exists():
+            with atomic_file(path) as tmp:
+                Path(tmp).write_text(source, encoding="utf-8")
+        return import_file(path, name)
 

@@ -9,6 +9,12 @@ runs each compiled chunk and its bookkeeping there, so an interrupted run always
 consistent state, which it can checkpoint. Compiled code does not return to Python until its
 call ends, so the loops bound each call by work (about 2^22 site-steps, tens of milliseconds).
 
+Threads (the default engine runs small jobs on threads of this process, :mod:`runtime.core.engine`)
+keep their own :func:`deferred` depth, so a thread inside a compiled chunk never holds back the
+main thread's Interrupted; a thread's safe points (:func:`check`, the end of :func:`deferred`)
+raise Interrupted once a signal arrived or once its job was cancelled (:func:`cancelled_by`: the
+engine cancels the job when the main thread is interrupted).
+
 Worker processes of an ensemble (:func:`worker_signals`) ignore SIGINT (Ctrl-C reaches the whole
 process group; the parent decides) and die on SIGTERM (the parent terminates them).
 
@@ -26,14 +32,19 @@ from contextlib import contextmanager
 from .errors import Interrupted
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
-_state = {"active": False, "signal": None, "defer": 0}
+_state = {"active": False, "signal": None}
+_thread = threading.local()  # .defer: depth of deferred() blocks in this thread; .cancel: the job's Event
+
+
+def _depth() -> int:
+    return getattr(_thread, "defer", 0)
 
 
 def _handler(signum, frame) -> None:
     if _state["signal"] is not None:
         return  # already stopping: a second Ctrl-C must not break the cleanup
     _state["signal"] = signal.Signals(signum).name
-    if _state["defer"] == 0:
+    if _depth() == 0:  # the handler runs in the main thread: its own depth
         raise Interrupted(_state["signal"])
 
 
@@ -43,31 +54,41 @@ def interruptible() -> Iterator[None]:
     if _state["active"] or threading.current_thread() is not threading.main_thread():
         yield
         return
-    _state.update(active=True, signal=None, defer=0)
+    _state.update(active=True, signal=None)
+    _thread.defer = 0
     previous = {sig: signal.signal(sig, _handler) for sig in SIGNALS}
     try:
         yield
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        _state.update(active=False, signal=None, defer=0)
+        _state.update(active=False, signal=None)
+        _thread.defer = 0
 
 
 def check() -> None:
-    """Raise Interrupted if a signal arrived (a safe point of a loop)."""
+    """Raise Interrupted if a signal arrived, or this thread's job was cancelled (a safe point of a loop)."""
     if _state["signal"] is not None:
         raise Interrupted(_state["signal"])
+    cancel = getattr(_thread, "cancel", None)
+    if cancel is not None and cancel.is_set():
+        raise Interrupted("cancelled", "the engine cancelled the job")
+
+
+def cancelled_by(event: threading.Event | None) -> None:
+    """Make ``event`` this thread's cancellation: once it is set, :func:`check` raises here (engine threads)."""
+    _thread.cancel = event
 
 
 @contextmanager
 def deferred() -> Iterator[None]:
     """Hold signals until the block ends, then raise Interrupted (a compiled chunk and its bookkeeping)."""
-    _state["defer"] += 1
+    _thread.defer = _depth() + 1
     try:
         yield
     finally:
-        _state["defer"] -= 1
-    if _state["defer"] == 0:
+        _thread.defer -= 1
+    if _thread.defer == 0:
         check()
 
 
@@ -78,7 +99,8 @@ def worker_signals() -> None:
     both signals while it forks (:func:`blocked`), so no signal reaches a worker before this runs."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _state.update(active=False, signal=None, defer=0)
+    _state.update(active=False, signal=None)
+    _thread.defer = 0
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
 

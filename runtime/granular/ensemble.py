@@ -18,7 +18,7 @@ import numpy as np
 
 from ..core import checks
 from ..core.bound import bind
-from ..core.engine import Engine, TaskError
+from ..core.engine import Engine, TaskError, check_workers
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.results import Result
@@ -78,17 +78,16 @@ def _run_one(model_path: str, values: dict[str, float], setup: NoisySetup, root_
 
 def check_ensemble(name: str, setup: NoisySetup, runs, seed, workers) -> int | None:
     """Every check of an ensemble before a run starts (the setup, runs >= 1, seed >= 0, workers >= 0, memory
-    for the stacked series); returns the number of workers asked for (None: every core)."""
+    for the stacked series); returns the number of workers asked for (None: the default engine)."""
     setup.check(name)
     if isinstance(runs, bool) or not (isinstance(runs, int | np.integer) and runs >= 1):
         raise UsageError(f"{name}: runs = {runs!r}: need an integer >= 1")
     checks.seed_value(name, seed, allow_none=False)
-    if workers is not None and (isinstance(workers, bool) or not (isinstance(workers, int | np.integer) and workers >= 0)):
-        raise UsageError(f"{name}: workers = {workers!r}: need an integer >= 0 (0 or 1: in-process)")
+    workers = check_workers(workers, name)
     per_run = 8.0 * setup.n_samples * (4 + 2 * len(setup.modes))
     checks.memory(name, 2 * runs * per_run + setup.run_bytes,
                   f"{runs} runs of {setup.n_samples:g} samples, kept and stacked")
-    return None if workers is None else int(workers)
+    return workers
 
 
 def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0, workers: int | None = None,
@@ -107,7 +106,8 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
     seed : int
         The root seed (an integer >= 0).
     workers : int, optional
-        0 or 1 in-process; K a LocalCluster of at most K processes; None every core.
+        0 or 1 in-process; K a LocalCluster of at most K processes; None the default engine (in-process or
+        threads, a LocalCluster only for long ensembles: :mod:`runtime.core.engine`).
     progress : bool, optional
         A bar on stderr when it is a terminal (None: automatic).
     scheduler : str, optional
@@ -130,7 +130,9 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
     own = engine is None
     engine = Engine(workers=workers, scheduler=scheduler) if own else engine
     try:
-        results = engine.run(task, list(enumerate(seeds)), progress=progress, desc=f"{name} ensemble", unit="run")
+        cost = float(runs) * setup.N * setup.n_samples * setup.steps_per_sample  # site-steps: the default engine's choice
+        results = engine.run(task, list(enumerate(seeds)), progress=progress, desc=f"{name} ensemble", unit="run",
+                             cost=cost)
         backend, n_workers = engine.backend, engine.n_workers
     except TaskError as exc:  # a run's own error (a collision...), with its run index, not the engine's wrapper
         if own:
@@ -151,7 +153,7 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
         "runs": runs,
         "seed": seed,
         "seeding": "run i uses numpy PCG64(SeedSequence(seed).spawn(runs)[i])",
-        "workers": n_workers if backend == "local" else (1 if backend == "in-process" else None),
+        "workers": n_workers if backend in ("local", "threads") else (1 if backend == "in-process" else None),
         "backend": backend,
         "wall_seconds": time.perf_counter() - start,
     }

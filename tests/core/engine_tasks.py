@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -26,6 +27,12 @@ def pid(_) -> int:
     return os.getpid()
 
 
+def thread_and_pid(_) -> tuple[int, int]:
+    """Where the task ran: (thread id, process id); a little sleep, so threads share the tasks."""
+    time.sleep(0.05)
+    return threading.get_ident(), os.getpid()
+
+
 @njit(cache=True)
 def _spin(n):
     x = 0.0
@@ -41,6 +48,30 @@ def spin_forever(marker_dir: str, _task: int) -> float:
     return _spin(10**13)
 
 
+@njit(cache=True, nogil=True)
+def _spin_released(n):
+    x = 0.0
+    for i in range(n):
+        x = x * 0.999999 + i * 1e-9
+    return x
+
+
+def spin_in_chunks(marker_dir: str, task: int) -> float:
+    """Task 0 returns at once (so the default engine puts the others on threads); the others write this thread's
+    id under marker_dir and then run compiled chunks that release the GIL, with a safe point between (as
+    runtime.core.runs.advance does), for a very long time."""
+    from runtime.core import signals
+
+    x = _spin_released(10)
+    if task == 0:
+        return x
+    Path(marker_dir, f"thread-{threading.get_ident()}").touch()
+    while True:
+        x += _spin_released(10**6)
+        signals.check()
+
+
+# with a second argument "threads" main runs spin_in_chunks on the default engine, whose threads take it
 def main(argv: list[str]) -> int:
     """``python tests/core/engine_tasks.py MARKER_DIR``: a long engine job on 2 workers; 130 when interrupted (as the CLI)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
@@ -51,7 +82,10 @@ def main(argv: list[str]) -> int:
     from tests.core.engine_tasks import spin_forever
 
     try:
-        run_tasks(partial(spin_forever, argv[0]), list(range(8)), workers=2, chunksize=1)
+        if argv[1:] == ["threads"]:  # this file's own function: threads need not unpickle it
+            run_tasks(partial(spin_in_chunks, argv[0]), list(range(8)))
+        else:
+            run_tasks(partial(spin_forever, argv[0]), list(range(8)), workers=2, chunksize=1)
     except (KeyboardInterrupt, Interrupted):
         print("interrupted", flush=True)
         return 130

@@ -1,9 +1,11 @@
-"""The Dask engine (runtime.core.engine): task order, identical results on every backend, errors, worker counts, Ctrl-C."""
+"""The engine (runtime.core.engine): task order, identical results on every backend, the default engine's choice,
+errors, worker counts, Ctrl-C."""
 
 from __future__ import annotations
 
 import logging
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -16,6 +18,7 @@ import numpy as np
 import psutil
 import pytest
 
+from runtime.core import cluster as cluster_module
 from runtime.core import engine as engine_module
 from runtime.core.engine import Engine, TaskError, plan_workers, run_tasks
 from runtime.granular.ensemble import SERIES, run_ensemble
@@ -38,7 +41,7 @@ def external_scheduler():
         yield cluster.scheduler_address
 
 
-@pytest.mark.parametrize("workers", [0, 2])
+@pytest.mark.parametrize("workers", [0, 2, None])
 def test_results_come_back_in_task_order(workers):
     tasks = list(range(12))  # later tasks finish first on a cluster
     assert run_tasks(engine_tasks.square_late, tasks, workers=workers) == [i * i for i in tasks]
@@ -46,8 +49,8 @@ def test_results_come_back_in_task_order(workers):
 
 
 def test_ensemble_is_bitwise_the_same_on_every_backend(external_scheduler):
-    """In-process, a LocalCluster of 2 workers, 1 process and an external scheduler: the same arrays, and run i is
-    the run of SeedSequence(seed).spawn(runs)[i]."""
+    """In-process, the default engine's threads, a LocalCluster of 2 workers, 1 process and an external scheduler:
+    the same arrays, and run i is the run of SeedSequence(seed).spawn(runs)[i]."""
     runs = 7
     ref = run_ensemble("granular_paper", SMALL, runs, seed=5, workers=0)
     assert ref.metadata["backend"] == "in-process"
@@ -56,7 +59,9 @@ def test_ensemble_is_bitwise_the_same_on_every_backend(external_scheduler):
     remote = run_ensemble("granular_paper", SMALL, runs, seed=5, scheduler=external_scheduler)
     assert remote.metadata["backend"] == external_scheduler
     one = run_ensemble("granular_paper", SMALL, runs, seed=5, workers=1)
-    for other in (local, remote, one):
+    default = run_ensemble("granular_paper", SMALL, runs, seed=5)  # a small job: this process and its threads
+    assert default.metadata["backend"] == "threads" and default.metadata["workers"] == min(2, engine_module.usable_cores())
+    for other in (local, remote, one, default):
         for k in SERIES:
             assert np.array_equal(ref[k], other[k]), k
     alone = run_noisy("granular_paper", SMALL, np.random.SeedSequence(5).spawn(runs)[4])
@@ -77,18 +82,124 @@ def test_an_engine_serves_several_jobs_on_one_cluster():
     assert np.array_equal(a["rho"], b["rho"])
 
 
-@pytest.mark.parametrize("workers", [0, 2])
+@pytest.mark.parametrize("workers", [0, 2, None])
 def test_a_failing_task_is_named(workers):
     with pytest.raises(TaskError, match=r"^demo: task 3: ValueError: task argument 3 is unlucky") as err:
         run_tasks(engine_tasks.fail_on_three, list(range(8)), workers=workers, desc="demo")
     assert err.value.index == 3 and isinstance(err.value.__cause__, ValueError)
 
 
-@pytest.mark.parametrize("workers", [0, 2])
+@pytest.mark.parametrize("workers", [0, 2, None])
 def test_on_error_return_keeps_going(workers):
     out = run_tasks(engine_tasks.fail_on_three, list(range(8)), workers=workers, on_error="return")
     assert isinstance(out[3], ValueError) and "unlucky" in str(out[3])
     assert [x for i, x in enumerate(out) if i != 3] == [-i for i in range(8) if i != 3]
+
+
+needs_two_cores = pytest.mark.skipif(engine_module.usable_cores() < 2, reason="the default engine runs in-process on one core")
+
+
+@needs_two_cores
+def test_the_default_engine_keeps_a_small_job_in_this_process():
+    """Issue 17 item 5: a job worth less than a cluster's start runs here: the first task in this thread, the
+    others on threads of this process (no Dask imported for it), in task order."""
+    with Engine() as engine:
+        out = engine.run(engine_tasks.thread_and_pid, list(range(6)))
+        assert engine.backend == "threads" and engine.cluster is None and engine.n_workers >= 2
+    assert {pid for _, pid in out} == {os.getpid()}
+    assert out[0][0] == threading.get_ident() and len({ident for ident, _ in out[1:]} - {threading.get_ident()}) >= 1
+
+
+@needs_two_cores
+@pytest.mark.parametrize("efficiency", ["parallel", "serial"])
+def test_the_default_engine_starts_a_cluster_only_for_long_jobs_the_threads_do_not_run_in_parallel(monkeypatch,
+                                                                                                    efficiency):
+    """With every job counted as long (CLUSTER_WORK_SECONDS 0): after the first task and a round of tasks on the
+    threads, tasks that ran in parallel there stay on threads; tasks that did not (an efficiency above 1 is
+    never reached) go to a LocalCluster, in task order."""
+    monkeypatch.setattr(engine_module, "CLUSTER_WORK_SECONDS", 0.0)
+    monkeypatch.setattr(engine_module, "THREAD_EFFICIENCY", 0.0 if efficiency == "parallel" else 2.0)
+    with Engine() as engine:
+        out = engine.run(engine_tasks.thread_and_pid, list(range(8)), chunksize=1)
+        assert engine.backend == ("threads" if efficiency == "parallel" else "local")
+    pids = [pid for _, pid in out]
+    assert pids[:3] == [os.getpid()] * 3  # the first task, then a round of two on threads
+    if efficiency == "parallel":
+        assert set(pids) == {os.getpid()}
+    else:
+        assert os.getpid() not in pids[3:]
+
+
+@needs_two_cores
+@pytest.mark.parametrize("where", ["threads", "local"])
+def test_an_ensemble_states_its_cost_and_the_threshold_decides(monkeypatch, where):
+    """The default engine's estimate: an ensemble costs runs x N x steps site-steps; below CLUSTER_SITE_STEPS it runs
+    on threads of this process, at it on a LocalCluster of every core (2 workers here), and the numbers are the
+    in-process ones either way."""
+    runs = 3
+    cost = runs * SMALL.N * SMALL.n_samples * SMALL.steps_per_sample
+    monkeypatch.setattr(engine_module, "CLUSTER_SITE_STEPS", cost + 1 if where == "threads" else cost)
+    chosen = run_ensemble("granular_paper", SMALL, runs, seed=3)
+    assert chosen.metadata["backend"] == where and chosen.metadata["workers"] == min(runs, engine_module.usable_cores())
+    ref = run_ensemble("granular_paper", SMALL, runs, seed=3, workers=0)
+    for k in SERIES:
+        assert np.array_equal(ref[k], chosen[k]), k
+
+
+def test_a_one_task_job_runs_in_this_thread():
+    """Nothing to share: one task (whatever its cost) runs here, no thread and no cluster."""
+    with Engine() as engine:
+        assert engine.run(engine_tasks.thread_and_pid, [0], cost=1e30) == [(threading.get_ident(), os.getpid())]
+        assert engine.backend == "in-process" and engine.cluster is None
+
+
+@pytest.mark.parametrize("bad", [-1.0, float("nan"), "big", True])
+def test_a_bad_cost_is_refused(bad):
+    from runtime.core.errors import UsageError
+
+    with pytest.raises(UsageError, match=r"cost = .*: need a number of site-steps >= 0"):
+        run_tasks(engine_tasks.pid, [0, 1], cost=bad)
+
+
+@needs_two_cores
+def test_spectrum_on_the_default_engine_and_on_two_workers_saves_the_same_ensemble(tmp_path):
+    """The command line (in this process): a tiny spectrum runs on this process's threads by default, on a 2-worker
+    LocalCluster with --workers 2, and saves the same arrays; the record names the backend."""
+    from runtime.cli import main
+    from runtime.granular.ensemble import load_ensemble
+
+    args = ["spectrum", "granular_paper", "--N", "16", "--runs", "4", "--t-max", "256", "--seed", "9"]
+    assert main([*args, "--out", str(tmp_path / "default.npz")]) == 0
+    assert main([*args, "--workers", "2", "--out", str(tmp_path / "two.npz")]) == 0
+    default, two = load_ensemble(tmp_path / "default.npz"), load_ensemble(tmp_path / "two.npz")
+    assert default.metadata["backend"] == "threads" and two.metadata["backend"] == "local"
+    assert two.metadata["workers"] == 2
+    for k in ("t", *SERIES):
+        assert np.array_equal(default[k], two[k]), k
+
+
+def test_the_compiled_loops_release_the_gil():
+    """The steppers' compiled calls are nogil (so the default engine's threads run in parallel)."""
+    from runtime.granular.stepper import stepper_for as granular_stepper
+    from runtime.traffic.stepper import stepper_for as traffic_stepper
+
+    for stepper in (granular_stepper("granular_paper"), traffic_stepper("gov_paper")):
+        assert stepper.compiled.advance_steps.targetoptions.get("nogil") is True, stepper.model.MODEL["name"]
+
+
+@pytest.mark.parametrize("bad", [-1, True, 1.5, "2"])
+def test_workers_are_checked_once_with_one_error(bad):
+    """Every entry point refuses a bad workers argument with the engine's one check: UsageError, one message."""
+    from runtime.core.errors import UsageError
+    from runtime.granular.ensemble import check_ensemble
+
+    expected = rf"workers = {re.escape(repr(bad))}: need an integer >= 0 \(0 or 1: in this process\)"
+    for call in (lambda: Engine(workers=bad), lambda: run_tasks(engine_tasks.pid, [0, 1], workers=bad),
+                 lambda: plan_workers(bad, 4), lambda: check_ensemble("granular_paper", SMALL, 2, 0, bad),
+                 lambda: run_ensemble("granular_paper", SMALL, 2, workers=bad)):
+        with pytest.raises(UsageError, match=expected):
+            call()
+    assert engine_module.check_workers(np.int64(3)) == 3 and engine_module.check_workers(None) is None
 
 
 def test_worker_count_is_clamped_to_tasks_and_machine():
@@ -124,7 +235,7 @@ def test_bad_arguments_are_refused(monkeypatch):
         run_tasks(engine_tasks.pid, [0], workers=2, scheduler="tcp://127.0.0.1:1")
     with pytest.raises(ValueError, match="on_error"):
         run_tasks(engine_tasks.pid, [0], on_error="ignore")
-    monkeypatch.setattr(engine_module, "CONNECT_TIMEOUT", 1.0)
+    monkeypatch.setattr(cluster_module, "CONNECT_TIMEOUT", 1.0)
     with pytest.raises(engine_module.EngineError, match=r"cannot reach the Dask scheduler at tcp://127\.0\.0\.1:9"):
         run_tasks(engine_tasks.pid, [0, 1], scheduler="tcp://127.0.0.1:9")
 
@@ -147,39 +258,58 @@ def _alive(procs: list[psutil.Process]) -> list[int]:
     return out
 
 
+def _session(sid: int) -> list[int]:
+    """Live (not zombie) processes of session ``sid``: a child started in its own session and all it forked."""
+    out = []
+    for proc in psutil.process_iter(["status"]):
+        try:
+            if os.getsid(proc.pid) == sid and proc.info["status"] != psutil.STATUS_ZOMBIE:
+                out.append(proc.pid)
+        except (ProcessLookupError, PermissionError):
+            pass
+    return out
+
+
+def _wait_for_empty_session(sid: int) -> list[int]:
+    for _ in range(200):  # 10 s: the pytest-timeout of the test catches a hang in the exit itself
+        if not _session(sid):
+            return []
+        time.sleep(0.05)
+    return _session(sid)
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("where", ["starting", "cluster", "threads"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_interrupt_cancels_the_job_and_stops_the_workers(tmp_path, sig):
-    """A job whose tasks hold the GIL in compiled code for hours: the signal (to the parent only, the harder case:
-    a terminal's Ctrl-C also reaches the workers) ends the job within 1 s (the child prints "interrupted" once
-    run_tasks has re-raised; ~0.05 s measured) and the process within 3 s (~0.6 s measured on a loaded 2-core
-    machine: the rest is the interpreter's exit), status 130, and no process of it survives."""
+def test_interrupt_cancels_the_job_and_stops_the_workers(tmp_path, sig, where):
+    """A job whose tasks run for hours: on 2 local workers holding the GIL in compiled code (signalled while the
+    cluster starts, as soon as the first process is forked, or once both workers run a task), or on the default
+    engine's threads in compiled chunks that release it. The signal (to the parent only, the harder case: a
+    terminal's Ctrl-C also reaches the workers) ends the job (the child prints "interrupted" once run_tasks has
+    re-raised) and the process with status 130, without a traceback or distributed's log, and no process of its
+    session survives. (How soon: benchmarks/bench_signals.py; a hang is caught by the timeout.)"""
     markers = tmp_path / "started"
     markers.mkdir()
-    child = subprocess.Popen([sys.executable, str(ROOT / "tests" / "core" / "engine_tasks.py"), str(markers)], cwd=ROOT,
+    args = [sys.executable, str(ROOT / "tests" / "core" / "engine_tasks.py"), str(markers)]
+    child = subprocess.Popen([*args, *(["threads"] if where == "threads" else [])], cwd=ROOT, start_new_session=True,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines: list[tuple[float, str]] = []
-    reader = threading.Thread(target=lambda: lines.extend((time.monotonic(), ln) for ln in child.stdout), daemon=True)
-    reader.start()
     try:
-        deadline = time.monotonic() + 40
-        while len(list(markers.iterdir())) < 2 and child.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert len(list(markers.iterdir())) == 2, child.stderr.read()
-        procs = _descendants(child.pid)
-        assert {int(p.name) for p in markers.iterdir()} <= {p.pid for p in procs}
-        start = time.monotonic()
+        if where == "starting":  # the forkserver, the cluster's first process, exists
+            while not _descendants(child.pid) and child.poll() is None:
+                time.sleep(0.005)
+        else:
+            while len(list(markers.iterdir())) < 2 and child.poll() is None:
+                time.sleep(0.05)
+            assert len(list(markers.iterdir())) == 2, child.stderr.read()
+        if where == "cluster":
+            assert {int(p.name) for p in markers.iterdir()} <= {p.pid for p in _descendants(child.pid)}
+        assert child.poll() is None, child.stderr.read()
         child.send_signal(sig)
-        child.wait(timeout=10)
-        exited = time.monotonic() - start
-        reader.join(timeout=5)
-        err = child.stderr.read()
+        out, err = child.communicate(timeout=60)
     finally:
         if child.poll() is None:
             child.kill()
     assert child.returncode == 130, err
-    assert [ln.strip() for _, ln in lines] == ["interrupted"]
-    assert lines[0][0] - start < 1.0, f"job ended {lines[0][0] - start:.2f} s after the signal"
-    assert exited < 3.0, f"process ended {exited:.2f} s after the signal"
+    assert out.split() == ["interrupted"]
     assert "Traceback" not in err and "distributed" not in err, err  # no log spam
-    time.sleep(0.5)
-    assert _alive(procs) == []
+    assert _wait_for_empty_session(child.pid) == [], "processes of the job left running"
