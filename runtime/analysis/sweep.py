@@ -153,7 +153,7 @@ def run_sweep(model, settings: list[str] | None = None, eps_values=(0.125,), n_v
     engine = Engine(workers=workers, scheduler=scheduler) if own else engine
     try:
         results = engine.run(task, tasks, progress=progress, desc=f"{name} sweep", unit="point", on_error="return")
-        backend = engine.backend
+        backend, chosen = engine.backend, engine.chosen
     finally:
         if own:
             engine.close()
@@ -161,6 +161,7 @@ def run_sweep(model, settings: list[str] | None = None, eps_values=(0.125,), n_v
     record = {"points": points,
               "metadata": {"model": name, "model_sha256": mod.MODEL["sha256"], "generated_sha256": generated_sha256(mod),
                            "grid": grid, "eps": eps_values, "N": n_values, "simulate": simulate, "backend": backend,
+                           "engine": chosen,  # which engine ran it and why (runtime.core.engine.Engine.chosen)
                            "runtime_version": __version__, "wall_seconds": time.perf_counter() - start}}
     with staged_folder(folder, record=RECORD) as staging:
         if len(grid) == 1:

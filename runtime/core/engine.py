@@ -193,6 +193,10 @@ class Engine:
         self.client = self.cluster = self._scratch = None
         self.n_workers: int | None = None  # local processes or threads used (None: in-process, or an external cluster)
         self._used = "in-process"  # the costliest local backend a job used
+        #: The last job's engine and why (what runs record as provenance): {"backend", "workers", "reason"}.
+        self.chosen: dict | None = None
+        #: Every job's: {"job": its desc, "backend", "workers", "reason"} (its last choice, when a job changed engine).
+        self.history: list[dict] = []
 
     def __enter__(self) -> Engine:
         return self
@@ -228,20 +232,31 @@ class Engine:
         if not tasks:
             return []
         results: list = [None] * len(tasks)
+        self.chosen = None
         job = _Job(fn, tasks, results, on_error, desc, progress_bar(len(tasks), progress, desc=desc or None, unit=unit))
         try:
             with signals.interruptible():  # SIGTERM as well as Ctrl-C raise (a no-op inside a command line's own)
                 if self.client is None and self.scheduler is not None:
                     self._start(None)
                 if self.client is not None:
+                    if self.scheduler is not None:
+                        self._chose(self.scheduler, None, f"--scheduler: the Dask cluster at {self.scheduler}")
+                    else:
+                        by = "default engine" if self.workers is None else f"workers={self.workers}"
+                        self._chose("local", self.n_workers, f"{by}: this engine's LocalCluster of {self.n_workers} "
+                                                             "worker processes, started by an earlier job")
                     self._map(job, list(range(len(tasks))), chunksize)
                 elif inside_dask_worker():
+                    self._chose("in-process", 1, "inside a Dask worker: never a nested cluster")
                     job.here(range(len(tasks)))
                 elif self.workers is not None:
                     n = plan_workers(self.workers, len(tasks))
                     if n <= 1:
+                        why = "" if self.workers <= 1 else f", clamped to the {len(tasks)} task(s) and the machine"
+                        self._chose("in-process", 1, f"workers={self.workers}: in this process{why}")
                         job.here(range(len(tasks)))
                     else:
+                        self._chose("local", n, f"workers={self.workers}: a LocalCluster of {n} worker processes")
                         self._start(n)
                         self._map(job, list(range(len(tasks))), chunksize)
                 elif cost is not None:
@@ -255,6 +270,8 @@ class Engine:
         finally:
             if job.bar is not None:
                 job.bar.close()
+            if self.chosen is not None:
+                self.history.append({"job": desc, **self.chosen})
 
     def close(self, fast: bool = False) -> None:
         """Close the client and the cluster this engine started (``fast``: kill the workers first)."""
@@ -273,16 +290,32 @@ class Engine:
         if _COST[name] >= _COST[self._used]:
             self._used, self.n_workers = name, n
 
+    def _chose(self, backend: str, n: int | None, reason: str) -> None:
+        """Record the job's engine and why (:attr:`chosen`)."""
+        self.chosen = {"backend": backend, "workers": n, "reason": reason}
+        if backend == "threads":
+            self._used_backend(backend, n)
+
+    def _alone(self, n_tasks: int) -> str:
+        """Why a job of the default engine has one worker (plan_workers clamps to tasks, cores and memory)."""
+        if n_tasks == 1:
+            return "one task"
+        return "one usable core" if usable_cores() <= 1 else f"memory for one worker of {WORKER_MEMORY_BYTES >> 20} MiB"
+
     def _by_cost(self, job: _Job, chunksize: int | None, cost: float) -> None:
         """The default engine for a job that states its cost: in-process, threads, or a LocalCluster."""
         n = plan_workers(None, len(job.tasks))
         everything = list(range(len(job.tasks)))
         if n <= 1:
+            self._chose("in-process", 1, f"default engine: {self._alone(len(job.tasks))}: in this process")
             job.here(everything)
         elif cost < CLUSTER_SITE_STEPS:
-            self._used_backend("threads", n)
+            self._chose("threads", n, f"default engine: cost {cost:.3g} site-steps < CLUSTER_SITE_STEPS "
+                                      f"{CLUSTER_SITE_STEPS:.3g}: {n} threads of this process")
             job.threads(everything, n)
         else:
+            self._chose("local", n, f"default engine: cost {cost:.3g} site-steps >= CLUSTER_SITE_STEPS "
+                                    f"{CLUSTER_SITE_STEPS:.3g}: a LocalCluster of {n} worker processes")
             self._start(n)
             self._map(job, everything, chunksize)
 
@@ -290,26 +323,37 @@ class Engine:
         """The default engine for a job without a cost: in-process, threads, or a LocalCluster for the rest."""
         n_threads = plan_workers(None, len(job.tasks))
         if n_threads <= 1:
+            self._chose("in-process", 1, f"default engine: {self._alone(len(job.tasks))}: in this process")
             job.here(range(len(job.tasks)))
             return
         first = job.here([0])  # also imports and loads what every task needs, once, before threads share it
         rest = list(range(1, len(job.tasks)))
-        if first * len(rest) < CLUSTER_WORK_SECONDS:
-            self._used_backend("threads", n_threads)
+        estimate = first * len(rest)
+        if estimate < CLUSTER_WORK_SECONDS:
+            self._chose("threads", n_threads, f"default engine: the first task took {first:.3g} s, the rest ~{estimate:.3g} "
+                                              f"s of one core < CLUSTER_WORK_SECONDS {CLUSTER_WORK_SECONDS:g}: "
+                                              f"{n_threads} threads of this process")
             job.threads(rest, n_threads)
             return
         probe, rest = rest[:n_threads], rest[n_threads:]
-        self._used_backend("threads", n_threads)
+        self._chose("threads", n_threads, f"default engine: the first task took {first:.3g} s, the rest ~{estimate:.3g} s "
+                                          f"of one core; {n_threads} threads of this process")
         stats = job.threads(probe, n_threads)
         if not rest:
             return
         wall = sum(w for w, _ in stats)
         efficiency = sum(c for _, c in stats) / wall if wall > 0 else 1.0
         per_task = min(first, statistics.median(c for _, c in stats))  # one core's seconds, without the first's imports
+        measured = (f"default engine: a round on {n_threads} threads ran at {efficiency:.2f} CPU s per wall s "
+                    f"(THREAD_EFFICIENCY {THREAD_EFFICIENCY:g}), the rest ~{per_task * len(rest):.3g} s of one core "
+                    f"(CLUSTER_WORK_SECONDS {CLUSTER_WORK_SECONDS:g})")
         if efficiency >= THREAD_EFFICIENCY or per_task * len(rest) < CLUSTER_WORK_SECONDS:
+            self._chose("threads", n_threads, f"{measured}: {n_threads} threads of this process")
             job.threads(rest, n_threads)
             return
-        self._start(plan_workers(None, len(rest)))
+        n = plan_workers(None, len(rest))
+        self._chose("local", n, f"{measured}: a LocalCluster of {n} worker processes for the rest")
+        self._start(n)
         self._map(job, rest, chunksize)
 
     def _map(self, job: _Job, indices: list[int], chunksize: int | None) -> None:

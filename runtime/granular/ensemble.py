@@ -133,7 +133,7 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
         cost = float(runs) * setup.N * setup.n_samples * setup.steps_per_sample  # site-steps: the default engine's choice
         results = engine.run(task, list(enumerate(seeds)), progress=progress, desc=f"{name} ensemble", unit="run",
                              cost=cost)
-        backend, n_workers = engine.backend, engine.n_workers
+        backend, n_workers, chosen = engine.backend, engine.n_workers, engine.chosen
     except TaskError as exc:  # a run's own error (a collision...), with its run index, not the engine's wrapper
         if own:
             engine.close(fast=True)
@@ -155,6 +155,7 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
         "seeding": "run i uses numpy PCG64(SeedSequence(seed).spawn(runs)[i])",
         "workers": n_workers if backend in ("local", "threads") else (1 if backend == "in-process" else None),
         "backend": backend,
+        "engine": chosen,  # which engine ran it and why (runtime.core.engine.Engine.chosen)
         "wall_seconds": time.perf_counter() - start,
     }
     return Result({"t": setup.sample_interval * np.arange(1, setup.n_samples + 1), **series}, metadata)

@@ -692,6 +692,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     ref = model_ref(mod)
     own = engine is None
     engine = Engine(workers=workers, scheduler=scheduler) if own else engine
+    jobs_before = len(engine.history)  # an open engine may have served other jobs
     try:
         bn = binodal(mod, a_list, tol=tol, m_max=m_max, a_stop=a_stop, progress=progress, engine=engine)
         fd_point = next((p for p in bn.points if p.a == a_fd), None)
@@ -708,7 +709,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
             independence, *rows = _run(engine, partial(check_task, ref, tol, m_max), items, f"{name} checks")
             nc = near_critical_fits(rows)
         t2 = time.perf_counter()
-        backend = {"backend": engine.backend, "workers": engine.n_workers}
+        backend = {"backend": engine.backend, "workers": engine.n_workers, "jobs": engine.history[jobs_before:]}  # each job: engine, why
     finally:
         if own:
             engine.close()

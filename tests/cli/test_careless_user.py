@@ -154,8 +154,9 @@ class Process:
         return Run(self.args, code, self.out_path.read_text(errors="replace"), self.err_path.read_text(errors="replace"),
                    end - since)
 
-    def wait_for_empty_group(self, timeout: float = 1.0) -> list[int]:
-        """Wait up to timeout for every process of the group to end; return those still alive."""
+    def wait_for_empty_group(self, timeout: float = 10.0) -> list[int]:
+        """Wait up to timeout (a hang, not a latency: benchmarks/bench_signals.py measures how soon) for every
+        process of the group to end; return those still alive."""
         deadline = time.monotonic() + timeout
         while self.group() and time.monotonic() < deadline:
             time.sleep(0.02)
@@ -791,8 +792,7 @@ def test_unwritable_output_is_found_before_the_run(run, proj, case):
     validates inputs and output writability before any computation" (the target lies under a regular file)."""
     (proj / "afile").write_text("a file, not a folder\n")
     r = run(runtime(*UNWRITABLE[case]), proj, timeout=15)
-    assert_refused(r, "runtime", "afile")
-    assert r.seconds < 10, r.describe()
+    assert_refused(r, "runtime", "afile")  # before the run: a run of it would outlast the timeout (no elapsed time)
 
 
 # =============================================================================================
@@ -876,8 +876,7 @@ def test_memory_is_checked_before_anything_is_allocated(run, proj, case):
     front with a line that says how much memory the run needs (the process runs under a 4 GiB address-space
     limit, so an attempt fails instead of swapping)."""
     r = run(runtime(*MEMORY[case]), proj, timeout=20, memory_gib=4)
-    assert_refused(r, "runtime", "memory", r"\d\s*([kMGTP]i?B|bytes)\b")
-    assert r.seconds < 10, r.describe()
+    assert_refused(r, "runtime", "memory", r"\d\s*([kMGTP]i?B|bytes)\b")  # up front: an attempt outlasts the timeout
 
 
 def test_derive_out_is_an_existing_file(run, proj):

@@ -106,6 +106,8 @@ def test_the_default_engine_keeps_a_small_job_in_this_process():
     with Engine() as engine:
         out = engine.run(engine_tasks.thread_and_pid, list(range(6)))
         assert engine.backend == "threads" and engine.cluster is None and engine.n_workers >= 2
+        assert engine.chosen["backend"] == "threads" and "< CLUSTER_WORK_SECONDS" in engine.chosen["reason"]
+        assert engine.history == [{"job": "", **engine.chosen}]
     assert {pid for _, pid in out} == {os.getpid()}
     assert out[0][0] == threading.get_ident() and len({ident for ident, _ in out[1:]} - {threading.get_ident()}) >= 1
 
@@ -122,6 +124,7 @@ def test_the_default_engine_starts_a_cluster_only_for_long_jobs_the_threads_do_n
     with Engine() as engine:
         out = engine.run(engine_tasks.thread_and_pid, list(range(8)), chunksize=1)
         assert engine.backend == ("threads" if efficiency == "parallel" else "local")
+        assert engine.chosen["backend"] == engine.backend and "THREAD_EFFICIENCY" in engine.chosen["reason"]
     pids = [pid for _, pid in out]
     assert pids[:3] == [os.getpid()] * 3  # the first task, then a round of two on threads
     if efficiency == "parallel":
@@ -141,6 +144,9 @@ def test_an_ensemble_states_its_cost_and_the_threshold_decides(monkeypatch, wher
     monkeypatch.setattr(engine_module, "CLUSTER_SITE_STEPS", cost + 1 if where == "threads" else cost)
     chosen = run_ensemble("granular_paper", SMALL, runs, seed=3)
     assert chosen.metadata["backend"] == where and chosen.metadata["workers"] == min(runs, engine_module.usable_cores())
+    assert chosen.metadata["engine"]["backend"] == where  # the record says why
+    assert f"cost {float(cost):.3g} site-steps {'<' if where == 'threads' else '>='} CLUSTER_SITE_STEPS" in \
+        chosen.metadata["engine"]["reason"]
     ref = run_ensemble("granular_paper", SMALL, runs, seed=3, workers=0)
     for k in SERIES:
         assert np.array_equal(ref[k], chosen[k]), k
@@ -151,6 +157,23 @@ def test_a_one_task_job_runs_in_this_thread():
     with Engine() as engine:
         assert engine.run(engine_tasks.thread_and_pid, [0], cost=1e30) == [(threading.get_ident(), os.getpid())]
         assert engine.backend == "in-process" and engine.cluster is None
+        assert engine.chosen == {"backend": "in-process", "workers": 1, "reason": "default engine: one task: in this process"}
+
+
+@needs_two_cores
+def test_explicit_workers_are_obeyed_and_recorded():
+    """--workers keeps its meaning whatever the job's cost: 0 in this process, 2 a LocalCluster of 2; a second job
+    reuses the cluster; each job's choice is in the history."""
+    with Engine(workers=0) as engine:
+        engine.run(engine_tasks.pid, list(range(4)), cost=1e30, desc="big")
+        assert engine.chosen == {"backend": "in-process", "workers": 1, "reason": "workers=0: in this process"}
+    with Engine(workers=2) as engine:
+        first = engine.run(engine_tasks.pid, list(range(4)), cost=0.0, desc="a")
+        engine.run(engine_tasks.pid, list(range(4)), desc="b")
+        assert os.getpid() not in first and engine.backend == "local"
+        assert [(j["job"], j["backend"], j["workers"]) for j in engine.history] == [("a", "local", 2), ("b", "local", 2)]
+        assert engine.history[0]["reason"] == "workers=2: a LocalCluster of 2 worker processes"
+        assert "started by an earlier job" in engine.history[1]["reason"]
 
 
 @pytest.mark.parametrize("bad", [-1.0, float("nan"), "big", True])
@@ -174,6 +197,8 @@ def test_spectrum_on_the_default_engine_and_on_two_workers_saves_the_same_ensemb
     default, two = load_ensemble(tmp_path / "default.npz"), load_ensemble(tmp_path / "two.npz")
     assert default.metadata["backend"] == "threads" and two.metadata["backend"] == "local"
     assert two.metadata["workers"] == 2
+    assert "< CLUSTER_SITE_STEPS" in default.metadata["engine"]["reason"]
+    assert two.metadata["engine"]["reason"] == "workers=2: a LocalCluster of 2 worker processes"
     for k in ("t", *SERIES):
         assert np.array_equal(default[k], two[k]), k
 

@@ -27,7 +27,7 @@ def test_grid_syntax():
 
 
 def _without_run_details(record: dict) -> dict:
-    meta = {k: v for k, v in record["metadata"].items() if k not in ("backend", "wall_seconds")}
+    meta = {k: v for k, v in record["metadata"].items() if k not in ("backend", "engine", "wall_seconds")}
     return {"points": record["points"], "metadata": meta}
 
 

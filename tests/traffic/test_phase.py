@@ -250,8 +250,10 @@ def test_record_is_bitwise_the_same_in_process_and_on_two_workers(tmp_path):
     in this process and on a LocalCluster of 2 workers, the same record bit for bit."""
     here = json.loads(_quick_ov(tmp_path / "inproc", workers=0).read_text())
     there = json.loads(_quick_ov(tmp_path / "local", workers=2).read_text())
-    assert here["metadata"]["engine"] == {"backend": "in-process", "workers": None}
-    assert there["metadata"]["engine"] == {"backend": "local", "workers": 2}
+    for record, backend, workers in ((here, "in-process", None), (there, "local", 2)):
+        engine = record["metadata"]["engine"]
+        assert {k: engine[k] for k in ("backend", "workers")} == {"backend": backend, "workers": workers}
+        assert engine["jobs"] and all(j["reason"].startswith(f"workers={workers or 0}: ") for j in engine["jobs"])
     assert here["fundamental"]["sweep"]["down_start"] == "uniform"  # the two sweeps ran as two tasks
     assert here["near_critical"]["rows"] and here["mean_headway_independence"]["rows"]
     assert _without_timings(here) == _without_timings(there)
