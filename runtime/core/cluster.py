@@ -21,7 +21,6 @@ import math
 import os
 import signal
 import tempfile
-import threading
 import time
 
 #: Seconds to wait for an external scheduler to answer.
@@ -112,17 +111,19 @@ def _start_method() -> str:
     with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
         context = get_mp_context()  # distributed sets its own preload list once; extend it
     context.set_forkserver_preload([*FORKSERVER_PRELOAD])
-    if threading.current_thread() is threading.main_thread():
-        # start the server now with SIGINT ignored (inherited through exec): a Ctrl-C at the terminal then
-        # neither breaks its imports with a traceback nor reaches the workers it forks, whose lifetime is
-        # this process's business (shutdown)
+    if hasattr(signal, "pthread_sigmask"):
+        # start the server now with SIGINT blocked in this thread (a mask survives fork and exec): a Ctrl-C at the
+        # terminal then neither breaks its imports with a traceback nor reaches the workers it forks (the server
+        # ignores SIGINT once running, its children inherit the mask), whose lifetime is this process's business
+        # (shutdown). Blocked, not ignored here: a Ctrl-C meanwhile is held and raised as soon as the server runs
+        # (SIG_IGN would discard it, and the job would go on)
         from multiprocessing import forkserver
 
-        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
             forkserver.ensure_running()
         finally:
-            signal.signal(signal.SIGINT, old)
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
     return "forkserver"
 
 

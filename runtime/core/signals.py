@@ -24,6 +24,7 @@ KeyboardInterrupt as usual, and the loops treat it the same way.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
 from collections.abc import Iterator
@@ -116,3 +117,23 @@ def blocked() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def leave(code: int) -> None:
+    """Exit with ``code`` at once: flush stdout and stderr, run the atexit hooks (temporary folders, distributed's
+    and multiprocessing's) and end the process without the interpreter's finalisation, which takes ~1 s once
+    numba and distributed are imported (more on a loaded machine: the heap's teardown, module by module). The
+    command lines leave this way when interrupted (exit 130 within a second, benchmarks/bench_signals.py)."""
+    import atexit
+    import os
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    with contextlib.suppress(BaseException):
+        atexit._run_exitfuncs()  # what sys.exit would run first; a hook that fails must not change the exit code
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)

@@ -93,4 +93,9 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    code = main(sys.argv[1:])
+    if code == 130:  # as python -m runtime leaves when interrupted (runtime/__main__.py)
+        from runtime.core.signals import leave
+
+        leave(code)
+    sys.exit(code)

@@ -304,22 +304,23 @@ def _wait_for_empty_session(sid: int) -> list[int]:
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("where", ["starting", "cluster", "threads"])
+@pytest.mark.parametrize("where", ["starting", "starting, Ctrl-C", "cluster", "threads"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupt_cancels_the_job_and_stops_the_workers(tmp_path, sig, where):
     """A job whose tasks run for hours: on 2 local workers holding the GIL in compiled code (signalled while the
     cluster starts, as soon as the first process is forked, or once both workers run a task), or on the default
     engine's threads in compiled chunks that release it. The signal (to the parent only, the harder case: a
-    terminal's Ctrl-C also reaches the workers) ends the job (the child prints "interrupted" once run_tasks has
-    re-raised) and the process with status 130, without a traceback or distributed's log, and no process of its
-    session survives. (How soon: benchmarks/bench_signals.py; a hang is caught by the timeout.)"""
+    terminal's Ctrl-C also reaches the workers; and to the whole group while the cluster starts: the forkserver
+    starts with SIGINT blocked, and a Ctrl-C meanwhile must still stop the job) ends the job (the child prints
+    "interrupted" once run_tasks has re-raised) and the process with status 130, without a traceback or distributed's
+    log, and no process of its session survives. (How soon: benchmarks/bench_signals.py; a hang is caught by the timeout.)"""
     markers = tmp_path / "started"
     markers.mkdir()
     args = [sys.executable, str(ROOT / "tests" / "core" / "engine_tasks.py"), str(markers)]
     child = subprocess.Popen([*args, *(["threads"] if where == "threads" else [])], cwd=ROOT, start_new_session=True,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        if where == "starting":  # the forkserver, the cluster's first process, exists
+        if where.startswith("starting"):  # the forkserver, the cluster's first process, exists
             while not _descendants(child.pid) and child.poll() is None:
                 time.sleep(0.005)
         else:
@@ -329,7 +330,10 @@ def test_interrupt_cancels_the_job_and_stops_the_workers(tmp_path, sig, where):
         if where == "cluster":
             assert {int(p.name) for p in markers.iterdir()} <= {p.pid for p in _descendants(child.pid)}
         assert child.poll() is None, child.stderr.read()
-        child.send_signal(sig)
+        if where == "starting, Ctrl-C":  # the whole group, the forkserver too (a signal it ignored was once lost)
+            os.killpg(child.pid, sig)
+        else:
+            child.send_signal(sig)
         out, err = child.communicate(timeout=60)
     finally:
         if child.poll() is None:
