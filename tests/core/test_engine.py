@@ -303,6 +303,30 @@ def _wait_for_empty_session(sid: int) -> list[int]:
     return _session(sid)
 
 
+@pytest.mark.skipif(not hasattr(signal, "pthread_kill"), reason="POSIX signal masks")
+def test_a_ctrl_c_while_the_forkserver_starts_is_not_lost(monkeypatch):
+    """The forkserver starts with SIGINT held back (so that it and the workers it forks never see a Ctrl-C): a
+    Ctrl-C in that moment is raised as soon as it runs, never discarded (the job would go on for hours)."""
+    import multiprocessing
+    from multiprocessing import forkserver
+
+    from runtime.core import signals
+    from runtime.core.errors import Interrupted
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no forkserver here")
+    started = []
+
+    def ctrl_c_while_it_starts():
+        started.append(True)
+        signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+
+    monkeypatch.setattr(forkserver, "ensure_running", ctrl_c_while_it_starts)
+    with pytest.raises(Interrupted, match="SIGINT"), signals.interruptible():
+        cluster_module._start_method()
+    assert started == [True]
+
+
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("where", ["starting", "starting, Ctrl-C", "cluster", "threads"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
