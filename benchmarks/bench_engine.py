@@ -13,7 +13,7 @@ Run ``python benchmarks/bench_engine.py [--repeat 3] [--runs 64] [--skip-tiny] [
   default's choice and why, and whether every ensemble is bitwise the in-process one.
 
 The machine may be shared: the load average is printed at the start and the end; quote it beside
-the figures. tests/core/test_engine.py holds the behaviour (which engine runs a job and why).
+the figures. tests/runtime/core/test_engine.py holds the behaviour (which engine runs a job and why).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ case for a cluster) and times the signal to the exit. Printed per case: the medi
 latency, the exit codes (130 expected) and processes of the session still alive 1 s after the exit
 (none expected). The target: at most 1 s from the signal to the exit.
 
-Cases (tests/core/engine_tasks.py: tasks that run for hours; the command lines: long runs):
+Cases (tests/runtime/core/engine_tasks.py: tasks that run for hours; the command lines: long runs):
 
 * ``threads``: the default engine's threads in compiled chunks that release the GIL;
 * ``cluster``: 2 local workers holding the GIL in compiled code, both inside a task;
@@ -18,7 +18,7 @@ Cases (tests/core/engine_tasks.py: tasks that run for hours; the command lines: 
 * ``cli-simulate``: ``python -m runtime simulate`` of a long traffic run (in-process).
 
 The machine may be shared: the load average is printed; quote it beside the figures.
-tests/core/test_engine.py and tests/cli/test_careless_user.py hold the behaviour (exit 130, one line,
+tests/runtime/core/test_engine.py and tests/cli/test_interrupts.py hold the behaviour (exit 130, one line,
 nothing half written, no process left).
 """
 
@@ -37,7 +37,7 @@ from pathlib import Path
 import psutil
 
 ROOT = Path(__file__).resolve().parents[1]
-TASKS = ROOT / "tests" / "core" / "engine_tasks.py"
+TASKS = ROOT / "tests" / "runtime" / "core" / "engine_tasks.py"
 SPECTRUM = ["-m", "runtime", "spectrum", "granular_paper", "--N", "256", "--runs", "16", "--t-max", "16384"]
 SIMULATE = ["-m", "runtime", "simulate", "gov_paper", "--N", "20000", "--eps", "0.5", "--t-max", "20000"]
 CASES = ("threads", "cluster", "cluster-start", "cli-spectrum", "cli-spectrum-workers", "cli-simulate")

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..core import checks
 from ..core.bound import bind
-from ..core.engine import Engine, TaskError, check_workers
+from ..core.engine import Engine, TaskError
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.results import Result
@@ -83,7 +83,7 @@ def check_ensemble(name: str, setup: NoisySetup, runs, seed, workers) -> int | N
     if isinstance(runs, bool) or not (isinstance(runs, int | np.integer) and runs >= 1):
         raise UsageError(f"{name}: runs = {runs!r}: need an integer >= 1")
     checks.seed_value(name, seed, allow_none=False)
-    workers = check_workers(workers, name)
+    workers = checks.engine_backend(name, workers)
     per_run = 8.0 * setup.n_samples * (4 + 2 * len(setup.modes))
     checks.memory(name, 2 * runs * per_run + setup.run_bytes,
                   f"{runs} runs of {setup.n_samples:g} samples, kept and stacked")
