@@ -21,6 +21,7 @@ import math
 import os
 import signal
 import tempfile
+import threading
 import time
 
 #: Seconds to wait for an external scheduler to answer.
@@ -111,17 +112,23 @@ def _start_method() -> str:
     with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
         context = get_mp_context()  # distributed sets its own preload list once; extend it
     context.set_forkserver_preload([*FORKSERVER_PRELOAD])
-    if hasattr(signal, "pthread_sigmask"):
-        # start the server now with SIGINT blocked in this thread (a mask survives fork and exec): a Ctrl-C at the
-        # terminal then neither breaks its imports with a traceback nor reaches the workers it forks (the server
-        # ignores SIGINT once running, its children inherit the mask), whose lifetime is this process's business
-        # (shutdown). Blocked, not ignored here: a Ctrl-C meanwhile is held and raised as soon as the server runs
-        # (SIG_IGN would discard it, and the job would go on)
-        from multiprocessing import forkserver
+    if threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask"):
+        # start the server now with SIGINT ignored (a disposition inherited through exec; a signal mask is not:
+        # the spawn resets it): a Ctrl-C at the terminal then neither breaks its imports with a traceback nor
+        # reaches the workers it forks, whose lifetime is this process's business (shutdown). Meanwhile SIGINT is
+        # also blocked here, so a Ctrl-C in that moment stays pending (Linux never discards a blocked signal,
+        # ignored or not) and is raised once the handler is back; ignored alone, it was lost and the job went on.
+        # The resource tracker first: starting it unblocks SIGINT and SIGTERM, whatever the mask was (bpo-33613)
+        from multiprocessing import forkserver, resource_tracker
 
+        resource_tracker.ensure_running()
         previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
-            forkserver.ensure_running()
+            old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                forkserver.ensure_running()
+            finally:
+                signal.signal(signal.SIGINT, old)
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, previous)
     return "forkserver"

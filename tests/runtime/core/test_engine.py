@@ -305,8 +305,9 @@ def _wait_for_empty_session(sid: int) -> list[int]:
 
 @pytest.mark.skipif(not hasattr(signal, "pthread_kill"), reason="POSIX signal masks")
 def test_a_ctrl_c_while_the_forkserver_starts_is_not_lost(monkeypatch):
-    """The forkserver starts with SIGINT held back (so that it and the workers it forks never see a Ctrl-C): a
-    Ctrl-C in that moment is raised as soon as it runs, never discarded (the job would go on for hours)."""
+    """The forkserver starts with SIGINT ignored (so that it and the workers it forks never see a Ctrl-C), and
+    blocked here meanwhile: a Ctrl-C in that moment is raised as soon as it has started, never discarded (the job
+    would go on for hours). (Sent to the main thread: a process-directed signal may go to another thread.)"""
     import multiprocessing
     from multiprocessing import forkserver
 
