@@ -118,20 +118,40 @@ def _start_method() -> str:
         # reaches the workers it forks, whose lifetime is this process's business (shutdown). Meanwhile SIGINT is
         # also blocked here, so a Ctrl-C in that moment stays pending (Linux never discards a blocked signal,
         # ignored or not) and is raised once the handler is back; ignored alone, it was lost and the job went on.
-        # The resource tracker first: starting it unblocks SIGINT and SIGTERM, whatever the mask was (bpo-33613)
+        # The resource tracker first: starting it unblocks SIGINT and SIGTERM, whatever the mask was (bpo-33613).
+        # Both with fork, not vfork (subprocess._USE_VFORK, the documented switch): a Ctrl-C that reached the
+        # process group while a vfork child shared this process's memory was lost here about every other time
+        # (benchmarks/bench_signals.py, cluster-start +0 s), with fork never
         from multiprocessing import forkserver, resource_tracker
 
-        resource_tracker.ensure_running()
-        previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
-            old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        with _without_vfork():
+            resource_tracker.ensure_running()
+            previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
             try:
-                forkserver.ensure_running()
+                old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+                try:
+                    forkserver.ensure_running()
+                finally:
+                    signal.signal(signal.SIGINT, old)
             finally:
-                signal.signal(signal.SIGINT, old)
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+                signal.pthread_sigmask(signal.SIG_SETMASK, previous)
     return "forkserver"
+
+
+@contextlib.contextmanager
+def _without_vfork():
+    """multiprocessing's helper processes spawned with fork instead of vfork for the block."""
+    import subprocess
+
+    old = getattr(subprocess, "_USE_VFORK", None)
+    if old is None:
+        yield
+        return
+    subprocess._USE_VFORK = False
+    try:
+        yield
+    finally:
+        subprocess._USE_VFORK = old
 
 
 def _kill_forked_workers() -> None:
