@@ -76,6 +76,8 @@ class Model:
     parameters: dict[str, sp.Rational] = field(default_factory=dict)  # free symbols of the family, with defaults
     parameter_ranges: dict[str, tuple[sp.Rational, sp.Rational]] = field(default_factory=dict)
     family_name: str | None = None  # set on a fixed-value model made from a parametric one (see at)
+    control: str | None = None  # a law's control parameter (family "law"; derive.law.load)
+    linear_only: bool = False  # a law derived for its linear map only (``--linear-only``)
 
     @property
     def symbols(self) -> dict[str, sp.Symbol]:
@@ -86,6 +88,9 @@ class Model:
         """The fixed-value model at the given parameter values (the defaults for the others)."""
         if not self.parameters:
             return self
+        model_at = getattr(REGISTRY[self.family].implementation(), "model_at", None)
+        if model_at is not None:  # a family that keeps every parameter symbolic (a law: the control above all)
+            return model_at(self, values or {}, name)
         unknown = set(values or {}) - set(self.parameters)
         if unknown:
             raise ModelError(self.source, "parameters", f"{', '.join(sorted(unknown))}: not a parameter of the model "
@@ -141,6 +146,10 @@ def load_model(path: str | Path) -> Model:
     text = raw.decode("utf-8", errors="replace")
     conversions: list[Conversion] = []
     namespace = _execute(src, text, conversions)
+    if "F" in namespace:  # a general acceleration law (derive.law)
+        from .law.load import load_law
+
+        return load_law(src, path, raw, text, namespace, conversions)
 
     family = _family_of(src, namespace)
     headway = _headway_symbol(src, namespace, family)
@@ -254,18 +263,24 @@ def _model_name(src: str, path: Path, namespace: dict) -> str:
     return path.stem
 
 
+def _u_families() -> list[Family]:
+    """The registered families whose model files define U(h) and the family's marker function (V or phi)."""
+    return [f for f in REGISTRY.values() if f.functions[0] == "U"]
+
+
 def _family_of(src: str, namespace: dict) -> Family:
     """The registered family whose identifying function (V, phi) the file defines; exactly one must."""
     if "U" not in namespace:
-        markers = " or ".join(f"{f.marker} ({f.name})" for f in REGISTRY.values())
-        raise ModelError(src, "U", f"not defined: a model must define U(h) and either {markers}")
-    found = [f for f in REGISTRY.values() if f.marker in namespace]
+        markers = " or ".join(f"{f.marker} ({f.name})" for f in _u_families())
+        raise ModelError(src, "U", f"not defined: a model must define U(h) and either {markers}, or a law F (h, dv, v, h_back)")
+    found = [f for f in _u_families() if f.marker in namespace]
     if len(found) > 1:
         raise ModelError(src, "/".join(f.marker for f in found),
                          "both defined: define " + " or ".join(f"{f.marker} for the {f.name} family" for f in found) + ", not both")
     if not found:
-        raise ModelError(src, "/".join(f.marker for f in REGISTRY.values()), "neither defined: define "
-                         + " or ".join(f"{f.marker}(h) ({f.name} family)" for f in REGISTRY.values()))
+        others = _u_families()
+        raise ModelError(src, "/".join(f.marker for f in others), "neither defined: define "
+                         + " or ".join(f"{f.marker}(h) ({f.name} family)" for f in others))
     return found[0]
 
 

@@ -91,7 +91,10 @@ def header(m, family: str, equation: list[str], functions: dict[str, sp.Expr]) -
 def model_block(m, family: str, functions: dict[str, sp.Expr], is_paper: bool, paper_note: str,
                 parameters: dict | None = None) -> list[str]:
     """MODEL: name, family, source, sha256, functions, its numbers (constants such as zeta and the
-    defaults of free parameters), whether it is the paper's model, the derive version."""
+    defaults of free parameters), whether it is the paper's model, the derive version.
+
+    ``paper_note`` (which of the paper's equations the model is) is written beside ``is_paper_model``
+    only when it is True: it describes the paper's model, not this one."""
     params = ", ".join(f"{k!r}: {as_double(v)}" for k, v in {**m.constants, **(parameters or {})}.items())
     funcs = ", ".join(f"{k!r}: {str(v)!r}" for k, v in functions.items())
     return [
@@ -102,7 +105,7 @@ def model_block(m, family: str, functions: dict[str, sp.Expr], is_paper: bool, p
         f"    'sha256': {m.sha256!r},",
         f"    'functions': {{{funcs}}},",
         f"    'parameters': {{{params}}},",
-        f"    'is_paper_model': {is_paper!r},  # {paper_note}",
+        f"    'is_paper_model': {is_paper!r},{f'  # the paper: {paper_note}' if is_paper else ''}",
         f"    'derive_version': {__version__!r},",
         "}",
         "",
@@ -150,6 +153,26 @@ def seal(text: str) -> str:
         raise ValueError("the module text has no content sha256 placeholder")
     digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
     return text.replace(CONTENT_BLANK, CONTENT_PREFIX + digest, 1)
+
+
+def report_drift_view(text: str) -> str:
+    """The part of a derivation report that must not change between runs: all but the residual column of its
+    table of independent checks (``| check | residual | tolerance | method |``), for the reason of
+    :func:`drift_view` (residuals near the working precision's floor differ in their last digits between
+    processes)."""
+    out, in_table = [], False
+    for line in text.splitlines(keepends=True):
+        if line.startswith("| check | residual |"):
+            in_table = True
+        elif in_table and not line.startswith("|"):
+            in_table = False
+        elif in_table and not line.startswith("|---"):
+            cells = line.split(" | ")
+            if len(cells) >= 4:
+                cells[-3] = "(measured)"
+                line = " | ".join(cells)
+        out.append(line)
+    return "".join(out)
 
 
 def drift_view(text: str) -> str:

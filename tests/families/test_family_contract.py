@@ -12,11 +12,12 @@ names of its family's contract (docs/DESIGN.md) and the names the runtime reads
 from __future__ import annotations
 
 import hashlib
+import math
 
 import pytest
 
 from derive.cli import render
-from derive.codegen.module import drift_view
+from derive.codegen.module import drift_view, report_drift_view
 from derive.families import REGISTRY, family
 from derive.model import load_model
 from runtime.families import PACKAGES, family_of, missing_names
@@ -25,7 +26,8 @@ from tests.conftest import GRANULAR_MODELS, MODELS, ROOT, load_generated
 SHIPPED = sorted(p.stem for p in (ROOT / "models").glob("*.py"))
 
 DERIVE_INTERFACE = ("derive", "verify", "render_module", "render_report", "summary")
-RUNTIME_INTERFACE = {"traffic": ("validate", "simulate", "resume"), "granular": ("validate", "run_noisy", "run_ensemble")}
+RUNTIME_INTERFACE = {"traffic": ("validate", "simulate", "resume"), "granular": ("validate", "run_noisy", "run_ensemble"),
+                     "law": ("simulate", "resume", "stepper_for")}
 
 # The generated-module contract of each family (docs/DESIGN.md; issue 10 lists the traffic constants).
 CONTRACT = {
@@ -41,17 +43,25 @@ CONTRACT = {
         "functions": ("U", "phi", "neutral_curve", "growth_rate", "linear_coefficients", "bond", "force",
                       "scaled_variables", "rhs", "rhs_reference"),
     },
+    # issue 19 (shared/DESIGN.md): H_C, CONTROL_C, V_C are nan where the law has no critical point (CRITICAL_REASON)
+    "law": {
+        "constants": ("H_C", "CONTROL_C", "V_C", "H_MIN", "H_LINEAR", "C0", "F_H", "F_DV", "F_V", "F_HB"),
+        "functions": ("acceleration", "acceleration_slopes", "equilibrium_speed", "linear_coefficients", "string_unstable",
+                      "platoon_stable", "neutral_curve", "growth_rate", "constants"),
+    },
 }
 MODEL_KEYS = {"name", "family", "source", "sha256", "functions", "parameters", "is_paper_model", "derive_version"}
 
 
 def test_every_family_has_a_contract_and_both_implementations():
-    assert set(REGISTRY) == set(PACKAGES) == set(CONTRACT)
+    from importlib import import_module
+
+    # the law family (issue 19) is registered at run time first; its derive side comes with its own contract
+    assert set(REGISTRY) == set(CONTRACT) and set(REGISTRY) <= set(PACKAGES) == set(RUNTIME_INTERFACE)
     for name in REGISTRY:
         derive_impl = family(name).implementation()
         assert all(callable(getattr(derive_impl, f, None)) for f in DERIVE_INTERFACE), name
-        from importlib import import_module
-
+    for name in PACKAGES:
         runtime_impl = import_module(PACKAGES[name])
         assert all(callable(getattr(runtime_impl, f, None)) for f in RUNTIME_INTERFACE[name]), name
 
@@ -82,7 +92,8 @@ def test_checked_in_module_and_report_equal_a_fresh_derivation(rendered, name):
     module, report = rendered[name]
     on_disk = (ROOT / "generated" / f"{name}.py").read_text(encoding="utf-8")
     assert drift_view(on_disk) == drift_view(module), f"generated/{name}.py drifted: run python -m derive models/{name}.py"
-    assert (ROOT / "generated" / f"{name}.md").read_text(encoding="utf-8") == report, (
+    on_disk_report = (ROOT / "generated" / f"{name}.md").read_text(encoding="utf-8")
+    assert report_drift_view(on_disk_report) == report_drift_view(report), (
         f"generated/{name}.md drifted: run python -m derive models/{name}.py")
 
 
@@ -105,7 +116,8 @@ def test_module_exports_its_familys_contract(name):
     assert not missing, f"generated/{name}.py lacks {missing}"
     assert missing_names(mod) == [], f"generated/{name}.py lacks names the runtime reads (runtime.families.CONTRACT)"
     for key, digits in mod.CONSTANTS_30.items():
-        assert float(digits) == getattr(mod, key), (name, key)  # the float is the 30-digit value, rounded once
+        value = getattr(mod, key)  # the float is the 30-digit value, rounded once (nan: a law without a critical point)
+        assert float(digits) == value or (math.isnan(float(digits)) and math.isnan(value)), (name, key)
     assert set(contract["constants"]) - {"ZETA"} <= set(mod.CONSTANTS_30), name
     failed = {k: v for k, v in mod.VERIFICATION.items() if not v["residual"] <= v["tolerance"]}
     assert not failed, f"generated/{name}.py records failed checks: {failed}"
@@ -113,10 +125,21 @@ def test_module_exports_its_familys_contract(name):
         at_defaults = mod.constants(**mod.PARAMETERS)
         for key in contract["constants"]:
             if key in at_defaults:
-                assert at_defaults[key] == pytest.approx(getattr(mod, key), rel=1e-12, abs=1e-14), (name, key)
+                assert at_defaults[key] == pytest.approx(getattr(mod, key), rel=1e-12, abs=1e-14, nan_ok=True), (name, key)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_runtime_routes_the_module_to_its_family(name):
     mod = load_generated(name)
     assert family_of(mod).__name__ == PACKAGES[mod.MODEL["family"]]
+
+
+def test_report_drift_view_ignores_measured_residuals_only():
+    """A residual may differ in its last digits between processes; a tolerance, a method or a constant may not."""
+    report = (ROOT / "generated" / "gov_paper.md").read_text(encoding="utf-8")
+    row = next(ln for ln in report.splitlines() if ln.startswith("| ") and " | " in ln and "e-" in ln.split(" | ")[1])
+    cells = row.split(" | ")
+    residual_changed = report.replace(row, " | ".join([cells[0], "9.99e-99", *cells[2:]]))
+    tolerance_changed = report.replace(row, " | ".join([*cells[:2], "1e+00", *cells[3:]]))
+    assert report_drift_view(residual_changed) == report_drift_view(report)
+    assert report_drift_view(tolerance_changed) != report_drift_view(report)

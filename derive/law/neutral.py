@@ -1,0 +1,60 @@
+"""The slopes of a law at its uniform flow, the string index S and the closed-form neutral curve in the control.
+
+The neutral curve p_n(h) is the control value at which S(h, V_e(h), p) changes sign (the long-wave
+coefficient k_2 of :mod:`derive.law.linear` vanishes). Where S, written in q = sqrt(p), is a
+polynomial whose terms above its lowest power are even in q and of degree 1 in p, p_n is that
+closed form (the U, V form: a_n = 2 c0^2 / D_h, eq. neutral); otherwise :mod:`derive.law.derivation`
+finds the sign change of S in p on a logarithmic grid of 12 decades around the default, refined at the
+working precision (and, in the generated module, by a compiled bracketing kernel).
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from . import linear
+from .variables import dv, h, h_back, v
+
+P_DECADES = 6  # the neutral value is sought within 10^+-6 of the control's default
+_P_POINTS = 241
+
+
+def slopes(F: sp.Expr) -> dict[sp.Symbol, sp.Expr]:
+    """F_h, F_dv, F_v, F_hb at the uniform flow (dv = 0, h_back = h), as expressions of h, v and the parameters.
+
+    A Heaviside step in dv gives the mean of its one-sided slopes (sympy's Heaviside(0) = 1/2); the
+    DiracDelta of its derivative only multiplies dv and vanishes there."""
+    out = {}
+    for sym, var in ((linear.Fh, h), (linear.Fdv, dv), (linear.Fv, v), (linear.Fhb, h_back)):
+        d = sp.diff(F, var).replace(sp.DiracDelta, lambda *args: sp.Integer(0))
+        out[sym] = d.subs({dv: 0}).subs({h_back: h})
+    return out
+
+
+def full_slopes(F: sp.Expr) -> list[sp.Expr]:
+    """F_h, F_dv, F_v, F_hb at any state (h, dv, v, h_back): the acceleration_slopes kernel."""
+    return [sp.diff(F, var).replace(sp.DiracDelta, lambda *args: sp.Integer(0)) for var in (h, dv, v, h_back)]
+
+
+def index_expression(F: sp.Expr) -> sp.Expr:
+    """S(h, v, parameters): string unstable iff S > 0 (with F_v < 0)."""
+    return linear.string_index().xreplace(slopes(F))
+
+
+def closed_neutral(S: sp.Expr, p: sp.Symbol) -> sp.Expr | None:
+    """p_n as an expression of h and v where S is, in q = sqrt(p), c_m q^m + q^m (c_2k+m q^2k...) of degree 1 in p."""
+    q = sp.Symbol("q", positive=True)
+    num = sp.numer(sp.together(S.xreplace({p: q**2})))
+    try:
+        poly = sp.Poly(sp.expand(num), q)
+    except sp.PolynomialError:
+        return None
+    if any(c.has(q) for c in poly.coeffs()):
+        return None
+    powers = sorted(m[0] for m in poly.monoms())
+    low = powers[0]
+    rest = [m - low for m in powers]
+    if rest != [0, 2]:
+        return None
+    c_low, c_high = poly.coeff_monomial(q**low), poly.coeff_monomial(q ** (low + 2))
+    return sp.factor(sp.together(-c_low / c_high))
