@@ -15,8 +15,8 @@ main thread's Interrupted; a thread's safe points (:func:`check`, the end of :fu
 raise Interrupted once a signal arrived or once its job was cancelled (:func:`cancelled_by`: the
 engine cancels the job when the main thread is interrupted).
 
-Worker processes of an ensemble (:func:`worker_signals`) ignore SIGINT (Ctrl-C reaches the whole
-process group; the parent decides) and die on SIGTERM (the parent terminates them).
+Local Dask workers ignore SIGINT (Ctrl-C reaches the whole process group; the parent decides: they
+inherit it from the forkserver, :mod:`runtime.core.cluster`) and are killed by the parent.
 
 Outside :func:`interruptible` (the Python API) nothing is installed: Ctrl-C raises
 KeyboardInterrupt as usual, and the loops treat it the same way.
@@ -91,32 +91,6 @@ def deferred() -> Iterator[None]:
         _thread.defer -= 1
     if _thread.defer == 0:
         check()
-
-
-def worker_signals() -> None:
-    """Initializer of ensemble worker processes: ignore SIGINT, die on SIGTERM, then unblock both.
-
-    A forked worker inherits the parent's Python handlers and its signal mask; the parent blocks
-    both signals while it forks (:func:`blocked`), so no signal reaches a worker before this runs."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _state.update(active=False, signal=None)
-    _thread.defer = 0
-    if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
-
-
-@contextmanager
-def blocked() -> Iterator[None]:
-    """Block SIGINT and SIGTERM in this thread for the block (while worker processes are forked)."""
-    if not hasattr(signal, "pthread_sigmask"):
-        yield
-        return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def leave(code: int) -> None:
