@@ -186,3 +186,59 @@ def test_idm_platoon_stability_from_the_single_car_eigenvalues(idm):
             roots = mpmath.polyroots([1, -(f_v - f_dv), f_h])
             assert bool(idm.platoon_stable(x, *p)) == all(mpmath.re(r) < 0 for r in roots), (a, x)
             assert idm.linear_coefficients(x, *p) == pytest.approx((float(f_h), float(f_dv), float(f_v), 0.0), rel=1e-10)
+
+
+# ---------------------------------------------------------------------------------------------
+# the other shipped U, V models through the general path
+
+_AS_LAW = '''
+from sympy import symbols as _symbols
+v, h_back = _symbols("v h_back", real=True)
+a = _symbols("a", positive=True)
+F = a * (U * V.subs(h, h_back) - v)
+parameters = {**globals().get("parameters", {}), a: 1}
+control = a
+name = "%s_law"
+'''
+
+
+def _as_law(tmp_path, name: str):
+    """models/NAME.py with F = a (U(h) V(h_back) - v) appended (its U and V stay: the law's own names)."""
+    path = tmp_path / f"{name}_law.py"
+    path.write_text((ROOT / "models" / f"{name}.py").read_text() + _AS_LAW % name)
+    return load_model(path)
+
+
+@pytest.mark.parametrize("name", ["ov_bando", "gov_f0_half", "gov_family"])
+def test_shipped_uv_models_as_laws_give_their_generated_constants(tmp_path, name):
+    der = derive_law(_as_law(tmp_path, name))
+    exact = load_generated(name).CONSTANTS_30
+    law = {"H_C": der.critical.h, "A_C": der.critical.p, "C0": der.constants["C0"], **der.reduction.constants}
+    assert der.reduction_kind == "mKdV" and set(exact) <= set(law)
+    bad = {n: float(_rel(law[n], exact[n])) for n in exact if not _rel(law[n], exact[n]) <= 1e-12}
+    assert not bad, bad
+
+
+def test_gov_exp_back_as_a_law_is_refused_for_its_decreasing_equilibrium(tmp_path):
+    """V_e = U V = (tanh(h - 2) + tanh 2)(1 + e^-h / 2) falls (by 0.1%) beyond h ~ 5.4, where e^-h/2 outweighs U':
+    the traffic family accepts the model (U increasing, V decreasing), the law family refuses a V_e that decreases."""
+    from derive.errors import ModelError
+
+    with pytest.raises(ModelError, match=r"V_e is not increasing.*h = 5\.\d+"):
+        derive_law(_as_law(tmp_path, "gov_exp_back"))
+    x = mpmath.mpf(6)
+    assert mpmath.diff(lambda y: (mpmath.tanh(y - 2) + mpmath.tanh(2)) * (1 + mpmath.exp(-y) / 2), x) < 0
+
+
+def test_idm_growth_rate_is_the_exact_ring_root_for_every_wavenumber(idm):
+    """max Re lambda of x_n = X exp(lambda t + i theta n) linearised: lambda^2 - lambda [F_v + F_dv (e^{i theta} - 1)]
+    - F_h (e^{i theta} - 1) = 0, with mpmath's slopes and polyroots; small theta: its sign is string_unstable's."""
+    p = tuple(idm.PARAMETERS.values())
+    for x in (12.0, 25.0, 60.0):
+        f_h, f_dv, f_v = _slopes(x, idm.PARAMETERS["a"])
+        for theta in (1e-3, 0.1, 0.5, 1.5, 3.0):
+            z = mpmath.expj(theta) - 1
+            roots = mpmath.polyroots([1, -(f_v + f_dv * z), -f_h * z])
+            expected = max(mpmath.re(r) for r in roots)
+            assert idm.growth_rate(theta, x, *p) == pytest.approx(float(expected), rel=1e-9, abs=1e-15), (x, theta)
+        assert (idm.growth_rate(1e-3, x, *p) > 0) == bool(idm.string_unstable(x, *p))
