@@ -78,7 +78,7 @@ def _run_one(model_path: str, values: dict[str, float], setup: NoisySetup, root_
 
 def check_ensemble(name: str, setup: NoisySetup, runs, seed, workers) -> int | None:
     """Every check of an ensemble before a run starts (the setup, runs >= 1, seed >= 0, workers >= 0, memory
-    for the stacked series); returns the number of workers asked for (None: every core)."""
+    for the stacked series); returns the number of workers asked for (None: the default engine)."""
     setup.check(name)
     inputs.integer(name, "runs", runs, 1)
     inputs.seed_value(name, seed, allow_none=False)
@@ -105,7 +105,8 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
     seed : int
         The root seed (an integer >= 0).
     workers : int, optional
-        0 or 1 in-process; K a LocalCluster of at most K processes; None every core.
+        0 or 1 in-process; K a LocalCluster of at most K processes; None the default engine (in-process or
+        threads, a LocalCluster only for long ensembles: :mod:`runtime.core.engine`).
     progress : bool, optional
         A bar on stderr when it is a terminal (None: automatic).
     scheduler : str, optional
@@ -128,8 +129,10 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
     own = engine is None
     engine = Engine(workers=workers, scheduler=scheduler) if own else engine
     try:
-        results = engine.run(task, list(enumerate(seeds)), progress=progress, desc=f"{name} ensemble", unit="run")
-        backend, n_workers = engine.backend, engine.n_workers
+        cost = float(runs) * setup.N * setup.n_samples * setup.steps_per_sample  # site-steps: the default engine's choice
+        results = engine.run(task, list(enumerate(seeds)), progress=progress, desc=f"{name} ensemble", unit="run",
+                             cost=cost)
+        backend, n_workers, chosen = engine.backend, engine.n_workers, engine.chosen
     except TaskError as exc:  # a run's own error (a collision...), with its run index, not the engine's wrapper
         if own:
             engine.close(fast=True)
@@ -149,8 +152,9 @@ def run_ensemble(model: str | Path, setup: NoisySetup, runs: int, seed: int = 0,
         "runs": runs,
         "seed": seed,
         "seeding": "run i uses numpy PCG64(SeedSequence(seed).spawn(runs)[i])",
-        "workers": n_workers if backend == "local" else (1 if backend == "in-process" else None),
+        "workers": n_workers if backend in ("local", "threads") else (1 if backend == "in-process" else None),
         "backend": backend,
+        "engine": chosen,  # which engine ran it and why (runtime.core.engine.Engine.chosen)
         "wall_seconds": time.perf_counter() - start,
     }
     return Result({"t": setup.sample_interval * np.arange(1, setup.n_samples + 1), **series}, metadata)

@@ -18,7 +18,6 @@ from tests.cli.commands import (
     EXIT_INTERRUPTED,
     FULL_RECORD,
     ROOT,
-    SIGNAL_LIMIT,
     Process,
     Run,
     assert_one_line,
@@ -43,7 +42,7 @@ def test_interrupted_validate_leaves_no_stale_report(spawn, proj):
     p.wait_until(lambda: tree_digest(folder) != before, 120, "change in the validation folder")
     p.send(signal.SIGINT, group=True)
     r = p.finish(10)
-    assert r.returncode == EXIT_INTERRUPTED and r.seconds < SIGNAL_LIMIT, r.describe()
+    assert r.returncode == EXIT_INTERRUPTED, r.describe()  # how soon: benchmarks/bench_signals.py
     assert_one_line(r, "runtime")
     after = tree_digest(folder)
     if after.get("report.md") == before["report.md"]:
@@ -61,7 +60,6 @@ def _checkpointed_run(spawn, proj: Path, n_cars: int, t_max: float, interval: fl
 
 def _assert_interrupted(r: Run, *folders: Path) -> None:
     assert r.returncode == EXIT_INTERRUPTED, f"expected exit 130:\n{r.describe()}"
-    assert r.seconds < SIGNAL_LIMIT, f"{r.seconds:.1f} s from the signal to the exit:\n{r.describe()}"
     assert_one_line(r, r.args[1] if r.args[0] == "-m" else "runtime")
     assert not hidden_files(*folders), f"temporary files left: {hidden_files(*folders)}"
 
@@ -166,7 +164,7 @@ def test_derive_stops_promptly_on_ctrl_c(spawn, proj, tmp_path, inherited):
     assert p.alive(), f"derive ended before the signal:\n{p.finish(0).describe()}"
     p.send(signal.SIGINT, group=True)
     r = p.finish(30)
-    assert r.returncode == EXIT_INTERRUPTED and r.seconds < SIGNAL_LIMIT, r.describe()
+    assert r.returncode == EXIT_INTERRUPTED, r.describe()  # how soon: benchmarks/bench_signals.py
     assert_one_line(r, "derive")
     assert not tree_digest(proj / "out")
     assert not p.wait_for_empty_group(), f"processes left running after the exit: {p.group()}"
