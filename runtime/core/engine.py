@@ -66,7 +66,8 @@ from .errors import Interrupted, UsageError
 from .progress import progress_bar
 from .threads import run_on_threads
 
-__all__ = ["CLUSTER_SITE_STEPS", "CLUSTER_WORK_SECONDS", "Engine", "EngineError", "TaskError", "check_workers", "plan_workers", "run_tasks"]
+__all__ = ["CLUSTER_SITE_STEPS", "CLUSTER_WORK_SECONDS", "Engine", "EngineError", "TaskError", "check_backend", "check_workers",
+           "plan_workers", "run_tasks"]
 
 #: Site-steps (runs x cars x steps) of a job at or above which the default engine starts a LocalCluster: ~60 s of one
 #: core at the ~6 ns a site-step of the granular RK4 (the traffic one is ~2x cheaper). A 2-worker cluster costs ~1-3 s
@@ -119,6 +120,19 @@ def check_workers(workers, name: str = "") -> int | None:
         prefix = f"{name}: " if name else ""
         raise UsageError(f"{prefix}workers = {workers!r}: need an integer >= 0 (0 or 1: in this process)")
     return int(workers)
+
+
+def check_backend(workers, scheduler=None, name: str = "") -> int | None:
+    """The engine's backend arguments, checked once for every entry point (:class:`Engine` and the commands that
+    refuse them before they compute): ``workers`` by :func:`check_workers`, ``scheduler`` an address (a str), and
+    not both; a one-line UsageError prefixed with ``name``. Returns the workers as an int (or None)."""
+    workers = check_workers(workers, name)
+    prefix = f"{name}: " if name else ""
+    if scheduler is not None and workers is not None:
+        raise UsageError(f"{prefix}give workers (a local cluster) or scheduler (an existing one), not both")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise UsageError(f"{prefix}scheduler = {scheduler!r}: need an address such as tcp://host:8786")
+    return workers
 
 
 def _is_numpy_integer(value) -> bool:
@@ -184,11 +198,7 @@ class Engine:
     """
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None):
-        workers = check_workers(workers)
-        if scheduler is not None and workers is not None:
-            raise UsageError("give workers (a local cluster) or scheduler (an existing one), not both")
-        if scheduler is not None and not isinstance(scheduler, str):
-            raise UsageError(f"scheduler = {scheduler!r}: need an address such as tcp://host:8786")
+        workers = check_backend(workers, scheduler)
         self.workers, self.scheduler = workers, scheduler
         self.client = self.cluster = self._scratch = None
         self.n_workers: int | None = None  # local processes or threads used (None: in-process, or an external cluster)

@@ -1,5 +1,5 @@
-"""The runtime's input checks, each in one place: numbers, counts, whole ratios of times, seeds, the
-engine's arguments, RK4's step, memory.
+"""The runtime's input checks, each in one place: numbers, counts, whole ratios of times, seeds, RK4's
+step, memory (the engine's arguments: :func:`runtime.core.engine.check_backend`).
 
 Each raises a one-line :class:`~runtime.core.errors.UsageError` that names the model, the
 parameter and what would work, or the subclass a family passes as ``error`` (its own
@@ -66,17 +66,6 @@ def seed_value(model: str, seed, allow_none: bool = True, error: type[UsageError
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise error(f"{model}: seed = {seed!r}: need an integer >= 0 (the root of numpy's SeedSequence)")
     return int(seed)
-
-
-def engine_backend(model: str, workers, scheduler=None) -> int | None:
-    """The engine's backend arguments (:class:`runtime.core.engine.Engine`): workers None (the default engine) or an
-    integer >= 0 (0 or 1: in this process), or scheduler (an existing cluster's address), not both."""
-    from .engine import check_workers  # the engine's own check of workers: one message, whoever asks
-
-    workers = check_workers(workers, model)
-    if workers is not None and scheduler is not None:
-        raise UsageError(f"{model}: give workers (a local cluster) or scheduler (an existing one), not both")
-    return workers
 
 
 def rk4_step(model: str, rate: float, rate_name: str, dt: float, error: type[UsageError] = UsageError) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..core import inputs
 from ..core.bound import bind
-from ..core.engine import Engine, TaskError
+from ..core.engine import Engine, TaskError, check_workers
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.results import Result
@@ -82,7 +82,7 @@ def check_ensemble(name: str, setup: NoisySetup, runs, seed, workers) -> int | N
     setup.check(name)
     inputs.integer(name, "runs", runs, 1)
     inputs.seed_value(name, seed, allow_none=False)
-    workers = inputs.engine_backend(name, workers)
+    workers = check_workers(workers, name)
     per_run = 8.0 * setup.n_samples * (4 + 2 * len(setup.modes))
     inputs.memory(name, 2 * runs * per_run + setup.run_bytes,
                   f"{runs} runs of {setup.n_samples:g} samples, kept and stacked")

@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.engine import Engine
+from ..core.engine import Engine, check_backend
 from ..core.errors import UsageError
-from ..core.inputs import engine_backend, seed_value
+from ..core.inputs import seed_value
 from ..core.loader import generated_sha256
 from ..core.outputs import check_output_folder
 from ..core.provenance import code_version
@@ -86,7 +86,7 @@ PHASE_VERSION = "phase 0.2"
 
 def _check_inputs(name: str, workers, scheduler, seed) -> None:
     """One-line errors for the engine's and the sweeps' arguments, before anything is computed."""
-    engine_backend(name, workers, scheduler)
+    check_backend(workers, scheduler, name)
     seed_value(name, seed, allow_none=False)
 
 

@@ -29,9 +29,8 @@ import numpy as np
 
 from .. import __version__
 from ..core.bound import bind, parse_settings
-from ..core.engine import Engine
+from ..core.engine import Engine, check_backend
 from ..core.errors import UsageError
-from ..core.inputs import engine_backend
 from ..core.loader import generated_sha256, load_generated
 from ..core.outputs import check_output_folder, record_files, staged_folder
 from ..families import require
@@ -145,7 +144,7 @@ def run_sweep(model, settings: list[str] | None = None, eps_values=(0.125,), n_v
         raise UsageError(f"{name}: --eps values must lie in (0, 1), got {eps_values}")
     if n_values is not None and any(int(n) != n or n < 8 for n in n_values):
         raise UsageError(f"{name}: --N values must be integers >= 8, got {list(n_values)}")
-    engine_backend(name, workers, scheduler)  # the one check of the engine's arguments (as phase and ensembles)
+    check_backend(workers, scheduler, name)  # the engine's one check of its arguments, before anything is computed
     tasks = grid_points(grid, eps_values, [int(n) for n in n_values] if n_values else None)
     folder = check_output_folder(Path(out), name, False, force, record=RECORD, kind="sweep")
     start = time.perf_counter()
