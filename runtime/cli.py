@@ -1,4 +1,4 @@
-"""``python -m runtime simulate|resume|validate|spectrum|sweep|phase-diagram ...``: run, continue or validate a generated model.
+"""``python -m runtime simulate|resume|validate|spectrum|sweep|phase-diagram|stability-map ...``: run or validate a generated model.
 
 MODEL is a generated module's path (generated/gov_paper.py) or its name (gov_paper).
 Exit status (the same codes as ``python -m derive``): 0 success, 2 unusable input (a parameter,
@@ -71,6 +71,14 @@ def _floats(text: str) -> list[float]:
         return [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _pair(text: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LOW:HIGH, got {text!r}") from None
+    return lo, hi
 
 
 def _ints(text: str) -> list[int]:
@@ -166,6 +174,21 @@ def _parser() -> argparse.ArgumentParser:
     _engine_options(sw)
     sw.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a sweep of the same model)")
     _common(sw)
+    sm = sub.add_parser("stability-map", help="a law's string-unstable headways (and densities) over a grid of two "
+                                              "parameters, with the convective / absolute split, on Dask",
+                        description="For each point of a parameter grid, the headway and density intervals where the "
+                                    "uniform flow of a generated law is string unstable; writes DIR/stability_map.json "
+                                    "and a figure (runtime.law.stability_map).")
+    sm.add_argument("model", help="generated law module path or model name (e.g. idm)")
+    sm.add_argument("--set", action="append", default=[], metavar="NAME=LOW:HIGH:COUNT",
+                    help="a parameter range of the grid (one or two --set: their product)")
+    sm.add_argument("--h", type=_pair, default=None, metavar="LOW:HIGH",
+                    help="headways scanned (default: the model's h_range)")
+    sm.add_argument("--n-headways", type=int, default=161, help="headways of the scan per point (default 161)")
+    _engine_options(sm)
+    sm.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a stability map of the "
+                                                            "same model)")
+    _common(sm)
     ph = _phase_parser(sub)
     _settings(ph)
     _engine_options(ph)
@@ -315,5 +338,12 @@ def _phase_diagram(args) -> int:
     return EXIT_OK
 
 
+def _stability_map(args) -> int:
+    from .law.stability_map import run_cli
+
+    print(run_cli(args))
+    return EXIT_OK
+
+
 COMMANDS = {"simulate": _simulate, "resume": _simulate, "validate": _validate, "spectrum": _spectrum,
-            "sweep": _sweep, "phase-diagram": _phase_diagram}
+            "sweep": _sweep, "phase-diagram": _phase_diagram, "stability-map": _stability_map}
