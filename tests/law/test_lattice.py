@@ -1,0 +1,146 @@
+"""The exact lattice of any law (issue 19 item 4): travelling waves and lattice eigenvalues.
+
+The paper's model written as a law must give the traffic path's wave and slow eigenvalue; the lattice
+must meet the mKdV theory (A, gamma*) as eps -> 0; the wave must be a state the lattice ODE carries
+unchanged (solve_ivp, independent of the spectral grid); every refusal has its test."""
+
+from __future__ import annotations
+
+import math
+from types import ModuleType
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from runtime.core.loader import load_generated
+from runtime.law.eigen import dense_spectrum, linearise, slow_mode
+from runtime.law.lattice import LawRing, WaveEquations, headway_to_positions
+from runtime.law.travelling import travelling_wave
+from runtime.traffic.stability import slow_mode as traffic_slow_mode
+from runtime.traffic.travelling import TravellingWaveError, extrapolate
+from runtime.traffic.travelling import travelling_wave as traffic_wave
+
+EPS = np.array([1 / 4, 1 / 8, 1 / 16])
+
+
+@pytest.mark.parametrize(("eps", "n_cars"), [(0.25, 64), (0.125, 128)])
+def test_paper_law_gives_the_traffic_wave(paper_law, eps, n_cars):
+    """Same speed to 1e-10 and the same profile up to its phase (|Fourier coefficients| to 1e-10)."""
+    law = travelling_wave(paper_law, eps, n_cars)
+    uv = traffic_wave(load_generated("generated/gov_paper.py"), eps, n_cars, p=law.p)
+    assert law.residual < 1e-10
+    assert law.v == pytest.approx(uv.v, rel=1e-10)
+    assert np.max(np.abs(np.abs(np.fft.rfft(law.f)) - np.abs(np.fft.rfft(uv.f)))) / len(law.f) < 1e-10
+    assert law.amplitude == pytest.approx(uv.amplitude, rel=1e-5)  # grid extremes of two phases of one wave
+
+
+def test_lattice_meets_the_mkdv_amplitude_and_gamma_star(paper_law):
+    """As the validator does: A and gamma* from eps = 1/4, 1/8, 1/16 (eps N = 32), fit c0 + c2 eps^2 + c4 eps^4."""
+    waves = [travelling_wave(paper_law, float(e), int(32 / e)) for e in EPS]
+    assert all(w.residual < 1e-10 for w in waves)
+    amp, _ = extrapolate(EPS, np.array([w.amplitude for w in waves]))
+    gam, _ = extrapolate(EPS, np.array([w.gamma(paper_law.C0) for w in waves]))
+    assert abs(amp / paper_law.AMPLITUDE - 1) < 1e-4
+    assert abs(gam / paper_law.GAMMA_STAR - 1) < 1e-5
+    # and not trivially: the raw eps = 1/4 values are off by far more
+    assert abs(waves[0].amplitude / paper_law.AMPLITUDE - 1) > 1e-3
+
+
+def test_wave_is_carried_by_the_lattice_ode(paper_law):
+    """The lattice x_n'' = F integrated by DOP853 (its own right-hand side, no spectral grid) from the wave's
+    state for one car period 1/v: the headways are the wave's, shifted by one car (to 1e-8)."""
+    wave = travelling_wave(paper_law, 0.25, 32)
+    n, p, h = wave.n_cars, wave.p, wave.h
+    values = wave.values
+    x0 = np.arange(n) * h + np.asarray(wave.X)[::p]
+    v0 = wave.speeds()[::p]
+    acc = np.vectorize(paper_law.acceleration)
+
+    def rhs(_, y):
+        x, v = y[:n], y[n:]
+        gaps = np.roll(x, -1) - x
+        gaps[-1] += n * h
+        return np.concatenate([v, acc(gaps, np.roll(v, -1) - v, v, np.roll(gaps, 1), *values)])
+
+    sol = solve_ivp(rhs, (0, 1 / wave.v), np.concatenate([x0, v0]), method="DOP853", rtol=1e-12, atol=1e-12)
+    x = sol.y[:n, -1]
+    gaps = np.roll(x, -1) - x
+    gaps[-1] += n * h
+    # after 1/v the pattern has moved one car upstream: car n now has the headway car n+1 had
+    assert np.max(np.abs(gaps - (h + np.roll(np.asarray(wave.f)[::p], -1)))) < 1e-8
+    assert np.mean(sol.y[n:, -1]) == pytest.approx(wave.u, rel=1e-8)
+
+
+def test_jacobian_is_exact(idm):
+    """The Jacobian of the law's ring equations against central differences (the IDM: dv and v both enter)."""
+    ring = LawRing(idm, 12, 2, 30.0)
+    rng = np.random.default_rng(3)
+    X = 0.5 * rng.standard_normal(ring.m)
+    eq = WaveEquations(ring, X)
+    values = tuple(idm.PARAMETERS.values())
+    y = np.concatenate([X - X.mean(), [0.4, 13.0]])
+    jac = eq.jacobian(y, values)
+    step = 1e-6
+    numeric = np.array([(eq.value(y + step * e, values) - eq.value(y - step * e, values)) / (2 * step)
+                        for e in np.eye(len(y))]).T
+    assert np.max(np.abs(jac - numeric)) < 1e-6 * np.max(np.abs(jac))
+
+
+def test_headway_to_positions_inverts_the_difference():
+    p, n = 3, 10
+    x = np.arange(n * p) / p
+    f = 0.3 * np.sin(2 * np.pi * x / n) + 0.1 * np.cos(6 * np.pi * x / n)
+    X = headway_to_positions(f, p)
+    assert np.max(np.abs(np.roll(X, -p) - X - f)) < 1e-13
+    assert abs(X.mean()) < 1e-14
+
+
+def test_slow_eigenvalue_equals_the_traffic_path(paper_law):
+    law = slow_mode(paper_law, 0.25, 32)
+    uv = traffic_slow_mode("generated/gov_paper.py", 0.25, 32, p=law.p)
+    assert law.rate == pytest.approx(uv.rate, rel=1e-8)
+    assert abs(law.imag) < 1e-10 and law.residual < 1e-10
+    assert len(law.neutral) == 2  # the translation and the common shift of every car
+
+
+def test_dense_spectrum_has_two_neutral_modes_and_decays(paper_law):
+    wave = travelling_wave(paper_law, 0.25, 16, p=2)
+    lam = dense_spectrum(linearise(wave))
+    near_zero = np.sort(np.abs(lam))[:3]
+    assert near_zero[1] < 1e-9 < 1e-4 < near_zero[2]
+    assert np.max(np.sort(lam.real)[:-2]) < 0  # every other mode decays: the jam is stable
+
+
+# --- refusals ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("eps", "n_cars"), [(0.0, 64), (1.0, 64), (0.25, 7), (0.25, 64.0)])
+def test_bad_eps_or_ring_is_refused(paper_law, eps, n_cars):
+    with pytest.raises(TravellingWaveError, match="need 0 < eps < 1 and an integer N >= 8"):
+        travelling_wave(paper_law, eps, n_cars)
+
+
+def _copy(mod, **changes) -> ModuleType:
+    out = ModuleType(mod.__name__)
+    out.__dict__.update({k: v for k, v in vars(mod).items() if k != "__name__"})
+    out.__dict__.update(changes)
+    return out
+
+
+def test_law_without_critical_point_is_refused(paper_law):
+    mod = _copy(paper_law, CONTROL_C=math.nan, CRITICAL_REASON="stable at every headway")
+    with pytest.raises(TravellingWaveError, match=r"needs the law's critical point.*stable at every headway"):
+        travelling_wave(mod, 0.25, 64)
+
+
+def test_law_without_reduction_is_refused(idm):
+    with pytest.raises(TravellingWaveError, match="no weakly nonlinear theory to start a travelling wave from"):
+        travelling_wave(idm, 0.25, 64)
+
+
+def test_newton_landing_on_the_uniform_flow_is_refused(paper_law):
+    """Far above the critical point there is no jam: from the theory's profile Newton finds the uniform flow."""
+    mod = _copy(paper_law, CONTROL_C=paper_law.CONTROL_C * 1.6)
+    with pytest.raises(TravellingWaveError, match=r"fell onto the uniform flow|did not converge"):
+        travelling_wave(mod, 0.25, 64)
