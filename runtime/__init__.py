@@ -10,7 +10,7 @@ The public API (imported on first use, so ``python -m runtime`` starts fast):
   ``.npz`` reader and writer) of simulations, noisy runs and ensembles;
 * traffic (:mod:`runtime.traffic`) and any acceleration law (:mod:`runtime.law`): :func:`simulate`
   (the module's family's), :class:`SimulationError`;
-  traffic: :func:`travelling_wave`, :class:`TravellingWave`;
+  :func:`travelling_wave` (the module's family's: the exact lattice's jam at eps); traffic: :class:`TravellingWave`;
 * granular (:mod:`runtime.granular`): :class:`NoisySetup`, :func:`run_noisy`,
   :class:`NoisyRunError`, :func:`run_ensemble`, :func:`load_ensemble` (``Ensemble`` is Result);
 * both: :func:`resume` (a checkpoint of either family) and :func:`validate` (each looks the family
@@ -45,7 +45,6 @@ _API = {
     "Interrupted": "runtime.core.errors",
     "Result": "runtime.core.results",
     "SimulationError": "runtime.traffic.simulate",
-    "travelling_wave": "runtime.traffic.travelling",
     "TravellingWave": "runtime.traffic.travelling",
     "NoisySetup": "runtime.granular.run",
     "run_noisy": "runtime.granular.run",
@@ -57,7 +56,7 @@ _API = {
     "fit_exponent": "runtime.analysis.spectrum",
 }
 
-__all__ = [*_API, "resume", "simulate", "validate"]
+__all__ = [*_API, "resume", "simulate", "travelling_wave", "validate"]
 
 
 def simulate(model, n_cars: int, **options):
@@ -86,6 +85,23 @@ def simulate(model, n_cars: int, **options):
     if run is None:  # the traffic simulate refuses the module, naming the command that runs it
         from .traffic.simulate import simulate as run
     return run(mod, n_cars, **options)
+
+
+def travelling_wave(model, eps: float, n_cars: int, **options):
+    """The exact travelling wave (jam) at eps of a generated traffic or law module, by its family.
+
+    Traffic: :func:`runtime.traffic.travelling.travelling_wave` at a = a_c (1 - eps^2), h = h_c; a law:
+    :func:`runtime.law.travelling.travelling_wave` at control = CONTROL_C (1 - eps^2), h = H_C. Both give
+    ``.amplitude`` ((h_max - h_min) / (2 eps)) and ``.v`` (the jam's backward speed, cars per unit time).
+    """
+    from .core.loader import load_generated
+
+    mod = load_generated(model)
+    if mod.MODEL.get("family") == "law":
+        from .law.travelling import travelling_wave as solve
+    else:
+        from .traffic.travelling import travelling_wave as solve
+    return solve(mod, eps, n_cars, **options)
 
 
 def resume(checkpoint, progress: bool = False):

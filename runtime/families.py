@@ -34,6 +34,9 @@ CONTRACT: dict[str, tuple[str, ...]] = {
     # what runtime.law reads; CONTROL_C and H_C only for eps, where the law has a critical point
     "law": ("MODEL", "PARAMETERS", "CONTROL", "H_MIN", "acceleration", "acceleration_slopes", "equilibrium_speed"),
 }
+#: What the law family's analysis commands read beyond CONTRACT["law"] (runtime.law: stability-map, travelling
+#: waves, phase-diagram): the linear theory of the generated module (issue 19 item 2); refused by name when missing.
+LAW_ANALYSIS = ("linear_coefficients", "string_unstable", "growth_rate", "neutral_curve")
 #: Names a granular module has when its SHARED_TANH is True (one tanh per particle, derive.granular.shared_tanh).
 SHARED_TANH_NAMES = ("site_tanh", "bond_from", "force_from")
 
@@ -50,10 +53,11 @@ def family_of(mod: ModuleType) -> ModuleType:
     return family_named(mod.MODEL.get("family"), mod.MODEL.get("name"))
 
 
-def missing_names(mod: ModuleType) -> list[str]:
-    """The names of :data:`CONTRACT` (and SHARED_TANH_NAMES when it applies) that a generated module lacks."""
+def missing_names(mod: ModuleType, extra: tuple[str, ...] = ()) -> list[str]:
+    """The names of :data:`CONTRACT` (and SHARED_TANH_NAMES when it applies, and ``extra``, e.g.
+    :data:`LAW_ANALYSIS`) that a generated module lacks."""
     family = mod.MODEL.get("family")
-    names = list(CONTRACT.get(family, ()))
+    names = list(CONTRACT.get(family, ())) + list(extra)
     if family == "granular" and getattr(mod, "SHARED_TANH", False):
         names += SHARED_TANH_NAMES
     return [n for n in names if not hasattr(mod, n)]

@@ -38,7 +38,9 @@ from ..core.engine import Engine
 from ..core.errors import UsageError
 from ..core.loader import generated_sha256, load_generated
 from ..core.outputs import check_output_folder, record_files, staged_folder
+from ..families import LAW_ANALYSIS
 from . import dispersion
+from .stepper import check_family
 
 RECORD = "stability_map.json"
 FIGURE = "stability_map.png"
@@ -332,9 +334,7 @@ def stability_map(model, settings: list[str], out: str | Path = "stability_map",
     t0 = time.perf_counter()
     mod = load_generated(model) if not hasattr(model, "MODEL") else model
     name = mod.MODEL.get("name")
-    if mod.MODEL.get("family") != "law" or not hasattr(mod, "acceleration_slopes"):
-        raise UsageError(f"{name}: stability-map needs a generated law module (family 'law', with acceleration_slopes); "
-                         f"this one is of family {mod.MODEL.get('family')!r}")
+    check_family(mod, "stability-map", LAW_ANALYSIS)
     grid = parse_ranges(mod, settings)
     lo, hi = headway_range(mod, h_range)
     if isinstance(n_headways, bool) or not isinstance(n_headways, int) or n_headways < 8:

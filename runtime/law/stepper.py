@@ -95,12 +95,21 @@ def stepper_for(model: str | Path | ModuleType) -> Stepper:
     return compile_stepper(Stepper, "law", TEMPLATE, mod, "hn_law")
 
 
-def check_family(mod: ModuleType) -> None:
-    """Refuse a module of another family."""
+def check_family(mod: ModuleType, command: str | None = None, extra: tuple[str, ...] = ()) -> None:
+    """Refuse a module of another family, or one that lacks names of the family's contract
+    (:data:`runtime.families.CONTRACT`, plus ``extra``: e.g. :data:`runtime.families.LAW_ANALYSIS` for the
+    analysis commands). ``command`` names the command in the message (default: the law stepper)."""
+    from ..families import missing_names
+
     family = mod.MODEL.get("family")
+    what = command or "the law stepper"
     if family != "law":
-        raise UsageError(f"{mod.MODEL.get('name')}: a {family} model, not a law (the law stepper integrates "
-                         "x_n'' = F(h, dv, v, h_back) of a generated law module)")
+        raise UsageError(f"{mod.MODEL.get('name')}: a {family} model, not a law ({what} takes a generated law module, "
+                         "x_n'' = F(h, dv, v, h_back), family 'law')")
+    missing = missing_names(mod, extra)
+    if missing:
+        raise UsageError(f"{mod.MODEL.get('name')}: {what} needs {', '.join(missing)}, which the generated law module "
+                         "lacks (regenerate it with python -m derive)")
 
 
 def new_workspace(n: int) -> np.ndarray:

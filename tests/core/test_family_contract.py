@@ -26,7 +26,7 @@ SHIPPED = sorted(p.stem for p in (ROOT / "models").glob("*.py"))
 
 DERIVE_INTERFACE = ("derive", "verify", "render_module", "render_report", "summary")
 RUNTIME_INTERFACE = {"traffic": ("validate", "simulate", "resume"), "granular": ("validate", "run_noisy", "run_ensemble"),
-                     "law": ("simulate", "resume", "stepper_for")}
+                     "law": ("simulate", "resume", "stepper_for", "travelling_wave", "stability_map")}
 
 # The generated-module contract of each family (docs/DESIGN.md; issue 10 lists the traffic constants).
 CONTRACT = {

@@ -35,6 +35,16 @@ def test_paper_law_gives_the_traffic_wave(paper_law, eps, n_cars):
     assert law.amplitude == pytest.approx(uv.amplitude, rel=1e-5)  # grid extremes of two phases of one wave
 
 
+def test_public_travelling_wave_dispatches_on_the_family(paper_law):
+    """runtime.travelling_wave takes a law module (runtime.families) as it takes a traffic one."""
+    import runtime
+
+    law = runtime.travelling_wave(paper_law, 0.25, 32)
+    assert isinstance(law, type(travelling_wave(paper_law, 0.25, 32))) and law.residual < 1e-10
+    uv = runtime.travelling_wave(load_generated("generated/gov_paper.py"), 0.25, 32, p=law.p)
+    assert law.v == pytest.approx(uv.v, rel=1e-10)
+
+
 def test_lattice_meets_the_mkdv_amplitude_and_gamma_star(paper_law):
     """As the validator does: A and gamma* from eps = 1/4, 1/8, 1/16 (eps N = 32), fit c0 + c2 eps^2 + c4 eps^4."""
     waves = [travelling_wave(paper_law, float(e), int(32 / e)) for e in EPS]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import types
 
 import mpmath
 import numpy as np
@@ -219,8 +220,13 @@ def test_bad_headway_ranges_are_refused(idm):
 
 
 def test_other_refusals(idm, law_files, tmp_path):
-    with pytest.raises(UsageError, match="needs a generated law module"):
+    with pytest.raises(UsageError, match=r"a traffic model, not a law \(stability-map takes a generated law module"):
         stability_map(load_generated("generated/gov_paper.py"), ["a=1:2:2"], out=tmp_path / "x")
+    # the law family's contract (runtime.families.CONTRACT + LAW_ANALYSIS): a module without its linear theory
+    lacking = types.ModuleType("lacking")
+    lacking.__dict__.update({k: v for k, v in vars(idm).items() if k not in ("growth_rate", "string_unstable")})
+    with pytest.raises(UsageError, match="stability-map needs string_unstable, growth_rate, which the generated law"):
+        stability_map(lacking, ["a=1:2:2"], out=tmp_path / "x")
     with pytest.raises(UsageError, match="n_headways must be an integer >= 8"):
         stability_map(idm, ["a=1:2:2"], out=tmp_path / "x", n_headways=3)
     with pytest.raises(UsageError, match="workers = -1"):
