@@ -84,22 +84,27 @@ class LawRing:
     def d2(self, x: np.ndarray) -> np.ndarray:
         return np.real(np.fft.ifft(-(self.k**2) * np.fft.fft(x)))
 
-    def arguments(self, X: np.ndarray, s: float, u: float) -> tuple[np.ndarray, ...]:
-        """(h_n, dv_n, v_n, h_(n-1)) at every grid point."""
+    def arguments(self, X: np.ndarray, s: float, u: float, h: float | None = None) -> tuple[np.ndarray, ...]:
+        """(h_n, dv_n, v_n, h_(n-1)) at every grid point (mean headway h, default the ring's)."""
+        h = self.h if h is None else h
         dX = self.d1(X)
-        return (self.h + X[self.ahead] - X, s * (dX[self.ahead] - dX), u + s * dX, self.h + X - X[self.behind])
+        return (h + X[self.ahead] - X, s * (dX[self.ahead] - dX), u + s * dX, h + X - X[self.behind])
 
     def headways(self, X: np.ndarray) -> np.ndarray:
         """The headway deviation profile f(y) = X(y+1) - X(y)."""
         return X[self.ahead] - X
 
-    def residual(self, X: np.ndarray, s: float, u: float, values: tuple[float, ...]) -> np.ndarray:
-        return s * s * self.d2(X) - self._acc(*self.arguments(X, s, u), *values)
+    def residual(self, X: np.ndarray, s: float, u: float, values: tuple[float, ...], h: float | None = None) -> np.ndarray:
+        return s * s * self.d2(X) - self._acc(*self.arguments(X, s, u, h), *values)
 
-    def jacobian(self, X: np.ndarray, s: float, u: float, values: tuple[float, ...]):
+    def jacobian(self, X: np.ndarray, s: float, u: float, values: tuple[float, ...], h: float | None = None):
         """(d residual/d X as an m x m matrix, d/ds, d/du) exactly, from acceleration_slopes."""
+        return self.jacobian_h(X, s, u, values, h)[:3]
+
+    def jacobian_h(self, X: np.ndarray, s: float, u: float, values: tuple[float, ...], h: float | None = None):
+        """:meth:`jacobian` and d residual/d h (the mean headway enters h_n and h_(n-1): -(F_h + F_hb))."""
         ahead, behind, rows = self.ahead, self.behind, np.arange(self.m)
-        args = self.arguments(X, s, u)
+        args = self.arguments(X, s, u, h)
         f_h, f_dv, f_v, f_hb = self._slopes(*args, *values)
         d1, d2 = self.matrices()
         jac = s * s * d2
@@ -109,16 +114,17 @@ class LawRing:
         jac -= (s * f_dv)[:, None] * (d1[ahead] - d1) + (s * f_v)[:, None] * d1
         dX = self.d1(X)
         d_s = 2 * s * self.d2(X) - f_dv * (dX[ahead] - dX) - f_v * dX
-        return jac, d_s, -f_v
+        return jac, d_s, -f_v, -(f_h + f_hb)
 
-    def d_control(self, X: np.ndarray, s: float, u: float, values: tuple[float, ...]) -> np.ndarray:
+    def d_control(self, X: np.ndarray, s: float, u: float, values: tuple[float, ...], h: float | None = None
+                  ) -> np.ndarray:
         """d residual / d(control) by a central difference of the acceleration kernel (relative step 1e-6)."""
         i = self.names.index(self.control)
         step = 1e-6 * max(abs(values[i]), 1e-3)
         up, down = list(values), list(values)
         up[i] += step
         down[i] -= step
-        args = self.arguments(X, s, u)
+        args = self.arguments(X, s, u, h)
         return -(self._acc(*args, *up) - self._acc(*args, *down)) / (2 * step)
 
 

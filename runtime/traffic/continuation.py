@@ -63,7 +63,12 @@ class Plateaus:
 
 @dataclass(frozen=True)
 class RingWave:
-    """A travelling wave of the ring: f on n_cars * p points, speed v, mean headway h, drag a."""
+    """A travelling wave of the ring: f on n_cars * p points, speed v, mean headway h, drag a.
+
+    A wave of a law (runtime.law: any x_n'' = F(h, dv, v, h_back)) also carries its position profile X
+    (f(y) = X(y+1) - X(y)), the unknown its equations are written in, and the cars' mean speed u; a is
+    then the value of the law's control parameter (its other parameters as the module is bound).
+    """
 
     mod: object
     n_cars: int
@@ -73,6 +78,8 @@ class RingWave:
     h: float
     a: float
     residual: float = math.nan
+    X: np.ndarray | None = None
+    u: float = math.nan
 
     @property
     def m(self) -> int:
@@ -202,7 +209,12 @@ class Closure:
 
 @dataclass
 class Equations:
-    """F(y; a) = 0 of the module docstring for one reference wave (phase) and one closure."""
+    """F(y; a) = 0 of the module docstring for one reference wave (phase) and one closure.
+
+    The interface :func:`follow` and :func:`solve` use (a law's equations, runtime.law.continuation,
+    have the same): ``size``, ``value(y, a)``, ``jacobian(y, a) -> (dF/dy, dF/da)``, ``state(wave)``
+    (its y), ``weights`` (of the arclength, y then a) and ``wave(y, a, template)``.
+    """
 
     system: RingSystem
     f_ref: np.ndarray
@@ -230,6 +242,21 @@ class Equations:
         if self.closure.kind == "half":
             return f[self.closure.i_jam] + f[self.closure.i_free]
         return h - self.closure.h0
+
+    def state(self, wave: RingWave) -> np.ndarray:
+        return np.concatenate([wave.f, [wave.v, wave.h]])
+
+    @property
+    def weights(self) -> np.ndarray:
+        """f / sqrt(m), v, h and a weigh alike in the arclength."""
+        return np.concatenate([np.full(self.system.m, 1.0 / self.system.m), [1.0, 1.0, 1.0]])
+
+    def wave(self, y: np.ndarray, a: float, template: RingWave) -> RingWave:
+        f, v, h = self.split(y)
+        res = float(np.max(np.abs(self.value(y, a))))
+        f = f.copy()
+        f.flags.writeable = False
+        return replace(template, f=f, v=v, h=h, a=float(a), residual=res)
 
     def jacobian(self, y: np.ndarray, a: float) -> tuple[np.ndarray, np.ndarray]:
         """(dF/dy as a square matrix, dF/da)."""
@@ -283,12 +310,41 @@ def _newton(value, jacobian, y0: np.ndarray, tol: float = NEWTON_TOL, max_iter: 
     return y, factorisations, err
 
 
-def _wave_from(eq: Equations, y: np.ndarray, a: float, template: RingWave) -> RingWave:
-    f, v, h = eq.split(y)
-    res = float(np.max(np.abs(eq.value(y, a))))
-    f = f.copy()
-    f.flags.writeable = False
-    return replace(template, f=f, v=v, h=h, a=float(a), residual=res)
+def is_law(mod) -> bool:
+    """True for a module of the law family (any x_n'' = F(h, dv, v, h_back), runtime.law)."""
+    return mod.MODEL.get("family") == "law"
+
+
+def equations_for(wave: RingWave, closure: Closure):
+    """The equations of ``wave``'s family with ``wave`` as the reference (phase) and this closure."""
+    if wave.X is not None:
+        from ..law.continuation import LawEquations
+
+        return LawEquations(wave, closure)
+    return Equations(RingSystem(wave.mod, wave.n_cars, wave.p), np.array(wave.f), closure)
+
+
+def _wave_from(eq, y: np.ndarray, a: float, template: RingWave) -> RingWave:
+    return eq.wave(y, a, template)
+
+
+def _with_headways(wave: RingWave, f: np.ndarray, h: float, **changes) -> RingWave:
+    """``wave`` with the headway profile f and mean headway h (a law's X recomputed from f)."""
+    if wave.X is None:
+        return replace(wave, f=f, h=h, **changes)
+    from ..law.lattice import headway_to_positions
+
+    p = changes.get("p", wave.p)
+    return replace(wave, f=f, h=h, X=headway_to_positions(np.asarray(f) - np.mean(f), p), **changes)
+
+
+def blend(w0: RingWave, w1: RingWave, t: float) -> RingWave:
+    """The wave (1 - t) w0 + t w1 (the same grid), as a guess between two points of a branch."""
+    out = replace(w1, f=(1 - t) * np.asarray(w0.f) + t * np.asarray(w1.f), v=(1 - t) * w0.v + t * w1.v,
+                  h=(1 - t) * w0.h + t * w1.h)
+    if w1.X is not None:
+        out = replace(out, X=(1 - t) * np.asarray(w0.X) + t * np.asarray(w1.X), u=(1 - t) * w0.u + t * w1.u)
+    return out
 
 
 def solve(guess: RingWave, a: float | None = None, closure: str | float = "half", tol: float = NEWTON_TOL) -> RingWave:
@@ -297,22 +353,25 @@ def solve(guess: RingWave, a: float | None = None, closure: str | float = "half"
     closure "half" keeps the plateaus equally long; a number fixes the mean headway h to it.
     """
     a = guess.a if a is None else float(a)
-    system = RingSystem(guess.mod, guess.n_cars, guess.p)
     clo = Closure.half_of(guess) if closure == "half" else Closure("fixed", h0=float(closure))
-    eq = Equations(system, np.array(guess.f), clo)
-
-    y0 = np.concatenate([guess.f, [guess.v, guess.h]])
+    eq = equations_for(guess, clo)
+    y0 = eq.state(guess)
     y, _, _ = _newton(lambda y: eq.value(y, a), lambda y: eq.jacobian(y, a)[0], y0, tol)
     return _wave_from(eq, y, a, guess)
 
 
 def start(mod, eps: float, n_cars: int, p: int | None = None) -> RingWave:
-    """The first wave of the branch: runtime.traffic.travelling's solution at a_c (1 - eps^2), h = h_c,
-    then cars moved between its plateaus to make them about equally long, and re-solved with
-    them equally long, on a grid fine enough (:func:`adequate_p`)."""
-    tw = travelling_wave(mod, eps, n_cars, p=p or points_per_car(mod, eps))
-    p = len(tw.x) // n_cars
-    guess = RingWave(mod, n_cars, p, np.array(tw.f), tw.v, tw.h, tw.a)
+    """The first wave of the branch: runtime.traffic.travelling's solution at a_c (1 - eps^2), h = h_c
+    (a law: runtime.law.travelling's at control = CONTROL_C (1 - eps^2), h = H_C), then cars moved
+    between its plateaus to make them about equally long, and re-solved with them equally long, on a
+    grid fine enough (:func:`adequate_p`)."""
+    if is_law(mod):
+        from ..law.continuation import start_wave
+
+        guess = start_wave(mod, eps, n_cars, p)
+    else:
+        tw = travelling_wave(mod, eps, n_cars, p=p or points_per_car(mod, eps))
+        guess = RingWave(mod, n_cars, len(tw.x) // n_cars, np.array(tw.f), tw.v, tw.h, tw.a)
     pl = guess.plateaus()
     jam_fraction = (pl.h_free - guess.h) / (pl.h_free - pl.h_jam)
     cars = round(n_cars * (0.5 - jam_fraction))  # far from a_c the plateaus at h = h_c are unequal
@@ -321,17 +380,25 @@ def start(mod, eps: float, n_cars: int, p: int | None = None) -> RingWave:
     return adequate_p(solve(guess))
 
 
-def refine(wave: RingWave, p_new: int) -> RingWave:
-    """The same wave on p_new points per car (spectral interpolation), re-solved."""
-    m_new = wave.n_cars * p_new
-    spec = np.fft.rfft(wave.f)
+def _resample(f: np.ndarray, m_new: int) -> np.ndarray:
+    """A periodic profile on m_new points (spectral interpolation)."""
+    m = len(f)
+    spec = np.fft.rfft(f)
     n_keep = min(len(spec), m_new // 2 + 1)
     spec_new = np.zeros(m_new // 2 + 1, dtype=complex)
     spec_new[:n_keep] = spec[:n_keep]
-    if wave.m % 2 == 0 and n_keep == len(spec):
-        spec_new[n_keep - 1] *= 0.5 if m_new > wave.m else 1.0  # split the old Nyquist mode
-    f_new = np.fft.irfft(spec_new, n=m_new) * (m_new / wave.m)
-    return solve(replace(wave, p=int(p_new), f=f_new))
+    if m % 2 == 0 and n_keep == len(spec):
+        spec_new[n_keep - 1] *= 0.5 if m_new > m else 1.0  # split the old Nyquist mode
+    return np.fft.irfft(spec_new, n=m_new) * (m_new / m)
+
+
+def refine(wave: RingWave, p_new: int) -> RingWave:
+    """The same wave on p_new points per car (spectral interpolation), re-solved."""
+    m_new = wave.n_cars * p_new
+    guess = replace(wave, p=int(p_new), f=_resample(wave.f, m_new))
+    if wave.X is not None:
+        guess = replace(guess, X=_resample(wave.X, m_new))
+    return solve(guess)
 
 
 def _regrid(wave: RingWave, add_jam: int, add_free: int) -> RingWave:
@@ -352,7 +419,7 @@ def _regrid(wave: RingWave, add_jam: int, add_free: int) -> RingWave:
     jam = np.full(cj, f[0]) if cj >= 0 else np.empty(0)
     f_new = np.concatenate([head, free, tail, jam])
     shift = f_new.mean()
-    return replace(wave, n_cars=len(f_new) // p, f=f_new - shift, h=wave.h + shift)
+    return _with_headways(wave, f_new - shift, wave.h + shift, n_cars=len(f_new) // p)
 
 
 def resize(wave: RingWave, n_new: int, closure: str | float = "half") -> RingWave:
@@ -404,9 +471,9 @@ def follow(wave: RingWave, a_stop: float, targets: tuple[float, ...] = (), ds: f
     tangent = None
     stopped = f"reached a = {a_stop:.6g}"
     for _ in range(max_steps):
-        eq = Equations(RingSystem(wave.mod, wave.n_cars, wave.p), np.array(wave.f), Closure.half_of(wave))
-        y0 = np.concatenate([wave.f, [wave.v, wave.h]])
-        weights = np.concatenate([np.full(wave.m, 1.0 / wave.m), [1.0, 1.0, 1.0]])
+        eq = equations_for(wave, Closure.half_of(wave))
+        y0 = eq.state(wave)
+        weights = eq.weights
         if tangent is None or len(tangent) != len(weights):
             tangent = _tangent(eq, y0, wave.a, None, weights)
         tangent = _tangent(eq, y0, wave.a, tangent, weights)
@@ -420,7 +487,7 @@ def follow(wave: RingWave, a_stop: float, targets: tuple[float, ...] = (), ds: f
         if new is None:
             stopped = f"Newton's method failed at the smallest step near a = {wave.a:.6g}"
             break
-        new_tangent = _tangent(eq, np.concatenate([new.f, [new.v, new.h]]), new.a, tangent, weights)
+        new_tangent = _tangent(eq, eq.state(new), new.a, tangent, weights)
         if new_tangent[-1] * tangent[-1] < 0:
             folds.append(new.a)
             stopped = f"fold in a at a = {new.a:.6g}"
@@ -436,8 +503,7 @@ def follow(wave: RingWave, a_stop: float, targets: tuple[float, ...] = (), ds: f
         while pending and new.a <= pending[0]:
             target = pending.pop(0)
             t = (target - wave.a) / (new.a - wave.a) if new.a != wave.a else 1.0
-            guess = replace(new, f=(1 - t) * np.asarray(wave.f) + t * np.asarray(new.f), v=(1 - t) * wave.v + t * new.v,
-                            h=(1 - t) * wave.h + t * new.h) if new.p == wave.p else new
+            guess = blend(wave, new, t) if new.p == wave.p else new
             at[target] = adequate_p(solve(guess, a=target))
         refined = adequate_p(new)
         if refined.p != new.p:
@@ -454,7 +520,7 @@ def follow(wave: RingWave, a_stop: float, targets: tuple[float, ...] = (), ds: f
     return Branch(points, at, stopped, folds)
 
 
-def _bordered(eq: Equations, y: np.ndarray, a: float, row: np.ndarray) -> np.ndarray:
+def _bordered(eq, y: np.ndarray, a: float, row: np.ndarray) -> np.ndarray:
     jac, da = eq.jacobian(y, a)
     big = np.zeros((eq.size + 1, eq.size + 1))
     big[:-1, :-1] = jac
@@ -463,7 +529,7 @@ def _bordered(eq: Equations, y: np.ndarray, a: float, row: np.ndarray) -> np.nda
     return big
 
 
-def _tangent(eq: Equations, y: np.ndarray, a: float, previous: np.ndarray | None, weights: np.ndarray) -> np.ndarray:
+def _tangent(eq, y: np.ndarray, a: float, previous: np.ndarray | None, weights: np.ndarray) -> np.ndarray:
     """Unit tangent (weighted norm) of the solution curve in (y, a); oriented along ``previous``,
     or towards decreasing a when there is none."""
     row = weights * previous if previous is not None else np.eye(eq.size + 1)[-1] * -1.0
@@ -473,7 +539,7 @@ def _tangent(eq: Equations, y: np.ndarray, a: float, previous: np.ndarray | None
     return t / math.sqrt(float(np.sum(weights * t * t)))
 
 
-def _corrector(eq: Equations, y0: np.ndarray, a0: float, tangent: np.ndarray, weights: np.ndarray, ds: float,
+def _corrector(eq, y0: np.ndarray, a0: float, tangent: np.ndarray, weights: np.ndarray, ds: float,
                template: RingWave) -> tuple[RingWave, int]:
     """Predictor along the tangent, then Newton on F = 0 and tangent . (Y - Y_pred) = 0."""
     z0 = np.append(y0, a0)

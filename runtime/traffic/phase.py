@@ -54,7 +54,7 @@ from ..core.engine import Engine
 from ..core.errors import UsageError
 from ..core.loader import generated_sha256, load_generated
 from ..core.outputs import check_output_folder, record_files, staged_folder
-from .continuation import Branch, RingWave, follow, move_cars, resize, solve, start
+from .continuation import Branch, RingWave, follow, is_law, move_cars, resize, solve, start
 from .simulate import simulate
 
 PHASE_VERSION = "phase 0.2"
@@ -68,7 +68,61 @@ DEFAULT_A_OVER_AC = (0.99, 0.98, 0.96, 0.94, 0.92, 0.9, 0.85, 0.8, 0.75, 0.7, 0.
 
 def _module(model):
     """The generated module (a plain parametric one bound at its defaults: its kernels take the parameters)."""
-    return bind(model if hasattr(model, "MODEL") else load_generated(model))
+    mod = bind(model if hasattr(model, "MODEL") else load_generated(model))
+    if is_law(mod):
+        _check_law(mod)
+    return mod
+
+
+# --- the model's theory, for either family ---------------------------------------------------
+# A traffic module (eq. rOV2) has A_C, H_C, the U V flux and growth_rate(theta, a, h); a law module
+# (runtime.law, any x_n'' = F(h, dv, v, h_back)) has CONTROL_C, H_C, equilibrium_speed(h, p..) and
+# growth_rate(theta, h, p..), and the kink constants (AMPLITUDE, coexistence_curve) only where its
+# reduction is mKdV. "a" below is the drag of the U, V family or the value of the law's control
+# parameter (its other parameters as the module is bound); the jammed side is a < a_c for both.
+
+
+def _check_law(mod) -> None:
+    """Refuse a law the phase diagram cannot take (one line naming what is missing)."""
+    from ..families import LAW_ANALYSIS
+    from ..law.stepper import check_family
+
+    check_family(mod, "phase-diagram", LAW_ANALYSIS)
+    if not math.isfinite(float(getattr(mod, "CONTROL_C", math.nan))):
+        why = getattr(mod, "CRITICAL_REASON", None) or "CONTROL_C is missing or nan"
+        raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram follows the jams from the law's critical point, and "
+                         f"the law has none ({why}); its stability map (python -m runtime stability-map) still runs")
+
+
+def critical_drag(mod) -> float:
+    """a_c of a traffic module, CONTROL_C of a law."""
+    return float(mod.CONTROL_C if is_law(mod) else mod.A_C)
+
+
+def control_name(mod) -> str:
+    return str(mod.CONTROL) if is_law(mod) else "a"
+
+
+def _law_values(mod, a: float | None) -> tuple[float, ...]:
+    from ..law.lattice import law_values
+
+    return law_values(mod) if a is None else law_values(mod, **{mod.CONTROL: float(a)})
+
+
+def _kernel(mod, name: str):
+    return getattr(getattr(mod, "__plain_module__", mod), name)
+
+
+def has_kink_theory(mod) -> bool:
+    """True where eq. (coex) applies: every traffic module, a law whose reduction is mKdV."""
+    return not is_law(mod) or (getattr(mod, "REDUCTION", None) == "mKdV" and hasattr(mod, "AMPLITUDE"))
+
+
+def growth_at(mod, a: float, h: float, theta: float) -> float:
+    """Re sigma_+(theta) of the uniform flow of headway h at drag (control value) a."""
+    if is_law(mod):
+        return float(np.real(_kernel(mod, "growth_rate")(theta, h, *_law_values(mod, a))))
+    return float(mod.growth_rate(theta, a, h).real)
 
 
 # --- engine tasks: plain data in, plain data out ---------------------------------------------
@@ -88,16 +142,23 @@ def load_ref(ref: tuple[str, dict]):
 
 def wave_data(wave: RingWave) -> dict:
     """A RingWave as plain data (everything but its module), for an engine task."""
-    return {"n_cars": wave.n_cars, "p": wave.p, "f": np.array(wave.f), "v": wave.v, "h": wave.h, "a": wave.a,
+    data = {"n_cars": wave.n_cars, "p": wave.p, "f": np.array(wave.f), "v": wave.v, "h": wave.h, "a": wave.a,
             "residual": wave.residual}
+    if wave.X is not None:
+        data.update(X=np.array(wave.X), u=wave.u)
+    return data
 
 
 def wave_from_data(mod, data: dict) -> RingWave:
     """The RingWave of :func:`wave_data` (bit for bit the same numbers)."""
     f = np.array(data["f"], dtype=float)
     f.flags.writeable = False
+    X = None
+    if data.get("X") is not None:
+        X = np.array(data["X"], dtype=float)
+        X.flags.writeable = False
     return RingWave(mod, int(data["n_cars"]), int(data["p"]), f, float(data["v"]), float(data["h"]), float(data["a"]),
-                    float(data["residual"]))
+                    float(data["residual"]), X=X, u=float(data.get("u", math.nan)))
 
 
 def _run(engine: Engine | None, fn, tasks: list, desc: str) -> list:
@@ -110,17 +171,23 @@ def _run(engine: Engine | None, fn, tasks: list, desc: str) -> list:
 
 def eps_of(mod, a: float) -> float:
     """eps of a = a_c (1 - eps^2)."""
-    return math.sqrt(1.0 - a / mod.A_C)
+    return math.sqrt(1.0 - a / critical_drag(mod))
 
 
 def theory_plateaus(mod, a: float) -> tuple[float, float]:
-    """(h_jam, h_free) of eq. (coex): h = h_c -+ A eps."""
+    """(h_jam, h_free) of eq. (coex): h = h_c -+ A eps (nan for a law whose reduction is not mKdV)."""
+    if not has_kink_theory(mod):
+        return math.nan, math.nan
     eps = eps_of(mod, a)
     return mod.H_C - mod.AMPLITUDE * eps, mod.H_C + mod.AMPLITUDE * eps
 
 
-def flow_speed(mod, h):
-    """Speed of the cars in the uniform flow of headway h: w(h) = U(h) V(h)."""
+def flow_speed(mod, h, a: float | None = None):
+    """Speed of the cars in the uniform flow of headway h: w(h) = U(h) V(h) (a law: V_e(h) at control a)."""
+    if is_law(mod):
+        values = _law_values(mod, a)
+        speed = _kernel(mod, "equilibrium_speed")
+        return np.vectorize(lambda x: speed(x, *values), otypes=[float])(np.asarray(h, dtype=float))
     u, v = np.vectorize(mod.site, otypes=[float, float])(np.asarray(h, dtype=float))
     return u * v
 
@@ -167,7 +234,7 @@ def converge_in_n(wave: RingWave, tol: float = 1e-12, m_max: int = 8192, min_rin
             break
         n *= 2
     last = ladder[-1]
-    w_jam, w_free = flow_speed(mod, [last["h_jam"], last["h_free"]])
+    w_jam, w_free = flow_speed(mod, [last["h_jam"], last["h_free"]], wave.a)
     chord = last["v"] - (w_free - w_jam) / (last["h_free"] - last["h_jam"])
     th_jam, th_free = theory_plateaus(mod, wave.a)
     return BinodalPoint(wave.a, last["h_jam"], last["h_free"], last["v"], change, float(chord), th_jam, th_free,
@@ -178,7 +245,7 @@ def _plateau_growth(mod, a: float, h: float) -> float:
     """max over theta of Re sigma_+(theta), eq. (sigmapm), of the uniform flow at a plateau headway
     (> 0: the plateau lies inside the spinodal, linearly unstable as a uniform flow)."""
     theta = np.linspace(1e-3, math.pi, 2000)
-    return float(max(mod.growth_rate(t, a, h).real for t in theta))
+    return float(max(growth_at(mod, a, h, t) for t in theta))
 
 
 def first_ring(eps: float) -> int:
@@ -221,10 +288,11 @@ def binodal(model, a_values=None, tol: float = 1e-12, m_max: int = 8192, min_rin
     """
     t0 = time.perf_counter()
     mod = _module(model)
-    a_values = sorted((float(a) for a in (a_values or [x * mod.A_C for x in DEFAULT_A_OVER_AC])), reverse=True)
-    a_start = mod.A_C * (1 - BRANCH_EPS**2)
+    a_c = critical_drag(mod)
+    a_values = sorted((float(a) for a in (a_values or [x * a_c for x in DEFAULT_A_OVER_AC])), reverse=True)
+    a_start = a_c * (1 - BRANCH_EPS**2)
     wave0 = start(mod, BRANCH_EPS, BRANCH_N)
-    branch = follow(wave0, a_stop if a_stop is not None else 0.05 * mod.A_C,
+    branch = follow(wave0, a_stop if a_stop is not None else 0.05 * a_c,
                     targets=tuple(a for a in a_values if a < a_start), progress=progress)
     items = [{"a": a, "wave": None if a >= a_start else wave_data(branch.at[a])}
              for a in a_values if a >= a_start or a in branch.at]  # none beyond the end of the branch
@@ -260,7 +328,8 @@ def spinodal_crossings(mod, branch: Branch) -> list[dict]:
     unstable as a uniform flow, and there is no metastable band on that side.
     """
     out = []
-    pts = [w for w in branch.points if w.a < mod.A_C]
+    a_c = critical_drag(mod)
+    pts = [w for w in branch.points if w.a < a_c]
 
     def gap(w: RingWave, side: int) -> float:
         lo, hi = spinodal_headways(mod, w.a)
@@ -273,7 +342,7 @@ def spinodal_crossings(mod, branch: Branch) -> list[dict]:
             if gaps[i] * gaps[i + 1] < 0:
                 near = pts[i]
                 a = brentq(lambda x, near=near, side=side: gap(solve(near, a=x), side), pts[i + 1].a, pts[i].a, xtol=1e-10)
-                out.append({"side": name, "a": float(a), "a_over_ac": float(a / mod.A_C),
+                out.append({"side": name, "a": float(a), "a_over_ac": float(a / a_c),
                             "spinodal_outside_above": bool(gaps[i] < 0)})
     return out
 
@@ -296,7 +365,7 @@ def near_critical_row(ref: tuple[str, dict], tol: float, m_max: int, eps: float)
     """One row of :func:`near_critical` (an engine task): the exact plateaus at a = a_c (1 - eps^2)
     and their deviations from eq. (coex)."""
     mod = load_ref(ref)
-    a = mod.A_C * (1 - eps**2)
+    a = critical_drag(mod) * (1 - eps**2)
     pt = converge_in_n(start(mod, eps, first_ring(eps)), tol=tol, m_max=m_max)
     d_jam, d_free = pt.h_jam - pt.theory_h_jam, pt.h_free - pt.theory_h_free
     return {"eps": eps, "a": a, "h_jam": pt.h_jam, "h_free": pt.h_free, "error": pt.error,
@@ -353,9 +422,11 @@ def _power_fit(eps: np.ndarray, d: np.ndarray, noise: float) -> dict:
 
 
 def spinodal_curve(model, h_values) -> list[dict]:
-    """The neutral curve a_n(h), eq. (neutral), on a grid of headways."""
+    """The neutral curve a_n(h), eq. (neutral), on a grid of headways (a law: its control's neutral value,
+    nan where the law has none, or below its minimum headway)."""
     mod = _module(model)
-    return [{"h": float(h), "a": float(mod.neutral_curve(h))} for h in h_values]
+    floor = float(getattr(mod, "H_MIN", 0.0) or 0.0) if is_law(mod) else 0.0
+    return [{"h": float(h), "a": float(mod.neutral_curve(h)) if h > floor else math.nan} for h in h_values]
 
 
 def spinodal_headways(model, a: float, h_span: float = 20.0) -> tuple[float, float]:
@@ -363,14 +434,17 @@ def spinodal_headways(model, a: float, h_span: float = 20.0) -> tuple[float, flo
     mod = _module(model)
 
     def g(h: float) -> float:
-        return mod.neutral_curve(h) - a
+        value = float(mod.neutral_curve(h)) - a
+        return value if math.isfinite(value) else -abs(a)  # no neutral value at h (a law): stable there
 
     if g(mod.H_C) <= 0:
-        raise ValueError(f"a = {a} is not below a_c = {mod.A_C}: no unstable headways")
+        raise ValueError(f"a = {a} is not below a_c = {critical_drag(mod)}: no unstable headways")
+    floor = float(getattr(mod, "H_MIN", 0.0) or 0.0) if is_law(mod) else 0.0
+    span = h_span * (mod.H_C if is_law(mod) else 1.0)  # a law's headways are in its own units
     roots = []
     for direction in (-1.0, 1.0):
-        grid = mod.H_C + direction * np.geomspace(1e-3, h_span, 400)
-        grid = grid[grid > 0] if direction < 0 else grid
+        grid = mod.H_C + direction * np.geomspace(1e-3 * span / h_span, span, 400)
+        grid = grid[grid > floor] if direction < 0 else grid
         vals = np.array([g(h) for h in grid])
         k = int(np.argmax(vals <= 0))
         if vals[k] > 0:
@@ -444,6 +518,8 @@ def density_sweep(model, a: float, h_values, n_cars: int = 100, t_run: float = 3
     (to start another sweep from).
     """
     mod = _module(model)
+    if is_law(mod):
+        return _law_density_sweep(mod, a, h_values, n_cars, t_run, noise, seed, state, dt, min_spread)
     rng = np.random.default_rng(seed)
     if state is None:
         state = (np.zeros(n_cars), np.zeros(n_cars))
@@ -466,6 +542,42 @@ def density_sweep(model, a: float, h_values, n_cars: int = 100, t_run: float = 3
         out.append({"h": float(h), "rho": 1.0 / float(h), "q": _flux(mod, tail, float(h)), "h_min": float(h + res.r.min()),
                     "h_max": float(h + res.r.max()), "spread": spread, "jams": jams, "h_jam": hj, "h_free": hf,
                     "seconds": res.metadata["wall_seconds"]})
+    return out, state
+
+
+def _law_density_sweep(mod, a: float, h_values, n_cars: int, t_run: float, noise: float, seed: int, state, dt: float,
+                       min_spread: float) -> tuple[list[dict], tuple[np.ndarray, np.ndarray]]:
+    """:func:`density_sweep` for a law (runtime.law.simulate, init "state"): the state is (headways, speeds);
+    a new mean headway scales the headways and shifts the speeds by V_e(h_new) - V_e(h_old); the seeded
+    perturbation of the headways has its mean removed (the ring's length is N h). The flux is rho times
+    the mean speed of the cars, averaged over the samples of the last quarter of the run."""
+    from ..law.simulate import simulate as simulate_law
+
+    at_a = bind(mod, {mod.CONTROL: float(a)})
+    rng = np.random.default_rng(seed)
+    h_old = None
+    out = []
+    for h in h_values:
+        h = float(h)
+        if state is None:
+            gaps, speeds = np.full(n_cars, h), np.full(n_cars, float(flow_speed(mod, h, a)))
+        else:
+            gaps, speeds = (np.asarray(x, dtype=float) for x in state)
+            if h_old is not None:
+                gaps, speeds = gaps * (h / h_old), speeds + float(flow_speed(mod, h, a) - flow_speed(mod, h_old, a))
+        kick = noise * rng.standard_normal(n_cars)
+        gaps = gaps + (kick - kick.mean())
+        gaps += h - gaps.mean()
+        res = simulate_law(at_a, n_cars, h=h, dt=dt, t_max=t_run, init="state", state=(gaps, speeds), seed=seed)
+        state = (np.array(res.headway), np.array(res.v))
+        h_old = h
+        r = res.headway - h
+        tail = res.v_mean[3 * len(res.v_mean) // 4:]
+        jams = count_jams(r, min_spread)
+        hj, hf = lattice_plateaus(r, h) if jams == 1 else (math.nan, math.nan)
+        out.append({"h": h, "rho": 1.0 / h, "q": float(np.mean(tail)) / h, "h_min": float(res.headway.min()),
+                    "h_max": float(res.headway.max()), "spread": float(r.max() - r.min()), "jams": jams, "h_jam": hj,
+                    "h_free": hf, "seconds": res.metadata["wall_seconds"]})
     return out, state
 
 
@@ -504,7 +616,13 @@ def fundamental_diagram(model, a: float, point: BinodalPoint, n_cars: int = 100,
     at its densest point).
     """
     mod = _module(model)
-    h_lo, h_hi = max(0.05, point.h_jam - margin), point.h_free + margin
+    if is_law(mod):  # margin and dh in units of the plateaus' distance; nothing below the law's minimum headway
+        width = point.h_free - point.h_jam
+        margin, dh = margin * width, dh * width
+        h_lo = max(float(getattr(mod, "H_MIN", 0.0) or 0.0) + 0.05 * width, point.h_jam - margin)
+        h_hi = point.h_free + margin
+    else:
+        h_lo, h_hi = max(0.05, point.h_jam - margin), point.h_free + margin
     s_lo, s_hi = spinodal_headways(mod, a)
     grid = np.linspace(h_lo, h_hi, 400)
 
@@ -515,8 +633,8 @@ def fundamental_diagram(model, a: float, point: BinodalPoint, n_cars: int = 100,
             return "metastable"
         return "stable"
 
-    uniform = [{"h": float(h), "rho": 1.0 / h, "q": float(flow_speed(mod, h) / h), "phase": phase(h)} for h in grid]
-    w_jam, w_free = flow_speed(mod, [point.h_jam, point.h_free])
+    uniform = [{"h": float(h), "rho": 1.0 / h, "q": float(flow_speed(mod, h, a) / h), "phase": phase(h)} for h in grid]
+    w_jam, w_free = flow_speed(mod, [point.h_jam, point.h_free], a)
     jam_line = {"rho": [1.0 / point.h_free, 1.0 / point.h_jam], "q": [float(w_free / point.h_free), float(w_jam / point.h_jam)]}
     sweep_h = np.round(np.arange(h_hi, h_lo - 1e-9, -dh), 10)
     t0 = time.perf_counter()
@@ -685,10 +803,13 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     sweep = {"n_cars": 200, "t_run": 6000.0, "seed": 0, **(sweep or {})}
     _check_inputs(name, workers, scheduler, sweep["seed"])
     folder = check_output_folder(Path(out), name, not checks, force, record=RECORD, kind="phase diagram")
-    a_fd = float(a_fundamental if a_fundamental is not None else 0.8 * mod.A_C)
-    a_list = sorted({*(float(a) for a in (a_values or [x * mod.A_C for x in DEFAULT_A_OVER_AC])), a_fd}, reverse=True)
+    a_c = critical_drag(mod)
+    a_fd = float(a_fundamental if a_fundamental is not None else 0.8 * a_c)
+    a_list = sorted({*(float(a) for a in (a_values or [x * a_c for x in DEFAULT_A_OVER_AC])), a_fd}, reverse=True)
     if a_stop is None:
-        a_stop = 0.05 * mod.A_C if a_values is None else 0.98 * min(a_list)
+        a_stop = 0.05 * a_c if a_values is None else 0.98 * min(a_list)
+    # eq. (coex) and its eps -> 0 check need the kink theory (a law: only where its reduction is mKdV)
+    near_critical_eps = tuple(near_critical_eps) if has_kink_theory(mod) else ()
     ref = model_ref(mod)
     own = engine is None
     engine = Engine(workers=workers, scheduler=scheduler) if own else engine
@@ -706,7 +827,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
             items = [{"kind": "independence", "a": a_fd, "wave": None if at_fd is None else wave_data(at_fd)}]
             items += [{"kind": "near_critical", "eps": float(e)} for e in near_critical_eps]
             independence, *rows = _run(engine, partial(check_task, ref, tol, m_max), items, f"{name} checks")
-            nc = near_critical_fits(rows)
+            nc = near_critical_fits(rows) if rows else None
         t2 = time.perf_counter()
         backend = {"backend": engine.backend, "workers": engine.n_workers}
     finally:
@@ -731,7 +852,10 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
                                     "checks": checks, "near_critical_eps": list(near_critical_eps)},
                      "seeds": {"sweep_up": sweep["seed"], "sweep_down": sweep["seed"] + 1},
                      "engine": backend,
-                     "constants": {"a_c": mod.A_C, "h_c": mod.H_C, "A": mod.AMPLITUDE},
+                     "constants": {"a_c": a_c, "h_c": mod.H_C, "A": float(getattr(mod, "AMPLITUDE", math.nan))
+                                   if has_kink_theory(mod) else math.nan, "control": control_name(mod),
+                                   "family": mod.MODEL.get("family", "traffic"),
+                                   "reduction": getattr(mod, "REDUCTION", "mKdV")},
                      "code_version": {"runtime": __version__, "phase": PHASE_VERSION, "git": _git_version()},
                      "seconds": {"binodal": bn.seconds, "sweeps": fd["sweep"]["seconds"], "checks": t2 - t1,
                                  "total": time.perf_counter() - t0}},
