@@ -4,8 +4,9 @@ A generated law module (``python -m derive models/idm.py``) is numba code writte
 fixtures build the same names from a sympy law with plain Python (lambdify, scipy brentq), so that the
 runtime's law analysis can be tested on a module that follows the contract. :func:`stamp` writes one as a
 file with derive's header and a valid content hash, so :func:`runtime.core.loader.load_generated` (and an
-engine worker, which loads by path) accepts it. The kink constants of the paper's law are those of
-generated/gov_paper.py, which the contract says the law's derivation reproduces to 1e-12.
+engine worker, which loads by path) accepts it. The kernels acceleration and acceleration_slopes are
+compiled with numba, as derive's are, so the law stepper runs them too. The kink constants of the
+paper's law are those of generated/gov_paper.py, which the contract says the law's derivation reproduces to 1e-12.
 """
 
 from __future__ import annotations
@@ -51,9 +52,13 @@ def build(kind: str) -> dict:
     names = [str(s) for s in params]
     psyms = list(params)
     control = str(law["control"])
-    args = [h, dv, v, h_back, *psyms]
-    acc = sp.lambdify(args, F, "math")
-    slopes = [sp.lambdify(args, sp.diff(F, x), "math") for x in (h, dv, v, h_back)]
+    # compiled like derive's kernels (the law stepper calls them from its numba loop)
+    from numba import njit
+
+    named = {sym: sp.Symbol(f"p_{sym}", **sym.assumptions0) for sym in psyms}  # p_NAME, as derive names them
+    kargs = [h, dv, v, h_back, *named.values()]
+    acc = njit(sp.lambdify(kargs, F.subs(named), "math"))
+    slopes = njit(sp.lambdify(kargs, tuple(sp.diff(F, x).subs(named) for x in (h, dv, v, h_back)), "math"))
     pargs = ", ".join(f"p_{n}" for n in names)
     ns: dict = {"_acc": acc, "_slopes": slopes, "math": math, "np": np, "brentq": brentq}
 
@@ -63,11 +68,8 @@ def build(kind: str) -> dict:
 
     ns["_v_top"] = v_top
     src = f'''
-def acceleration(h, dv, v, h_back, {pargs}):
-    return _acc(h, dv, v, h_back, {pargs})
-
-def acceleration_slopes(h, dv, v, h_back, {pargs}):
-    return tuple(float(s(h, dv, v, h_back, {pargs})) for s in _slopes)
+acceleration = _acc
+acceleration_slopes = _slopes
 
 def equilibrium_speed(h, {pargs}):
     p = ({pargs},)
@@ -84,8 +86,13 @@ def linear_coefficients(h, {pargs}):
     return acceleration_slopes(h, 0.0, u, h, {pargs})
 
 def _margin(h, {pargs}):
+    # long waves: sigma = a1 (i theta) + a2 (i theta)^2 + ..., unstable iff a2 < 0; scaled to be Wilson & Ward's
+    # F_h - F_v^2/2 + F_dv F_v exactly when F_hb = 0
     f_h, f_dv, f_v, f_hb = linear_coefficients(h, {pargs})
-    return f_h - f_v * f_v / 2 + f_dv * f_v
+    if not f_h + f_hb > 0:
+        return f_h - f_v * f_v / 2 + f_dv * f_v
+    a1 = -(f_h + f_hb) / f_v
+    return (a1 * a1 - f_dv * a1 - (f_h - f_hb) / 2) * f_v * f_v / (f_h + f_hb)
 
 def string_unstable(h, {pargs}):
     return bool(_margin(h, {pargs}) > 0)
