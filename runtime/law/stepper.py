@@ -29,12 +29,13 @@ from ..core.loader import load_generated
 from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
-WORK_ROWS = CORE_ROWS + 3  # the skeleton's rows, the stage velocities, the accelerations, the noise
 _NO_RNG = np.random.default_rng(0)  # a typed placeholder: a run without noise never draws from it
 
 
 class Stepper(RingStepper):
     """A law's generated module and its compiled RK4 stepper."""
+
+    FAMILY_ROWS = 3  # the stage velocities, the accelerations, the noise
 
     def advance_steps(self, x: np.ndarray, v: np.ndarray, h: float, u0: float, floor: float, dt: float, n_steps: int,
                       first_step: int, steps_per_sample: int, work: np.ndarray, h_max: np.ndarray, h_min: np.ndarray,
@@ -110,6 +111,9 @@ def check_family(mod: ModuleType, command: str | None = None, extra: tuple[str, 
     if missing:
         raise UsageError(f"{mod.MODEL.get('name')}: {what} needs {', '.join(missing)}, which the generated law module "
                          "lacks (regenerate it with python -m derive)")
+
+
+WORK_ROWS = CORE_ROWS + Stepper.FAMILY_ROWS  # the skeleton's rows and the family's
 
 
 def new_workspace(n: int) -> np.ndarray:

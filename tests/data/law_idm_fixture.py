@@ -21,6 +21,7 @@ MODEL = {"name": "law_idm_fixture", "family": "law", "source": "tests/data/law_i
 PARAMETERS = dict(MODEL["parameters"])
 PARAMETER_RANGES = {}
 CONTROL = "a"
+FAST = {"nsz", "arcp", "contract", "afn"}  # derive's fast-math flags (the runtime's stepper imports them)
 H_MIN = 5.0  # l: F is singular at h = l
 
 

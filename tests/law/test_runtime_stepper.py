@@ -112,7 +112,7 @@ def test_chunked_calls_continue_a_run_bitwise():
 def test_rendered_law_stepper_passes_pyflakes(tmp_path, which):
     mod = idm() if which == "idm" else gov_law()
     path = tmp_path / "stepper.py"
-    path.write_text(render("law", law_stepper.TEMPLATE, mod), encoding="utf-8")
+    path.write_text(render("law", law_stepper.TEMPLATE, mod, law_stepper.Stepper.FAMILY_ROWS), encoding="utf-8")
     out = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", "--isolated", "--select", "F,E9", str(path)],
                          cwd=ROOT, capture_output=True, text=True, check=False)
     assert out.returncode == 0, out.stdout + out.stderr
