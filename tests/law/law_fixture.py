@@ -86,9 +86,12 @@ def linear_coefficients(h, {pargs}):
     return acceleration_slopes(h, 0.0, u, h, {pargs})
 
 def _margin(h, {pargs}):
+    return _margin_at(h, equilibrium_speed(h, {pargs}), {pargs})
+
+def _margin_at(h, u, {pargs}):
     # long waves: sigma = a1 (i theta) + a2 (i theta)^2 + ..., unstable iff a2 < 0; scaled to be Wilson & Ward's
     # F_h - F_v^2/2 + F_dv F_v exactly when F_hb = 0
-    f_h, f_dv, f_v, f_hb = linear_coefficients(h, {pargs})
+    f_h, f_dv, f_v, f_hb = acceleration_slopes(h, 0.0, u, h, {pargs})
     if not f_h + f_hb > 0:
         return f_h - f_v * f_v / 2 + f_dv * f_v
     a1 = -(f_h + f_hb) / f_v
@@ -110,13 +113,18 @@ def growth_rate(theta, h, {pargs}):
     defaults = tuple(float(x) for x in params.values())
     ci = names.index(control)
 
+    # both fixture laws are control * G(h, dv, v, h_back): V_e does not depend on the control, so the scan over
+    # the control below solves for it once per headway
+    assert not sp.simplify(F / law["control"]).has(law["control"])
+
     def neutral(hh, *p):
         p = list(p) or list(defaults)
+        u = ns["equilibrium_speed"](hh, *p)
 
         def m(c):
             q = list(p)
             q[ci] = c
-            return ns["_margin"](hh, *q)
+            return ns["_margin_at"](hh, u, *q)
 
         grid = np.geomspace(1e-3, 1e3, 121) * defaults[ci]
         vals = [m(c) for c in grid]

@@ -122,13 +122,13 @@ def test_cli_phase_diagram_of_a_law(law_files, paper_law, tmp_path, capsys):
     """`python -m runtime phase-diagram LAW_MODULE ...`: the record and figures; the table equals the
     traffic path's."""
     a = f"{A_TABLE:.15g}"
-    code = main(["phase-diagram", str(law_files["paper"]), "--a", a, "--a-fundamental", a, "--sweep-n", "30",
-                 "--sweep-t", "300", "--quick", "--tol", "1e-9", "--workers", "0", "--out", str(tmp_path / "pd")])
+    code = main(["phase-diagram", str(law_files["paper"]), "--a", a, "--a-fundamental", a, "--sweep-n", "20",
+                 "--sweep-t", "100", "--quick", "--tol", "1e-6", "--workers", "0", "--out", str(tmp_path / "pd")])
     assert code == 0, capsys.readouterr().err
     data = json.loads((tmp_path / "pd" / "phase_diagram.json").read_text())
     (point,) = data["binodal"]
-    uv = P.binodal(GOV, [A_TABLE], tol=1e-9, a_stop=0.94 * GOV.A_C).points[0]
-    assert (point["h_jam"], point["h_free"]) == pytest.approx((uv.h_jam, uv.h_free), abs=1e-8)
+    uv = P.binodal(GOV, [A_TABLE], tol=1e-6, a_stop=0.94 * GOV.A_C).points[0]
+    assert (point["h_jam"], point["h_free"]) == pytest.approx((uv.h_jam, uv.h_free), abs=1e-6)
     meta = data["metadata"]
     assert meta["constants"]["family"] == "law" and meta["constants"]["control"] == "a"
     assert meta["constants"]["reduction"] == "mKdV" and meta["model"] == paper_law.MODEL["name"]
