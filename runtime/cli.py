@@ -1,4 +1,4 @@
-"""``python -m runtime simulate|resume|validate|spectrum|sweep|phase-diagram ...``: run, continue or validate a generated model.
+"""``python -m runtime simulate|resume|validate|spectrum|sweep|phase-diagram|stability-map ...``: run or validate a generated model.
 
 MODEL is a generated module's path (generated/gov_paper.py) or its name (gov_paper).
 Exit status (the same codes as ``python -m derive``): 0 success, 2 unusable input (a parameter,
@@ -27,11 +27,17 @@ from .core.errors import (
     Interrupted,
     UsageError,
 )
-from .core.outputs import check_output_file
 from .core.signals import interruptible
-from .traffic.simulate import CLI_INITS
+
+# numpy, scipy, numba and dask are imported by the commands that use them, not here: `python -m runtime --help`
+# (and a refused argument) answers without them (tests/cli/test_cli_imports.py; benchmarks/bench_cli.py)
 
 PROG = "python -m runtime"
+#: The initial conditions of ``simulate --init`` (runtime.traffic.simulate.CLI_INITS, which imports scipy;
+#: a test holds the two equal).
+CLI_INITS = ("paper", "paper-exact", "uniform", "file", "continue", "travelling")
+#: Those of a law (runtime.law.simulate.CLI_INITS; a test holds the two equal).
+LAW_INITS = ("perturbed", "uniform")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -69,6 +75,14 @@ def _floats(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
+def _pair(text: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LOW:HIGH, got {text!r}") from None
+    return lo, hi
+
+
 def _ints(text: str) -> list[int]:
     try:
         return [int(x) for x in text.split(",") if x.strip()]
@@ -88,23 +102,28 @@ def _model(args):
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    sim = sub.add_parser("simulate", help="integrate eq. (rOV2) with fixed-step RK4 and save the result (.npz)",
-                         description="Integrate the ring lattice of a generated traffic model with fixed-step RK4.")
-    sim.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
+    sim = sub.add_parser("simulate", help="integrate eq. (rOV2) or any law with fixed-step RK4 and save the result (.npz)",
+                         description="Integrate the ring lattice of a generated traffic model (eq. rOV2) or of a "
+                                     "generated acceleration law with fixed-step RK4.")
+    sim.add_argument("model", help="generated module path or model name (e.g. gov_paper, idm)")
     sim.add_argument("--N", type=int, required=True, help="number of cars on the ring (>= 3)")
-    drag = sim.add_mutually_exclusive_group(required=True)
-    drag.add_argument("--eps", type=float, help="distance below the critical point: a = a_c (1 - eps^2), 0 <= eps < 1")
-    drag.add_argument("--a", type=float, help="drag coefficient a > 0 (instead of --eps)")
-    sim.add_argument("--h", type=float, default=None, help="mean headway (default: the model's h_c)")
+    drag = sim.add_mutually_exclusive_group()
+    drag.add_argument("--eps", type=float, help="distance below the critical point: a = a_c (1 - eps^2), 0 <= eps < 1 "
+                                                "(a law: its control parameter at CONTROL_C (1 - eps^2), h = H_C)")
+    drag.add_argument("--a", type=float, help="drag coefficient a > 0 (instead of --eps; traffic models: one of the two; "
+                                              "a law's parameters are set with --set)")
+    sim.add_argument("--h", type=float, default=None,
+                     help="mean headway (default: the model's h_c; a law needs --h or --eps)")
     sim.add_argument("--dt", type=float, default=2.0**-4, help="RK4 time step (default 2^-4, the paper's)")
     sim.add_argument("--t-max", type=float, default=1000.0,
                      help="integration time, a whole number of sample intervals (default 1000)")
     sim.add_argument("--sample-interval", type=float, default=1.0,
                      help="time between recorded headway extremes, a multiple of dt (default 1)")
-    sim.add_argument("--init", choices=CLI_INITS, default="paper",
-                     help="initial profile: paper (a kink pair in the model's scales), paper-exact (section 3.3's profile), "
-                          "uniform (seeded perturbation), file (--init-file, same N), continue (--init-file at another eps, "
-                          "rescaled), travelling (the Newton travelling wave)")
+    sim.add_argument("--init", choices=CLI_INITS + tuple(i for i in LAW_INITS if i not in CLI_INITS), default=None,
+                     help="initial profile: paper (a kink pair in the model's scales; the default), paper-exact (section "
+                          "3.3's profile), uniform (seeded perturbation), file (--init-file, same N), continue (--init-file "
+                          "at another eps, rescaled), travelling (the Newton travelling wave); a law: perturbed (the "
+                          "uniform flow, seeded displacements; the default) or uniform (exactly)")
     sim.add_argument("--init-file", type=Path, default=None, help="result .npz for --init file/continue")
     sim.add_argument("--seed", type=int, default=None, help="seed (>= 0) of the numpy SeedSequence (uniform init); recorded")
     sim.add_argument("--out", type=Path, required=True, help="output .npz (written atomically when the run completes)")
@@ -162,13 +181,48 @@ def _parser() -> argparse.ArgumentParser:
     _engine_options(sw)
     sw.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a sweep of the same model)")
     _common(sw)
-    from .traffic.phase import add_parser as add_phase_parser
-
-    ph = add_phase_parser(sub)
+    sm = sub.add_parser("stability-map", help="a law's string-unstable headways (and densities) over a grid of two "
+                                              "parameters, with the convective / absolute split, on Dask",
+                        description="For each point of a parameter grid, the headway and density intervals where the "
+                                    "uniform flow of a generated law is string unstable; writes DIR/stability_map.json "
+                                    "and a figure (runtime.law.stability_map).")
+    sm.add_argument("model", help="generated law module path or model name (e.g. idm)")
+    sm.add_argument("--set", action="append", default=[], metavar="NAME=LOW:HIGH:COUNT",
+                    help="a parameter range of the grid (one or two --set: their product)")
+    sm.add_argument("--h", type=_pair, default=None, metavar="LOW:HIGH",
+                    help="headways scanned (default: the model's h_range)")
+    sm.add_argument("--n-headways", type=int, default=161, help="headways of the scan per point (default 161)")
+    _engine_options(sm)
+    sm.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a stability map of the "
+                                                            "same model)")
+    _common(sm)
+    ph = _phase_parser(sub)
     _settings(ph)
     _engine_options(ph)
     _common(ph)
     return parser
+
+
+def _phase_parser(sub) -> argparse.ArgumentParser:
+    """The ``phase-diagram`` subcommand (runtime.traffic.phase.run_cli runs it)."""
+    ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model (JSON, figures)",
+                        description="Follow the jammed travelling waves in a (pseudo-arclength), converge their plateaus "
+                                    "in N, and write DIR/phase_diagram.json with the phase and fundamental diagrams.")
+    ph.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
+    ph.add_argument("--a", type=_floats, default=None,
+                    help="drags of the binodal table, comma-separated (default 0.99 ... 0.3 a_c, down to the branch end)")
+    ph.add_argument("--a-fundamental", type=float, default=None, help="drag of the fundamental diagram (default 0.8 a_c)")
+    ph.add_argument("--sweep-n", type=int, default=200, help="cars of the density sweeps (default 200)")
+    ph.add_argument("--sweep-t", type=float, default=6000.0, help="run length per density of the sweeps (default 6000)")
+    ph.add_argument("--quick", action="store_true",
+                    help="skip the checks: the eps -> 0 deviation fit (about a minute) and the mean-headway independence")
+    ph.add_argument("--tol", type=float, default=1e-12,
+                    help="rings are doubled until the plateaus change by less than this (default 1e-12)")
+    ph.add_argument("--seed", type=int, default=0,
+                    help="seed (>= 0) of the density sweeps' perturbations: SEED up, SEED + 1 down (default 0); recorded")
+    ph.add_argument("--out", type=Path, required=True,
+                    help="output folder (empty, or holding a phase diagram of the same model and mode)")
+    return ph
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -204,7 +258,7 @@ def _fail(args, line: str, status: int) -> int:
 
 
 def _simulate(args) -> int:
-    from .traffic.simulate import simulate
+    from .core.outputs import check_output_file
 
     out = check_output_file(args.out, args.force)
     if args.command == "resume":
@@ -216,10 +270,12 @@ def _simulate(args) -> int:
             check_output_file(args.checkpoint, args.force, option="--checkpoint")
             if args.checkpoint.resolve() == out.resolve():
                 raise UsageError(f"--checkpoint {args.checkpoint} and --out are the same file; give two names")
-        result = simulate(_model(args), args.N, eps=args.eps, a=args.a, h=args.h, dt=args.dt, t_max=args.t_max,
-                          init=args.init, seed=args.seed, init_file=args.init_file,
-                          sample_interval=args.sample_interval, progress=True,
-                          checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval)
+        mod = _model(args)
+        simulate = _simulator(mod)
+        given = {k: v for k, v in (("init", args.init), ("init_file", args.init_file)) if v is not None}
+        result = simulate(mod, args.N, eps=args.eps, a=args.a, h=args.h, dt=args.dt, t_max=args.t_max,
+                          seed=args.seed, sample_interval=args.sample_interval, progress=True,
+                          checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval, **given)
     path = result.save(out)
     meta = result.metadata
     if meta.get("family") == "granular":
@@ -227,10 +283,27 @@ def _simulate(args) -> int:
         print(f"{path}: {meta['model']} noisy run, N = {s['N']}, mu = {s['mu']:g}, t = {s['t_max']:g} "
               f"({meta['wall_seconds']:.2f} s)")
         return EXIT_OK
+    from .families import family_named
+
+    describe = getattr(family_named(meta.get("family"), str(path)), "describe", None)
+    if describe is not None:  # the family's own line (runtime.law.describe)
+        print(describe(result, path))
+        return EXIT_OK
     p = meta["parameters"]
     print(f"{path}: {meta['model']} N = {p['N']}, a = {p['a']:.6g}, h = {p['h']:.6g}, t = {p['t_max']:g}; "
           f"final h_max = {result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({meta['wall_seconds']:.2f} s)")
     return EXIT_OK
+
+
+def _simulator(mod):
+    """The simulate of the module's family (runtime.families); the traffic one otherwise, which refuses the
+    module and names the command that runs it."""
+    from .families import family_of
+
+    simulate = getattr(family_of(mod), "simulate", None)
+    if simulate is None:
+        from .traffic.simulate import simulate
+    return simulate
 
 
 def _validate(args) -> int:
@@ -242,6 +315,7 @@ def _validate(args) -> int:
 
 
 def _spectrum(args) -> int:
+    from .core.outputs import check_output_file
     from .granular.ensemble import check_ensemble, run_ensemble
     from .granular.run import NoisySetup
     from .granular.stepper import check_family
@@ -289,5 +363,12 @@ def _phase_diagram(args) -> int:
     return EXIT_OK
 
 
+def _stability_map(args) -> int:
+    from .law.stability_map import run_cli
+
+    print(run_cli(args))
+    return EXIT_OK
+
+
 COMMANDS = {"simulate": _simulate, "resume": _simulate, "validate": _validate, "spectrum": _spectrum,
-            "sweep": _sweep, "phase-diagram": _phase_diagram}
+            "sweep": _sweep, "phase-diagram": _phase_diagram, "stability-map": _stability_map}
