@@ -1,0 +1,120 @@
+"""The KdV reduction of the IDM held against the exact lattice (issue 19 item 4, the KdV part).
+
+eps, for a law whose reduction is KdV: the distance from the neutral curve in the control parameter,
+
+    a = a_c (1 - s eps^2),   s = KDV["control_side"]   (the side on which the selected soliton exists),
+
+at the critical point: the ring's mean headway is h_c, where the neutral curve a_n(h) has its maximum a_c. For
+the IDM s = +1, the linearly unstable side. The theory (:func:`derive.law.reduction.kdv_coefficients`, eq.
+r = eps^2 amplitude sech^2(eps (n + c t) / width), c = speed + eps^2 speed_shift) is computed by derive's mpmath
+reduction of the sympy law (tests/law/reduction_laws.py), independently of the lattice; the lattice wave is
+Newton's solution of the advance-delay equation s^2 X'' = F(...) built from the module's own kernels
+(runtime.law.travelling.solve, started from the soliton), on N = L / eps cars (L = 40: the soliton's tails,
+exp(-eps N / width) ~ 1e-7, do not meet round the ring).
+
+On the ring the mean headway is fixed, so the background under the soliton sits at h_bg = h_c + delta with
+delta = -2 eps amplitude width / N (the soliton's mass spread over the ring), which moves the linear speed to
+V_e'(h_bg) = speed + V_e''(h_c) delta; the soliton's own shift is measured from there. The lattice values
+
+    dip   = (min f - max f) / eps^2                 -> amplitude     (negative: a jam is a headway dip)
+    shift = (v - V_e'(h_bg)) / eps^2                -> speed_shift
+    width = eps (sum of f - max f) / (2 p dip eps^2) -> width        (the area of a sech^2 over its depth)
+
+differ from their limits by O(eps^2) (the O(eps) correction of the profile is odd, the selection's correction
+even), so the limits are fitted as c0 + c2 eps^2 + c4 eps^4 (runtime.traffic.travelling.extrapolate).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from derive.law.reduction import reduce_law
+from runtime.law.lattice import headway_to_positions
+from runtime.law.travelling import solve
+from runtime.traffic.travelling import TravellingWaveError, extrapolate
+from tests.law.laws import WILSON_WARD, idm
+from tests.law.reduction_laws import IDM, a, idm_critical
+
+#: eps N: the ring in units of 1/eps cars
+RING = 40
+#: default tier (a few seconds) and second tier (--full / --runslow)
+EPS_SHORT = (0.1, 0.07, 0.05)
+EPS_FULL = (0.05, 0.035, 0.025)
+
+
+@cache
+def theory() -> dict:
+    """h_c, a_c and the IDM's KdV constants at its critical point, floats (derive's reduction, not the lattice)."""
+    h_c, a_c, v_c, at = idm_critical()
+    red = reduce_law(IDM, at, h_c, v_c, control=a)
+    assert red.kind == "KdV", red.reason
+    return {"h_c": float(h_c), "a_c": float(a_c), **{k: float(x) for k, x in red.kdv.items()}}
+
+
+def law_module():
+    mod = idm()
+    assert {k: float(x) for k, x in mod.PARAMETERS.items()} == WILSON_WARD, "the IDM module's parameters moved"
+    return mod
+
+
+def soliton(eps: float, side: float | None = None, p: int = 1):
+    """The lattice wave at a = a_c (1 - side eps^2), h = h_c, N = RING / eps, from the KdV soliton as the guess."""
+    k, mod = theory(), law_module()
+    side = k["control_side"] if side is None else side
+    n_cars = round(RING / eps)
+    values = dict(mod.PARAMETERS, a=k["a_c"] * (1 - side * eps**2))
+    values = tuple(float(values[n]) for n in mod.PARAMETERS)
+    x = np.arange(n_cars * p) / p
+    f = eps**2 * k["amplitude"] / np.cosh(eps * (x - n_cars / 2) / k["width"]) ** 2
+    X0 = headway_to_positions(f - f.mean(), p)
+    c = k["speed"] + eps**2 * k["speed_shift"]
+    return solve(mod, n_cars, p, k["h_c"], values, X0, c, float(mod.equilibrium_speed(k["h_c"], *values)))
+
+
+def measured(eps: float) -> dict:
+    """The lattice's dip, shift and width at eps (module docstring)."""
+    k, w = theory(), soliton(eps)
+    assert w.residual < 1e-10
+    f = np.asarray(w.f)
+    depth = float(f.min() - f.max())
+    delta = -2 * eps * k["amplitude"] * k["width"] / w.n_cars
+    c_bg = k["speed"] + 2 * k["quadratic"] * delta
+    return {"amplitude": depth / eps**2, "speed_shift": (w.v - c_bg) / eps**2,
+            "width": eps * float(np.sum(f - f.max())) / w.p / (2 * depth)}
+
+
+def test_idm_reduction_is_kdv_with_a_soliton_on_the_unstable_side():
+    """The premise of the tests below: the IDM's critical point is KdV, its selected soliton a headway dip at a < a_c."""
+    k = theory()
+    assert k["control_side"] == 1
+    assert k["amplitude"] < 0 < k["width"]
+    assert k["h_c"] - 5 - 2 > 0.05**2 * abs(k["amplitude"])  # the dip at eps = 0.05 keeps the gap above s0
+
+
+@pytest.mark.slow
+def test_lattice_soliton_meets_the_kdv_amplitude_speed_and_width(runslow):
+    """As eps -> 0 the lattice's dip / eps^2, speed shift / eps^2 and width * eps tend to the reduction's amplitude,
+    speed_shift and width (fit c0 + c2 eps^2 + c4 eps^4): to 1e-2 from eps = 0.1, 0.07, 0.05, to 1e-4 from
+    eps = 0.05, 0.035, 0.025 (second tier). The raw eps = 0.1 values are off by far more (not trivially)."""
+    eps = np.array(EPS_FULL if runslow else EPS_SHORT)
+    rows = [measured(float(e)) for e in eps]
+    k = theory()
+    tol = 1e-4 if runslow else 1e-2
+    for key in ("amplitude", "speed_shift", "width"):
+        limit, _ = extrapolate(eps, np.array([r[key] for r in rows]))
+        assert abs(limit / k[key] - 1) < tol, (key, limit, k[key])
+        # the approach is O(eps^2): the error at the smallest eps is about (eps_min/eps_max)^2 of the largest's
+        errors = [abs(r[key] / k[key] - 1) for r in rows]
+        assert errors[-1] < 0.5 * errors[0]
+    if not runslow:
+        assert abs(rows[0]["amplitude"] / k["amplitude"] - 1) > 0.1
+
+
+def test_no_soliton_on_the_other_side_of_the_neutral_curve():
+    """At a = a_c (1 + eps^2) (linearly stable at every headway) the same guess relaxes onto the uniform flow:
+    the selection's side is the lattice's."""
+    with pytest.raises(TravellingWaveError, match=r"fell onto the uniform flow|did not converge"):
+        soliton(0.1, side=-theory()["control_side"])
