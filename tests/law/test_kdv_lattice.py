@@ -27,13 +27,14 @@ even), so the limits are fitted as c0 + c2 eps^2 + c4 eps^4 (runtime.traffic.tra
 from __future__ import annotations
 
 from functools import cache
+from types import ModuleType
 
 import numpy as np
 import pytest
 
 from derive.law.reduction import reduce_law
 from runtime.law.lattice import headway_to_positions
-from runtime.law.travelling import solve
+from runtime.law.travelling import solve, travelling_wave
 from runtime.traffic.travelling import TravellingWaveError, extrapolate
 from tests.law.laws import WILSON_WARD, idm
 from tests.law.reduction_laws import IDM, a, idm_critical
@@ -118,3 +119,37 @@ def test_no_soliton_on_the_other_side_of_the_neutral_curve():
     the selection's side is the lattice's."""
     with pytest.raises(TravellingWaveError, match=r"fell onto the uniform flow|did not converge"):
         soliton(0.1, side=-theory()["control_side"])
+
+
+def kdv_module(**kdv_changes) -> ModuleType:
+    """The IDM module as a KdV law module: REDUCTION, KDV (derive's reduction), CONTROL_C and H_C added."""
+    k, mod = theory(), law_module()
+    out = ModuleType(mod.__name__)
+    out.__dict__.update({n: x for n, x in vars(mod).items() if n != "__name__"})
+    kdv = {n: x for n, x in k.items() if n not in ("h_c", "a_c")}
+    out.__dict__.update(REDUCTION="KdV", KDV={**kdv, **kdv_changes}, CONTROL_C=k["a_c"], H_C=k["h_c"])
+    for n in [n for n, x in kdv_changes.items() if x is None]:
+        del out.KDV[n]
+    return out
+
+
+def test_travelling_wave_starts_a_kdv_law_from_its_soliton():
+    """runtime.law.travelling_wave(mod, eps, N) of a KdV law (the guess: runtime.law.kdv.soliton_guess) lands on the
+    wave solved here from this file's own soliton, at p = 2 points per car against p = 1 (same speed to 1e-9)."""
+    eps = 0.1
+    wave = travelling_wave(kdv_module(), eps, round(RING / eps))
+    assert wave.residual < 1e-10 and wave.p == 2
+    assert wave.control == pytest.approx(theory()["a_c"] * (1 - eps**2), rel=1e-15)
+    ref = soliton(eps)
+    assert wave.v == pytest.approx(ref.v, rel=1e-9)
+    assert wave.f.min() - wave.f.max() == pytest.approx(ref.f.min() - ref.f.max(), rel=1e-3)  # grid extremes
+
+
+def test_kdv_law_without_a_soliton_is_refused():
+    with pytest.raises(TravellingWaveError, match=r"KDV has no soliton to start a travelling wave from.*missing amplitude"):
+        travelling_wave(kdv_module(amplitude=None), 0.1, 400)
+
+
+def test_kdv_soliton_on_the_stable_side_is_refused():
+    with pytest.raises(TravellingWaveError, match=r"exists at a = CONTROL_C \(1 \+ eps\^2\) \(control_side = -1"):
+        travelling_wave(kdv_module(control_side=-1.0), 0.1, 400)
