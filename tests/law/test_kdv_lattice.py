@@ -1,4 +1,4 @@
-"""The KdV reduction of the IDM held against the exact lattice (issue 19 item 4, the KdV part).
+"""The KdV reduction held against the exact lattice (issue 19 item 4, the KdV part): the IDM, the paper's law off h_c.
 
 eps, for a law whose reduction is KdV: the distance from the neutral curve in the control parameter,
 
@@ -22,6 +22,11 @@ V_e'(h_bg) = speed + V_e''(h_c) delta; the soliton's own shift is measured from 
 
 differ from their limits by O(eps^2) (the O(eps) correction of the profile is odd, the selection's correction
 even), so the limits are fitted as c0 + c2 eps^2 + c4 eps^4 (runtime.traffic.travelling.extrapolate).
+
+The same holds off a critical point, for a law with h_back and a soliton on the linearly stable side: the paper's
+model written as a law (tests/data/law_gov_fixture.py) at h0 = 5/2 (V_e'' != 0 there, so KdV), a = a_n(h0) (1 + eps^2)
+(control_side = -1). Off the neutral curve's extremum the background must sit at h0 itself (a_n moves at first
+order in h), so there the ring's mean headway is h0 - delta and the speed shift is measured from V_e'(h0).
 """
 
 from __future__ import annotations
@@ -29,21 +34,27 @@ from __future__ import annotations
 from functools import cache
 from types import ModuleType
 
+import mpmath
 import numpy as np
 import pytest
 
-from derive.law.reduction import reduce_law
+from derive.law import kdv
+from derive.law.reduction import kdv_coefficients, reduce_law
 from runtime.law.lattice import headway_to_positions
 from runtime.law.travelling import solve, travelling_wave
 from runtime.traffic.travelling import TravellingWaveError, extrapolate
-from tests.law.laws import WILSON_WARD, idm
-from tests.law.reduction_laws import IDM, a, idm_critical
+from tests.law.laws import WILSON_WARD, gov_law, idm
+from tests.law.reduction_laws import IDM, a, idm_critical, uv_law
 
 #: eps N: the ring in units of 1/eps cars
 RING = 40
 #: default tier (a few seconds) and second tier (--full / --runslow)
 EPS_SHORT = (0.1, 0.07, 0.05)
 EPS_FULL = (0.05, 0.035, 0.025)
+#: the paper's law: its soliton is narrower (width/eps ~ 10 cars), 2 points per car, a shorter ring
+PAPER_H0, PAPER_RING, PAPER_P = "2.5", 20, 2
+PAPER_EPS_SHORT = (0.2, 0.14, 0.1)
+PAPER_EPS_FULL = (0.1, 0.07, 0.05)
 
 
 @cache
@@ -153,3 +164,47 @@ def test_kdv_law_without_a_soliton_is_refused():
 def test_kdv_soliton_on_the_stable_side_is_refused():
     with pytest.raises(TravellingWaveError, match=r"exists at a = CONTROL_C \(1 \+ eps\^2\) \(control_side = -1"):
         travelling_wave(kdv_module(control_side=-1.0), 0.1, 400)
+
+
+@cache
+def paper_theory() -> dict:
+    """a_n(h0) and the KdV constants of the paper's law F = a (U(h) V(h_back) - v) at h0 = 5/2 (derive's reduction)."""
+    F, params, _ = uv_law("gov_paper")
+    h0 = mpmath.mpf(PAPER_H0)
+    a_n, v_n, at = kdv.neutral_point(F, {a: 1, **params}, h0, control=a)
+    k = kdv_coefficients(F, at, h0, v_n, control=a)
+    return {"h0": float(h0), "a_n": float(a_n), "v": float(v_n), **{n: float(x) for n, x in k.items()}}
+
+
+def paper_measured(eps: float) -> dict:
+    """The paper's law's lattice soliton at a = a_n (1 - side eps^2), background h0 (module docstring)."""
+    k, mod = paper_theory(), gov_law()
+    n_cars, p = round(PAPER_RING / eps), PAPER_P
+    mean = k["h0"] + 2 * eps * k["amplitude"] * k["width"] / n_cars
+    x = np.arange(n_cars * p) / p
+    f = eps**2 * k["amplitude"] / np.cosh(eps * (x - n_cars / 2) / k["width"]) ** 2
+    values = (k["a_n"] * (1 - k["control_side"] * eps**2),)
+    w = solve(mod, n_cars, p, mean, values, headway_to_positions(f - f.mean(), p), k["speed"] + eps**2 * k["speed_shift"],
+              k["v"])
+    assert w.residual < 1e-10
+    f = np.asarray(w.f)
+    depth = float(f.min() - f.max())
+    return {"amplitude": depth / eps**2, "speed_shift": (w.v - k["speed"]) / eps**2,
+            "width": eps * float(np.sum(f - f.max())) / p / (2 * depth)}
+
+
+@pytest.mark.slow
+def test_paper_law_off_its_inflection_meets_the_kdv_soliton(runslow):
+    """The paper's law at h0 = 5/2: KdV with its soliton on the stable side; the lattice's dip / eps^2, speed shift /
+    eps^2 and width * eps tend to amplitude, speed_shift, width: to 1e-3 from eps = 0.2, 0.14, 0.1, to 1e-5 from
+    eps = 0.1, 0.07, 0.05 (second tier)."""
+    k = paper_theory()
+    assert k["control_side"] == -1 and k["amplitude"] < 0
+    eps = np.array(PAPER_EPS_FULL if runslow else PAPER_EPS_SHORT)
+    rows = [paper_measured(float(e)) for e in eps]
+    tol = 1e-5 if runslow else 1e-3
+    for key in ("amplitude", "speed_shift", "width"):
+        limit, _ = extrapolate(eps, np.array([r[key] for r in rows]))
+        assert abs(limit / k[key] - 1) < tol, (key, limit, k[key])
+        errors = [abs(r[key] / k[key] - 1) for r in rows]
+        assert errors[-1] < 0.5 * errors[0]
