@@ -25,7 +25,8 @@ from functools import partial
 import numpy as np
 from scipy.optimize import brentq
 
-from ..core.engine import Engine
+from ..core.engine import Engine, TaskError
+from ..core.errors import UsageError
 from .continuation import Branch, RingWave, follow, move_cars, resize, solve, start
 from .phase_defaults import BRANCH_EPS, BRANCH_N, DEFAULT_A_OVER_AC, NEAR_CRITICAL_EPS, TOL
 from .phase_tasks import bound_module, load_ref, model_ref, run_tasks, wave_data, wave_from_data
@@ -143,15 +144,29 @@ def binodal(model, a_values=None, tol: float = TOL, m_max: int = 8192, min_rings
     a_c = critical_drag(mod)
     a_values = sorted((float(a) for a in (a_values or [x * a_c for x in DEFAULT_A_OVER_AC])), reverse=True)
     a_start = a_c * (1 - BRANCH_EPS**2)
-    wave0 = start(mod, BRANCH_EPS, BRANCH_N)
+    name = mod.MODEL["name"]
+    try:
+        wave0 = start(mod, BRANCH_EPS, BRANCH_N)
+    except (RuntimeError, FloatingPointError) as exc:  # Newton's method from the theory's wave (a TravellingWaveError passes)
+        raise UsageError(f"{name}: the binodal's branch could not start at a = {a_start:.6g} ({BRANCH_EPS} below the "
+                         f"critical point) on {BRANCH_N} cars: {exc}") from None
     branch = follow(wave0, a_stop if a_stop is not None else 0.05 * a_c,
                     targets=tuple(a for a in a_values if a < a_start), progress=progress)
     items = [{"a": a, "wave": None if a >= a_start else wave_data(branch.at[a])}
              for a in a_values if a >= a_start or a in branch.at]  # none beyond the end of the branch
     collision = _collision(branch)
     # the far points (finer grids, longer rings) take longest: submitted first, so the workers finish together
-    points = run_tasks(engine, partial(converge_task, model_ref(mod), tol, m_max, min_rings), items[::-1],
-                  f"{mod.MODEL['name']} binodal")[::-1]
+    try:
+        points = run_tasks(engine, partial(converge_task, model_ref(mod), tol, m_max, min_rings), items[::-1],
+                           f"{name} binodal")[::-1]
+    except TaskError as exc:
+        if not isinstance(exc.exception, RuntimeError | FloatingPointError):
+            raise
+        a = items[::-1][exc.index]["a"]
+        # e.g. a law whose jam on the branch's ring has no flat plateaus yet (the IDM's long acceleration ramps):
+        # the longer ring's guess, cars inserted at the plateaus' midpoints, is then too far for Newton's method
+        raise UsageError(f"{name}: the jam at a = {a:.6g} ({a / a_c:.4g} a_c) could not be carried to longer rings "
+                         f"(converge_in_n: {exc.exception}); give --a values nearer a_c") from None
     return Binodal(points, branch, collision, time.perf_counter() - t0)
 
 

@@ -1,0 +1,68 @@
+"""The phase diagram of the generated law modules (derive's output: generated/<law>.py of issue 19 item 7).
+
+Each test runs where its generated module exists (the emitter of issue 19 writes them) and is skipped otherwise.
+The checks are independent of the continuation: the paper's model written as a law against gov_paper through
+the traffic path; for every law the chord condition of a converged jam, v (h_free - h_jam) = V_e(h_free) -
+V_e(h_jam) (on each plateau the cars move at V_e of its headway, and the kinks carry the difference: car
+conservation across a kink), and where the reduction is mKdV the approach to eq. (coex)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from runtime.core.loader import load_generated
+from runtime.traffic import phase as P
+from tests.conftest import ROOT
+
+GOV = load_generated("generated/gov_paper.py")
+
+
+def generated(name: str):
+    path = ROOT / "generated" / f"{name}.py"
+    if not path.is_file():
+        pytest.skip(f"generated/{name}.py is not emitted yet (issue 19 item 7)")
+    return load_generated(path)
+
+
+def test_generated_paper_law_has_gov_papers_binodal():
+    law = generated("gov_paper_law")
+    a = 0.95 * GOV.A_C
+    pl, pt = (P.binodal(m, [a], tol=1e-11, a_stop=0.94 * GOV.A_C).points[0] for m in (law, GOV))
+    assert law.CONTROL_C == pytest.approx(GOV.A_C, rel=1e-12)
+    for key in ("h_jam", "h_free", "v"):
+        assert getattr(pl, key) == pytest.approx(getattr(pt, key), abs=1e-10), key
+
+
+@pytest.mark.parametrize("name", ["fvdm", "ovrv"])
+def test_mkdv_law_binodal_meets_the_chord_condition_and_the_theory(name):
+    mod = generated(name)
+    assert mod.REDUCTION == "mKdV"
+    fraction = 0.96  # eps = 0.2, the branch's start: the point is solved directly and converged in N
+    (point,) = P.binodal(mod, [fraction * mod.CONTROL_C], tol=1e-10, a_stop=0.95 * mod.CONTROL_C).points
+    assert point.error < 1e-9 and abs(point.chord_residual) < 1e-9
+    w_jam, w_free = P.flow_speed(mod, [point.h_jam, point.h_free], point.a)  # the chord, recomputed here
+    assert point.v == pytest.approx((w_free - w_jam) / (point.h_free - point.h_jam), abs=1e-9)
+    eps = math.sqrt(1 - fraction)
+    # eq. (coex): h_c -+ A eps, to O(eps^2) of the headway scale (the plateaus are eps A away from h_c)
+    assert point.h_jam < mod.H_C < point.h_free
+    for exact, theory in ((point.h_jam, point.theory_h_jam), (point.h_free, point.theory_h_free)):
+        assert abs(exact - theory) < 0.5 * eps * mod.AMPLITUDE * eps
+    # the plateaus lie outside the spinodal, where the uniform flow is linearly stable (metastable band)
+    lo, hi = P.spinodal_headways(mod, point.a)
+    assert point.h_jam < lo < hi < point.h_free and point.growth_jam <= 1e-12 and point.growth_free <= 1e-12
+
+
+def test_a_jam_that_cannot_be_carried_to_longer_rings_is_refused_in_one_line(monkeypatch):
+    """Where converge_in_n fails (measured: the IDM, whose jams on the branch's 64 cars are ramps without
+    plateaus), the binodal says which drag and why, as a UsageError (exit 2), not an internal error."""
+    from runtime.core.errors import UsageError
+    from runtime.traffic import binodal as B
+
+    def failing(*args, **kwargs):
+        raise RuntimeError("Newton's method did not converge in 12 iterations (residual 1e+06)")
+
+    monkeypatch.setattr(B, "converge_in_n", failing)
+    with pytest.raises(UsageError, match=r"gov_paper: the jam at a = .* could not be carried to longer rings.*residual"):
+        B.binodal(GOV, [0.95 * GOV.A_C], a_stop=0.94 * GOV.A_C)
