@@ -166,7 +166,7 @@ def binodal(model, a_values=None, tol: float = TOL, m_max: int = 8192, min_rings
         # e.g. a law whose jam on the branch's ring has no flat plateaus yet (the IDM's long acceleration ramps):
         # the longer ring's guess, cars inserted at the plateaus' midpoints, is then too far for Newton's method
         raise UsageError(f"{name}: the jam at a = {a:.6g} ({a / a_c:.4g} a_c) could not be carried to longer rings "
-                         f"(converge_in_n: {exc.exception}); give --a values nearer a_c") from None
+                         f"(converge_in_n: {exc.exception}); its plateaus on the branch's {BRANCH_N} cars may not be flat yet") from None
     return Binodal(points, branch, collision, time.perf_counter() - t0)
 
 
