@@ -66,3 +66,19 @@ def test_a_jam_that_cannot_be_carried_to_longer_rings_is_refused_in_one_line(mon
     monkeypatch.setattr(B, "converge_in_n", failing)
     with pytest.raises(UsageError, match=r"gov_paper: the jam at a = .* could not be carried to longer rings.*residual"):
         B.binodal(GOV, [0.95 * GOV.A_C], a_stop=0.94 * GOV.A_C)
+
+
+@pytest.mark.parametrize("name", ["fvdm", "ovrv"])
+def test_mkdv_law_slow_eigenvalue_meets_its_relaxation_rate(name):
+    """The slowest lattice eigenvalue about the exact jam (runtime.law.eigen) against the generated
+    relaxation_rate(eps, N) of the kink pair, at eps N = 16: measured 3.5 % / 1.1 % (FVDM) and 4.6 % / 1.2 %
+    (OVRV) at eps = 1/4, 1/8, i.e. O(eps^2)."""
+    from runtime.law.eigen import slow_mode
+
+    mod = generated(name)
+    gaps = []
+    for eps, n_cars in ((0.25, 64), (0.125, 128)):
+        mode = slow_mode(mod, eps, n_cars)
+        assert mode.imag == 0 and max(abs(z) for z in mode.neutral) < 1e-12 and mode.residual < 1e-10
+        gaps.append(abs(mode.rate / mod.relaxation_rate(eps, n_cars) - 1))
+    assert gaps[1] < 0.02 and gaps[0] / gaps[1] > 2.5
