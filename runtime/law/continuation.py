@@ -64,6 +64,15 @@ class LawEquations:
     def state(self, wave: RingWave) -> np.ndarray:
         return np.concatenate([wave.X, [wave.v, wave.u, wave.h]])
 
+    def tolerance(self, tol: float, y: np.ndarray) -> float:
+        """Newton's tolerance near y: tol, or the rounding floor of s^2 X'' where it is higher. The positions
+        X of a long ring reach N (h_free - h_jam) / 4 (in a law's units, hundreds of metres), and their
+        spectral second derivative carries 1e-16 max|X| max k^2 of rounding: measured 1.4e-11 on 512 cars of
+        the FVDM at 0.5 kappa_c, above the traffic family's 1e-11."""
+        X = y[: self.ring.m]
+        floor = 64 * np.finfo(float).eps * float(np.max(np.abs(X))) * float(np.max(self.ring.k**2))
+        return max(tol, floor)
+
     @property
     def weights(self) -> np.ndarray:
         """X / sqrt(m), s, u, h and the control weigh alike in the arclength."""

@@ -246,6 +246,10 @@ class Equations:
     def state(self, wave: RingWave) -> np.ndarray:
         return np.concatenate([wave.f, [wave.v, wave.h]])
 
+    def tolerance(self, tol: float, y: np.ndarray) -> float:
+        """Newton's tolerance on the residual near y: tol as given (the headways are O(1))."""
+        return tol
+
     @property
     def weights(self) -> np.ndarray:
         """f / sqrt(m), v, h and a weigh alike in the arclength."""
@@ -356,7 +360,7 @@ def solve(guess: RingWave, a: float | None = None, closure: str | float = "half"
     clo = Closure.half_of(guess) if closure == "half" else Closure("fixed", h0=float(closure))
     eq = equations_for(guess, clo)
     y0 = eq.state(guess)
-    y, _, _ = _newton(lambda y: eq.value(y, a), lambda y: eq.jacobian(y, a)[0], y0, tol)
+    y, _, _ = _newton(lambda y: eq.value(y, a), lambda y: eq.jacobian(y, a)[0], y0, eq.tolerance(tol, y0))
     return _wave_from(eq, y, a, guess)
 
 
@@ -549,5 +553,6 @@ def _corrector(eq, y0: np.ndarray, a0: float, tangent: np.ndarray, weights: np.n
     def value(z):
         return np.append(eq.value(z[:-1], z[-1]), row @ (z - pred))
 
-    z, iters, _ = _newton(value, lambda z: _bordered(eq, z[:-1], z[-1], row), pred, max_iter=8)
+    z, iters, _ = _newton(value, lambda z: _bordered(eq, z[:-1], z[-1], row), pred, eq.tolerance(NEWTON_TOL, y0),
+                          max_iter=8)
     return _wave_from(eq, z[:-1], float(z[-1]), template), iters

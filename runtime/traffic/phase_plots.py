@@ -63,7 +63,8 @@ def plot_phase(data: dict, path: Path) -> Path:
     ax.set_xlim(0, float(hf_t.max()) + 0.4)
     ax.set_ylim(a_bottom, a_top)
     ax.set_xlabel("headway h")
-    ax.set_ylabel(r"$a / a_c$")
+    c = meta["constants"].get("control", "a")  # a law's control parameter
+    ax.set_ylabel(f"${c} / {c}_c$")
     ax.set_title(f"phase diagram: {meta['model']}")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
@@ -91,7 +92,8 @@ def plot_fundamental(data: dict, path: Path) -> Path:
         ax.plot([r["rho"] for r in down], [r["q"] for r in down], "v-", color="tab:purple", ms=4, mfc="none", lw=0.5,
                 label="sweep, density down")
         ax.set_xlabel(r"density $\rho = 1/h$")
-        ax.set_ylabel(r"flux $q = \rho\, U(h) V(h)$")
+        ax.set_ylabel(r"flux $q = \rho\, V_e(h)$" if meta["constants"].get("family") == "law"
+                      else r"flux $q = \rho\, U(h) V(h)$")
     h_free, s_hi = fd["binodal"]["h_free"], fd["spinodal"]["h_hi"]
     lo, hi = 1 / (h_free + 0.6 * (h_free - s_hi)), 1 / (s_hi - 0.6 * (h_free - s_hi))
     near = [u["q"] for u in uni if lo <= u["rho"] <= hi] + [r["q"] for r in up + down if lo <= r["rho"] <= hi]
@@ -102,7 +104,8 @@ def plot_fundamental(data: dict, path: Path) -> Path:
     axes[1].axvline(1 / h_free, color="b", ls="--", lw=0.8)
     axes[1].axvline(1 / s_hi, color="tab:red", ls="--", lw=0.8)
     axes[1].set_title(r"free side: binodal $1/h_{free}$ (blue), spinodal (red)", fontsize=9)
-    axes[0].set_title(f"{meta['model']}, a = {fd['a']:.4g} ({fd['a'] / meta['constants']['a_c']:.3g} $a_c$), "
+    c = meta["constants"].get("control", "a")  # a law's control parameter
+    axes[0].set_title(f"{meta['model']}, {c} = {fd['a']:.4g} ({fd['a'] / meta['constants']['a_c']:.3g} ${c}_c$), "
                       f"N = {fd['sweep']['n_cars']}", fontsize=9)
     axes[0].legend(fontsize=7)
     fig.tight_layout()

@@ -35,12 +35,13 @@ def summary_markdown(data: dict) -> str:
     convergence in N, the branch's end, the eps -> 0 deviation and the hysteresis."""
     meta = data["metadata"]
     a_c = meta["constants"]["a_c"]
+    c = meta["constants"].get("control", "a")  # a law's control parameter (the drag a of the U, V family)
     lines = [f"# Phase diagram of {meta['model']}", "",
              f"Written by `python -m runtime phase-diagram {meta['model']}` (runtime {meta['code_version']['runtime']}, "
              f"git {meta['code_version']['git']}; model sha256 {meta['sha256'][:16]}...; {meta['seconds']['total']:.0f} s). "
              "Figures: phase_diagram.png, fundamental_diagram.png.", "",
              "## Binodal (N -> infinity) beside eq. (coex)", "",
-             "| a/a_c | h_jam | h_free | v (cars/time) | theory h_jam | theory h_free | rings N | p | last change |",
+             f"| {c}/{c}_c | h_jam | h_free | v (cars/time) | theory h_jam | theory h_free | rings N | p | last change |",
              "|---|---|---|---|---|---|---|---|---|"]
     for p in data["binodal"]:
         rings = ", ".join(str(r["N"]) for r in p["ladder"])
@@ -77,7 +78,7 @@ def summary_markdown(data: dict) -> str:
                          f"c3 = {f.get('c3', math.nan):.5g}")
     fd = data["fundamental"]
     hy, sw = fd["hysteresis"], fd["sweep"]
-    lines += ["", f"## Fundamental diagram at a = {fd['a'] / a_c:.3f} a_c", "",
+    lines += ["", f"## Fundamental diagram at {c} = {fd['a'] / a_c:.3f} {c}_c", "",
               f"Binodal h_jam, h_free = {fd['binodal']['h_jam']:.6f}, {fd['binodal']['h_free']:.6f}; spinodal "
               f"h_lo, h_hi = {fd['spinodal']['h_lo']:.6f}, {fd['spinodal']['h_hi']:.6f}. Sweeps: {sw['n_cars']} cars, "
               f"{sw['t_run']:g} time units per density, dh = {sw['dh']}, noise {sw['noise']:g} ({sw['seconds']:.0f} s). "
