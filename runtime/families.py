@@ -79,11 +79,14 @@ REGISTRY: dict[str, RuntimeFamily] = {
     "law": RuntimeFamily(
         "law", "runtime.law",
         ("MODEL", "FAST", "PARAMETERS", "CONTROL", "H_MIN", "acceleration", "acceleration_slopes", "equilibrium_speed"),
-        ("simulate", "stability-map", "phase-diagram"), "the ring of a car-following law x_n'' = F(h, dv, v, h_back)"),
+        ("simulate", "stability-map", "phase-diagram"), "a car-following law x_n'' = F(h, dv, v, h_back)"),
 }
 #: What the law family's analysis commands read beyond its contract (runtime.law: stability-map, travelling
 #: waves, phase-diagram): the linear theory of the generated module (issue 19 item 2); refused by name when missing.
 LAW_ANALYSIS = ("linear_coefficients", "string_unstable", "growth_rate", "neutral_curve")
+#: The family of a checkpoint that records none: format 1, written when traffic was the only family with
+#: checkpoints (the traffic family then refuses it as an older runtime's, naming what to do).
+UNRECORDED_CHECKPOINT_FAMILY = "traffic"
 PACKAGES = {name: f.package for name, f in REGISTRY.items()}
 CONTRACT: dict[str, tuple[str, ...]] = {name: f.contract for name, f in REGISTRY.items()}
 
@@ -93,6 +96,11 @@ def entry_named(name: str | None, model: str | None = None) -> RuntimeFamily:
     if name not in REGISTRY:
         raise UsageError(f"{model}: unknown model family {name!r} (known: {', '.join(REGISTRY)})")
     return REGISTRY[name]
+
+
+def checkpoint_family(info: dict) -> str:
+    """The family a checkpoint's metadata records (:data:`UNRECORDED_CHECKPOINT_FAMILY` for one that records none)."""
+    return info.get("family", UNRECORDED_CHECKPOINT_FAMILY)
 
 
 def entry_of(mod: ModuleType) -> RuntimeFamily:
@@ -136,6 +144,11 @@ def validate_options(mod: ModuleType, options: dict) -> dict:
         raise UsageError(f"{mod.MODEL.get('name')}: a {entry.name} validation takes no "
                          f"{', '.join('--' + k for k in foreign)}{whose}")
     return given
+
+
+def in_family(mod: ModuleType, name: str) -> bool:
+    """Whether a generated module is of the family ``name`` (the one place the runtime compares a family's name)."""
+    return mod.MODEL.get("family") == name
 
 
 def missing_names(mod: ModuleType, extra: tuple[str, ...] = ()) -> list[str]:

@@ -8,9 +8,10 @@ displacement xi_n from the uniform motion x_n = n h + u0 t (u0 = V_e(h), the gen
 ``equilibrium_speed``) and its velocity w_n = v_n - u0: the numbers stay of the size of the
 perturbation instead of growing with the distance driven (positions of 10^5 m would leave 10^-11 m
 of headway resolution), and the ring's wrap-around (car N-1 follows car 0 at x_0 + L) is exact.
-The model pass evaluates the generated ``acceleration`` once per car per stage at the stage
-positions and velocities (the skeleton's ``next_velocity`` hook hands it each car's stage
-velocity); the health check after each step refuses a headway at or below the law's floor (its
+The stage and update passes evaluate the generated ``acceleration`` once per car per stage at the
+stage positions and velocities (the skeleton's ``slope`` hook, which sees the stage positions, and
+``next_velocity``, which hands it each car's stage velocity): one pass per stage, with no pass of
+the law's own; the health check after each step refuses a headway at or below the law's floor (its
 minimum headway where the model has one, else 0) as a collision and names the car. Optional
 noise: a uniform (or Gaussian) acceleration per car, drawn once per step from the run's numpy
 Generator and held for the four stages, as in the granular family.
@@ -18,6 +19,7 @@ Generator and held for the four stages, as in the granular family.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from types import ModuleType
 
@@ -29,13 +31,18 @@ from ..core.loader import load_generated
 from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
-_NO_RNG = np.random.default_rng(0)  # a typed placeholder: a run without noise never draws from it
 
 
 class Stepper(RingStepper):
     """A law's generated module and its compiled RK4 stepper."""
 
-    FAMILY_ROWS = 3  # the stage velocities, the accelerations, the noise
+    FAMILY_ROWS = 3  # the stage velocities, the stage positions behind (a law with h_back), the noise
+    GHOST = 1  # the stage positions and velocities have a column for car 0's values (stepper.py.in)
+
+    @classmethod
+    def family_fields(cls, mod: ModuleType) -> dict[str, str]:
+        """USES_BACK of the template: whether F reads h_back (:func:`uses_back`)."""
+        return {"uses_back": repr(uses_back(mod))}
 
     def advance_steps(self, x: np.ndarray, v: np.ndarray, h: float, u0: float, floor: float, dt: float, n_steps: int,
                       first_step: int, steps_per_sample: int, work: np.ndarray, h_max: np.ndarray, h_min: np.ndarray,
@@ -72,10 +79,14 @@ class Stepper(RingStepper):
         self.check_call(x, v, work, n_steps, first_step, steps_per_sample,
                         {"h_max": h_max, "h_min": h_min, "v_mean": v_mean})
         frame = np.array([h, u0, floor], dtype=np.float64)
-        forcing = (_NO_RNG if rng is None else rng, float(amplitude), bool(gaussian))
-        return self.compiled.advance_steps(x, v, np.zeros(2), frame, (0.0,), float(dt), int(n_steps), int(first_step),
+        coef = (float(h), float(u0), *(float(p) for p in self.params))  # by value: in registers in the passes
+        if amplitude != 0.0 and rng is None:
+            raise UsageError(f"law stepper ({self.model.MODEL.get('name')}): noise amplitude {amplitude!r} needs a "
+                             "numpy Generator rng")
+        forcing = (None if amplitude == 0.0 else rng, float(amplitude), bool(gaussian))
+        return self.compiled.advance_steps(x, v, np.zeros(2), frame, coef, float(dt), int(n_steps), int(first_step),
                                            int(steps_per_sample), work, self.params, forcing,
-                                           (h_max, h_min, v_mean, frame))
+                                           (h_max, h_min, v_mean, frame, None if amplitude == 0.0 else True))
 
 
 def stepper_for(model: str | Path | ModuleType) -> Stepper:
@@ -100,11 +111,11 @@ def check_family(mod: ModuleType, command: str | None = None, extra: tuple[str, 
     """Refuse a module of another family, or one that lacks names of the family's contract
     (:data:`runtime.families.CONTRACT`, plus ``extra``: e.g. :data:`runtime.families.LAW_ANALYSIS` for the
     analysis commands). ``command`` names the command in the message (default: the law stepper)."""
-    from ..families import missing_names
+    from ..families import in_family, missing_names
 
     family = mod.MODEL.get("family")
     what = command or "the law stepper"
-    if family != "law":
+    if not in_family(mod, "law"):
         raise UsageError(f"{mod.MODEL.get('name')}: a {family} model, not a law ({what} takes a generated law module, "
                          "x_n'' = F(h, dv, v, h_back), family 'law')")
     missing = missing_names(mod, extra)
@@ -117,5 +128,16 @@ WORK_ROWS = CORE_ROWS + Stepper.FAMILY_ROWS  # the skeleton's rows and the famil
 
 
 def new_workspace(n: int) -> np.ndarray:
-    """Scratch space for the stepper (allocated once per run), as 64-byte aligned rows."""
-    return aligned_rows(WORK_ROWS, n)
+    """Scratch space for the stepper (allocated once per run), as 64-byte aligned rows of n + 1 columns (the
+    ghost column of the stage positions and velocities)."""
+    return aligned_rows(WORK_ROWS, n + Stepper.GHOST)
+
+
+_H_BACK = re.compile(r"\bh_back\b")
+
+
+def uses_back(mod: ModuleType) -> bool:
+    """Whether the law's F reads h_back: from F's text in MODEL["functions"]["F"] (derive writes it); True where
+    the module does not say (the stepper then keeps the positions behind, which is right for every law)."""
+    text = mod.MODEL.get("functions", {}).get("F")
+    return True if not isinstance(text, str) else bool(_H_BACK.search(text))

@@ -316,7 +316,9 @@ def _newton(value, jacobian, y0: np.ndarray, tol: float = NEWTON_TOL, max_iter: 
 
 def is_law(mod) -> bool:
     """True for a module of the law family (any x_n'' = F(h, dv, v, h_back), runtime.law)."""
-    return mod.MODEL.get("family") == "law"
+    from ..families import in_family
+
+    return in_family(mod, "law")
 
 
 def equations_for(wave: RingWave, closure: Closure):

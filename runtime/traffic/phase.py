@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.checks import engine_backend, seed_value
 from ..core.engine import Engine
 from ..core.errors import UsageError
+from ..core.inputs import engine_backend, seed_value
 from ..core.loader import generated_sha256
 from ..core.outputs import check_output_folder
 from ..core.provenance import code_version
@@ -51,6 +51,7 @@ from .binodal import (
     near_critical_row,
     theory_plateaus,
 )
+from .continuation import is_law
 from .fundamental import (
     count_jams,
     density_sweep,
@@ -180,6 +181,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
                      "constants": {"a_c": a_c, "h_c": mod.H_C,
                                    "A": float(mod.AMPLITUDE) if has_kink_theory(mod) else math.nan,
                                    "control": control_name(mod), "family": mod.MODEL.get("family", "traffic"),
+                                   "flow": "V_e" if is_law(mod) else "U V",
                                    "reduction": getattr(mod, "REDUCTION", "mKdV")},
                      "code_version": code_version(phase=PHASE_VERSION),
                      "seconds": {"binodal": bn.seconds, "sweeps": fd["sweep"]["seconds"], "checks": t2 - t1,

@@ -92,7 +92,7 @@ def plot_fundamental(data: dict, path: Path) -> Path:
         ax.plot([r["rho"] for r in down], [r["q"] for r in down], "v-", color="tab:purple", ms=4, mfc="none", lw=0.5,
                 label="sweep, density down")
         ax.set_xlabel(r"density $\rho = 1/h$")
-        ax.set_ylabel(r"flux $q = \rho\, V_e(h)$" if meta["constants"].get("family") == "law"
+        ax.set_ylabel(r"flux $q = \rho\, V_e(h)$" if meta["constants"].get("flow") == "V_e"
                       else r"flux $q = \rho\, U(h) V(h)$")
     h_free, s_hi = fd["binodal"]["h_free"], fd["spinodal"]["h_hi"]
     lo, hi = 1 / (h_free + 0.6 * (h_free - s_hi)), 1 / (s_hi - 0.6 * (h_free - s_hi))

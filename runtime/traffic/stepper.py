@@ -17,6 +17,7 @@ from types import ModuleType
 import numpy as np
 
 from ..core.aligned import aligned_rows
+from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
 from ..families import require
@@ -86,7 +87,11 @@ def stepper_for(model: str | Path | ModuleType) -> Stepper:
 
 def check_family(mod: ModuleType) -> None:
     """Refuse a module of another family, pointing at the commands that run it (:func:`runtime.families.require`)."""
-    require(mod, "simulate", "simulate (the traffic lattice, eq. rOV2)")
+    entry = require(mod, "simulate", "simulate (the traffic lattice, eq. rOV2)")
+    if entry.package != __package__:  # another family that simulate runs (a law): its own simulate, not this one
+        raise UsageError(f"{mod.MODEL.get('name')} is a {entry.name} model: runtime.traffic integrates eq. rOV2 only; "
+                         f"runtime.simulate and `python -m runtime simulate` run {entry.equation} with "
+                         f"{entry.package}.simulate")
 
 
 WORK_ROWS = CORE_ROWS + Stepper.FAMILY_ROWS  # the skeleton's rows and the family's

@@ -17,15 +17,19 @@ from numba import njit
 
 MODEL = {"name": "law_idm_fixture", "family": "law", "source": "tests/data/law_idm_fixture.py (hand-written fixture)",
          "sha256": "hand-written test fixture (not derived)",
+         # F as derive's MODEL records it (str of the sympy expression): the law stepper reads whether F has h_back
+         "functions": {"F": "a*(1 - v**4/v0**4 - (s0 + T*v - dv*v/(2*sqrt(a*b)))**2/(h - l)**2)"},
          "parameters": {"a": 0.73, "b": 1.67, "v0": 33.3, "T": 1.6, "s0": 2.0, "l": 5.0}, "control": "a"}
 PARAMETERS = dict(MODEL["parameters"])
 PARAMETER_RANGES = {}
 CONTROL = "a"
 FAST = {"nsz", "arcp", "contract", "afn"}  # derive's fast-math flags (the runtime's stepper imports them)
 H_MIN = 5.0  # l: F is singular at h = l
+# the flags and inlining of derive's kernels (a generated module's acceleration is inlined into the stepper's pass)
+FAST = {"nsz", "arcp", "contract", "afn"}
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST, error_model="numpy", inline="always")
 def acceleration(h, dv, v, h_back, p_a, p_b, p_v0, p_T, p_s0, p_l):
     star = p_s0 + v * p_T - v * dv / (2.0 * math.sqrt(p_a * p_b))
     q = v / p_v0

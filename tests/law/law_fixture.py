@@ -113,9 +113,9 @@ def growth_rate(theta, h, {pargs}):
     defaults = tuple(float(x) for x in params.values())
     ci = names.index(control)
 
-    # both fixture laws are control * G(h, dv, v, h_back): V_e does not depend on the control, so the scan over
-    # the control below solves for it once per headway
-    assert not sp.simplify(F / law["control"]).has(law["control"])
+    # in both fixture laws the control factors out of F at dv = 0 (the uniform flow): V_e does not depend on it,
+    # so the scan over the control below solves for V_e once per headway
+    assert not sp.simplify(F.subs(dv, 0) / law["control"]).has(law["control"])
 
     def neutral(hh, *p):
         p = list(p) or list(defaults)

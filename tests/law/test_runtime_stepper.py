@@ -13,6 +13,7 @@ from __future__ import annotations
 import itertools
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -112,7 +113,9 @@ def test_chunked_calls_continue_a_run_bitwise():
 def test_rendered_law_stepper_passes_pyflakes(tmp_path, which):
     mod = idm() if which == "idm" else gov_law()
     path = tmp_path / "stepper.py"
-    path.write_text(render("law", law_stepper.TEMPLATE, mod, law_stepper.Stepper.FAMILY_ROWS), encoding="utf-8")
+    stepper = law_stepper.Stepper
+    path.write_text(render("law", law_stepper.TEMPLATE, mod, stepper.FAMILY_ROWS, stepper.family_fields(mod)),
+                    encoding="utf-8")
     out = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", "--isolated", "--select", "F,E9", str(path)],
                          cwd=ROOT, capture_output=True, text=True, check=False)
     assert out.returncode == 0, out.stdout + out.stderr
@@ -121,3 +124,43 @@ def test_rendered_law_stepper_passes_pyflakes(tmp_path, which):
 def test_law_stepper_refuses_another_family():
     with pytest.raises(ValueError, match="a traffic model, not a law"):
         law_stepper.stepper_for("gov_paper")
+
+
+
+def test_uses_back_reads_f_from_the_module():
+    """The IDM's F has no h_back (the stepper skips the copy of the positions behind); a module that does not
+    record F (the gov_law fixture, which reads h_back) gets the copy; a word containing h_back is not h_back."""
+    assert law_stepper.uses_back(idm()) is False
+    assert law_stepper.uses_back(gov_law()) is True
+
+    def law(text: str) -> SimpleNamespace:
+        return SimpleNamespace(MODEL={"functions": {"F": text}})
+
+    assert law_stepper.uses_back(law("a*(U(h)*V(h_back) - v)")) is True
+    assert law_stepper.uses_back(law("a*(U(h) - v) + my_h_back_gain")) is False
+
+
+def test_law_stepper_refuses_a_workspace_without_the_ghost_column():
+    stepper = law_stepper.stepper_for(bind(idm(), {"a": 0.73}))
+    x, w = np.zeros(16), np.zeros(16)
+    records = [np.empty(1) for _ in range(3)]
+    too_small = law_stepper.aligned_rows(law_stepper.WORK_ROWS, 16)  # 16 columns: no room for car 0's copy
+    assert too_small.shape[1] == 16
+    rows = law_stepper.WORK_ROWS
+    with pytest.raises(ValueError, match=rf"workspace of shape \({rows}, 16\): need at least \({rows}, 17\)"):
+        stepper.advance_steps(x, w, 25.0, 10.0, 5.0, 1 / 16, 4, 0, 16, too_small, *records)
+    assert stepper.workspace(16).shape[1] >= 17 and law_stepper.new_workspace(16).shape[1] >= 17
+
+
+def test_traffic_simulate_refuses_a_law():
+    mod = idm()
+    with pytest.raises(ValueError, match=rf"{mod.MODEL['name']} is a law model: runtime.traffic integrates eq. rOV2 only"):
+        simulate_traffic(mod, 16, h=25.0, t_max=1.0)
+
+
+def test_law_stepper_refuses_noise_without_a_generator():
+    stepper = law_stepper.stepper_for(bind(idm(), {"a": 0.73}))
+    x, w = np.zeros(16), np.zeros(16)
+    records = [np.empty(1) for _ in range(3)]
+    with pytest.raises(ValueError, match=r"noise amplitude 0.1 needs a numpy Generator rng"):
+        stepper.advance_steps(x, w, 25.0, 10.0, 5.0, 1 / 16, 4, 0, 16, stepper.workspace(16), *records, None, 0.1)

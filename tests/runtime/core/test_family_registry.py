@@ -52,3 +52,4 @@ def test_a_flag_of_the_module_adds_the_names_it_promises():
     entry = entry_of(GRANULAR)
     assert set(entry.flagged["SHARED_TANH"]) <= set(entry.required_names(GRANULAR)) or not GRANULAR.SHARED_TANH
     assert missing_names(GRANULAR) == [] and missing_names(TRAFFIC) == []
+
