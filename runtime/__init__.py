@@ -95,7 +95,6 @@ def travelling_wave(model, eps: float, n_cars: int, **options):
     ``.amplitude`` ((h_max - h_min) / (2 eps)) and ``.v`` (the jam's backward speed, cars per unit time).
     """
     from .core.loader import load_generated
-
     from .families import in_family
 
     mod = load_generated(model)

@@ -50,6 +50,10 @@ def critical_point(mod, eps: float):
     if missing:
         raise SimulationError(f"{name}: eps needs the law's critical point ({', '.join(missing)} not in the generated "
                               "module: the law has no critical point); give the mean headway h instead")
+    if not (math.isfinite(mod.CONTROL_C) and math.isfinite(mod.H_C)):
+        reason = getattr(mod, "CRITICAL_REASON", "CONTROL_C and H_C are nan")
+        raise SimulationError(f"{name}: eps needs the law's critical point, and the law has none ({reason}); give the "
+                              "mean headway h instead")
     if not (isinstance(eps, int | float) and 0 <= eps < 1):
         raise SimulationError(f"{name}: eps must lie in [0, 1) (control = CONTROL_C (1 - eps^2)), got {eps!r}")
     return bind(mod, {mod.CONTROL: mod.CONTROL_C * (1.0 - eps * eps)}), float(mod.H_C)

@@ -29,6 +29,7 @@ from ..core.aligned import aligned_rows
 from ..core.errors import UsageError
 from ..core.loader import load_generated
 from ..core.rk4 import CORE_ROWS, RingStepper, compile_stepper
+from ..families import require
 
 TEMPLATE = Path(__file__).parent / "stepper.py.in"
 
@@ -108,20 +109,20 @@ def stepper_for(model: str | Path | ModuleType) -> Stepper:
 
 
 def check_family(mod: ModuleType, command: str | None = None, extra: tuple[str, ...] = ()) -> None:
-    """Refuse a module of another family, or one that lacks names of the family's contract
-    (:data:`runtime.families.CONTRACT`, plus ``extra``: e.g. :data:`runtime.families.LAW_ANALYSIS` for the
-    analysis commands). ``command`` names the command in the message (default: the law stepper)."""
-    from ..families import in_family, missing_names
+    """Refuse a module of another family (:func:`runtime.families.require`), or one that lacks names of the
+    family's contract (:data:`runtime.families.CONTRACT`, plus ``extra``: e.g. :data:`runtime.families.LAW_ANALYSIS`
+    for the analysis commands). ``command`` is the refusing command (default: simulate, the law stepper's)."""
+    from ..families import missing_names
 
-    family = mod.MODEL.get("family")
-    what = command or "the law stepper"
-    if not in_family(mod, "law"):
-        raise UsageError(f"{mod.MODEL.get('name')}: a {family} model, not a law ({what} takes a generated law module, "
-                         "x_n'' = F(h, dv, v, h_back), family 'law')")
+    what = f"{command} (a law x_n'' = F(h, dv, v, h_back))" if command else "simulate (a law x_n'' = F(h, dv, v, h_back))"
+    entry = require(mod, command or "simulate", what)
+    if entry.package != __package__:  # another family that the command runs (the U, V lattice): its own code
+        raise UsageError(f"{mod.MODEL.get('name')}: a {entry.name} model, not a law ({command or 'the law stepper'} "
+                         "takes a generated law module, x_n'' = F(h, dv, v, h_back))")
     missing = missing_names(mod, extra)
     if missing:
-        raise UsageError(f"{mod.MODEL.get('name')}: {what} needs {', '.join(missing)}, which the generated law module "
-                         "lacks (regenerate it with python -m derive)")
+        raise UsageError(f"{mod.MODEL.get('name')}: {command or 'the law stepper'} needs {', '.join(missing)}, which "
+                         "the generated law module lacks (regenerate it with python -m derive)")
 
 
 WORK_ROWS = CORE_ROWS + Stepper.FAMILY_ROWS  # the skeleton's rows and the family's

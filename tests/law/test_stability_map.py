@@ -220,7 +220,7 @@ def test_bad_headway_ranges_are_refused(idm):
 
 
 def test_other_refusals(idm, law_files, tmp_path):
-    with pytest.raises(UsageError, match=r"a traffic model, not a law \(stability-map takes a generated law module"):
+    with pytest.raises(UsageError, match=r"gov_paper is a traffic model, not a law model: stability-map"):
         stability_map(load_generated("generated/gov_paper.py"), ["a=1:2:2"], out=tmp_path / "x")
     # the law family's contract (runtime.families.CONTRACT + LAW_ANALYSIS): a module without its linear theory
     lacking = types.ModuleType("lacking")
