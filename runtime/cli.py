@@ -217,13 +217,14 @@ def _phase_parser(sub) -> argparse.ArgumentParser:
     """The ``phase-diagram`` subcommand (``_phase_diagram`` runs it); its defaults from runtime.traffic.phase_defaults."""
     pd = _light_module("traffic/phase_defaults.py")
 
-    ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model (JSON, figures)",
-                        description="Follow the jammed travelling waves in a (pseudo-arclength), converge their plateaus "
-                                    "in N, and write DIR/phase_diagram.json with the phase and fundamental diagrams.")
-    ph.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
+    ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model or a law (JSON, figures)",
+                        description="Follow the jammed travelling waves in a (a law: in its control parameter; "
+                                    "pseudo-arclength), converge their plateaus in N, and write DIR/phase_diagram.json "
+                                    "with the phase and fundamental diagrams.")
+    ph.add_argument("model", help="generated module path or model name (e.g. gov_paper, fvdm)")
     ph.add_argument("--a", type=_floats, default=None,
-                    help=f"drags of the binodal table, comma-separated (default {pd.DEFAULT_A_OVER_AC[0]} ... "
-                         f"{pd.DEFAULT_A_OVER_AC[-1]} a_c, down to the branch end)")
+                    help=f"drags (a law: control values) of the binodal table, comma-separated (default "
+                         f"{pd.DEFAULT_A_OVER_AC[0]} ... {pd.DEFAULT_A_OVER_AC[-1]} a_c, down to the branch end)")
     ph.add_argument("--a-fundamental", type=float, default=None,
                     help=f"drag of the fundamental diagram (default {pd.A_FUNDAMENTAL_OVER_AC} a_c)")
     ph.add_argument("--sweep-n", type=int, default=pd.SWEEP_N_CARS, help="cars of the density sweeps (default %(default)s)")
