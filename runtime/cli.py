@@ -1,4 +1,4 @@
-"""``python -m runtime simulate|resume|validate|spectrum|sweep|phase-diagram ...``: run, continue or validate a generated model.
+"""``python -m runtime simulate|resume|validate|spectrum|sweep|phase-diagram|stability-map ...``: run or validate a generated model.
 
 MODEL is a generated module's path (generated/gov_paper.py) or its name (gov_paper).
 Exit status (the same codes as ``python -m derive``): 0 success, 2 unusable input (a parameter,
@@ -73,6 +73,14 @@ def _floats(text: str) -> list[float]:
         return [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _pair(text: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LOW:HIGH, got {text!r}") from None
+    return lo, hi
 
 
 def _ints(text: str) -> list[int]:
@@ -173,6 +181,21 @@ def _parser() -> argparse.ArgumentParser:
     _engine_options(sw)
     sw.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a sweep of the same model)")
     _common(sw)
+    sm = sub.add_parser("stability-map", help="a law's string-unstable headways (and densities) over a grid of two "
+                                              "parameters, with the convective / absolute split, on Dask",
+                        description="For each point of a parameter grid, the headway and density intervals where the "
+                                    "uniform flow of a generated law is string unstable; writes DIR/stability_map.json "
+                                    "and a figure (runtime.law.stability_map).")
+    sm.add_argument("model", help="generated law module path or model name (e.g. idm)")
+    sm.add_argument("--set", action="append", default=[], metavar="NAME=LOW:HIGH:COUNT",
+                    help="a parameter range of the grid (one or two --set: their product)")
+    sm.add_argument("--h", type=_pair, default=None, metavar="LOW:HIGH",
+                    help="headways scanned (default: the model's h_range)")
+    sm.add_argument("--n-headways", type=int, default=161, help="headways of the scan per point (default 161)")
+    _engine_options(sm)
+    sm.add_argument("--out", type=Path, required=True, help="output folder (empty, or holding a stability map of the "
+                                                            "same model)")
+    _common(sm)
     ph = _phase_parser(sub)
     _settings(ph)
     _engine_options(ph)
@@ -195,13 +218,14 @@ def _phase_parser(sub) -> argparse.ArgumentParser:
     """The ``phase-diagram`` subcommand (``_phase_diagram`` runs it); its defaults from runtime.traffic.phase_defaults."""
     pd = _light_module("traffic/phase_defaults.py")
 
-    ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model (JSON, figures)",
-                        description="Follow the jammed travelling waves in a (pseudo-arclength), converge their plateaus "
-                                    "in N, and write DIR/phase_diagram.json with the phase and fundamental diagrams.")
-    ph.add_argument("model", help="generated module path or model name (e.g. gov_paper)")
+    ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model or a law (JSON, figures)",
+                        description="Follow the jammed travelling waves in a (a law: in its control parameter; "
+                                    "pseudo-arclength), converge their plateaus in N, and write DIR/phase_diagram.json "
+                                    "with the phase and fundamental diagrams.")
+    ph.add_argument("model", help="generated module path or model name (e.g. gov_paper, fvdm)")
     ph.add_argument("--a", type=_floats, default=None,
-                    help=f"drags of the binodal table, comma-separated (default {pd.DEFAULT_A_OVER_AC[0]} ... "
-                         f"{pd.DEFAULT_A_OVER_AC[-1]} a_c, down to the branch end)")
+                    help=f"drags (a law: control values) of the binodal table, comma-separated (default "
+                         f"{pd.DEFAULT_A_OVER_AC[0]} ... {pd.DEFAULT_A_OVER_AC[-1]} a_c, down to the branch end)")
     ph.add_argument("--a-fundamental", type=float, default=None,
                     help=f"drag of the fundamental diagram (default {pd.A_FUNDAMENTAL_OVER_AC} a_c)")
     ph.add_argument("--sweep-n", type=int, default=pd.SWEEP_N_CARS, help="cars of the density sweeps (default %(default)s)")
@@ -348,5 +372,12 @@ def _phase_diagram(args) -> int:
     return EXIT_OK
 
 
+def _stability_map(args) -> int:
+    from .law.stability_map import run_cli
+
+    print(run_cli(args))
+    return EXIT_OK
+
+
 COMMANDS = {"simulate": _simulate, "resume": _simulate, "validate": _validate, "spectrum": _spectrum,
-            "sweep": _sweep, "phase-diagram": _phase_diagram}
+            "sweep": _sweep, "phase-diagram": _phase_diagram, "stability-map": _stability_map}

@@ -25,27 +25,27 @@ from functools import partial
 import numpy as np
 from scipy.optimize import brentq
 
-from ..core.engine import Engine
+from ..core.engine import Engine, TaskError
+from ..core.errors import UsageError
 from .continuation import Branch, RingWave, follow, move_cars, resize, solve, start
 from .phase_defaults import BRANCH_EPS, BRANCH_N, DEFAULT_A_OVER_AC, NEAR_CRITICAL_EPS, TOL
 from .phase_tasks import bound_module, load_ref, model_ref, run_tasks, wave_data, wave_from_data
+from .phase_theory import critical_drag, flow_speed, growth_at, has_kink_theory
+
+__all__ = ["flow_speed"]  # re-exported: the phase diagram's callers read it here
 
 
 def eps_of(mod, a: float) -> float:
     """eps of a = a_c (1 - eps^2)."""
-    return math.sqrt(1.0 - a / mod.A_C)
+    return math.sqrt(1.0 - a / critical_drag(mod))
 
 
 def theory_plateaus(mod, a: float) -> tuple[float, float]:
-    """(h_jam, h_free) of eq. (coex): h = h_c -+ A eps."""
+    """(h_jam, h_free) of eq. (coex): h = h_c -+ A eps (nan for a law whose reduction is not mKdV)."""
+    if not has_kink_theory(mod):
+        return math.nan, math.nan
     eps = eps_of(mod, a)
     return mod.H_C - mod.AMPLITUDE * eps, mod.H_C + mod.AMPLITUDE * eps
-
-
-def flow_speed(mod, h):
-    """Speed of the cars in the uniform flow of headway h: w(h) = U(h) V(h)."""
-    u, v = np.vectorize(mod.site, otypes=[float, float])(np.asarray(h, dtype=float))
-    return u * v
 
 
 @dataclass
@@ -87,7 +87,7 @@ def converge_in_n(wave: RingWave, tol: float = TOL, m_max: int = 8192, min_rings
             break
         n *= 2
     last = ladder[-1]
-    w_jam, w_free = flow_speed(mod, [last["h_jam"], last["h_free"]])
+    w_jam, w_free = flow_speed(mod, [last["h_jam"], last["h_free"]], wave.a)
     chord = last["v"] - (w_free - w_jam) / (last["h_free"] - last["h_jam"])
     th_jam, th_free = theory_plateaus(mod, wave.a)
     return BinodalPoint(wave.a, last["h_jam"], last["h_free"], last["v"], change, float(chord), th_jam, th_free,
@@ -98,7 +98,7 @@ def _plateau_growth(mod, a: float, h: float) -> float:
     """max over theta of Re sigma_+(theta), eq. (sigmapm), of the uniform flow at a plateau headway
     (> 0: the plateau lies inside the spinodal, linearly unstable as a uniform flow)."""
     theta = np.linspace(1e-3, math.pi, 2000)
-    return float(max(mod.growth_rate(t, a, h).real for t in theta))
+    return float(max(growth_at(mod, a, h, t) for t in theta))
 
 
 def first_ring(eps: float) -> int:
@@ -141,17 +141,32 @@ def binodal(model, a_values=None, tol: float = TOL, m_max: int = 8192, min_rings
     """
     t0 = time.perf_counter()
     mod = bound_module(model)
-    a_values = sorted((float(a) for a in (a_values or [x * mod.A_C for x in DEFAULT_A_OVER_AC])), reverse=True)
-    a_start = mod.A_C * (1 - BRANCH_EPS**2)
-    wave0 = start(mod, BRANCH_EPS, BRANCH_N)
-    branch = follow(wave0, a_stop if a_stop is not None else 0.05 * mod.A_C,
+    a_c = critical_drag(mod)
+    a_values = sorted((float(a) for a in (a_values or [x * a_c for x in DEFAULT_A_OVER_AC])), reverse=True)
+    a_start = a_c * (1 - BRANCH_EPS**2)
+    name = mod.MODEL["name"]
+    try:
+        wave0 = start(mod, BRANCH_EPS, BRANCH_N)
+    except (RuntimeError, FloatingPointError) as exc:  # Newton's method from the theory's wave (a TravellingWaveError passes)
+        raise UsageError(f"{name}: the binodal's branch could not start at a = {a_start:.6g} ({BRANCH_EPS} below the "
+                         f"critical point) on {BRANCH_N} cars: {exc}") from None
+    branch = follow(wave0, a_stop if a_stop is not None else 0.05 * a_c,
                     targets=tuple(a for a in a_values if a < a_start), progress=progress)
     items = [{"a": a, "wave": None if a >= a_start else wave_data(branch.at[a])}
              for a in a_values if a >= a_start or a in branch.at]  # none beyond the end of the branch
     collision = _collision(branch)
     # the far points (finer grids, longer rings) take longest: submitted first, so the workers finish together
-    points = run_tasks(engine, partial(converge_task, model_ref(mod), tol, m_max, min_rings), items[::-1],
-                  f"{mod.MODEL['name']} binodal")[::-1]
+    try:
+        points = run_tasks(engine, partial(converge_task, model_ref(mod), tol, m_max, min_rings), items[::-1],
+                           f"{name} binodal")[::-1]
+    except TaskError as exc:
+        if not isinstance(exc.exception, RuntimeError | FloatingPointError):
+            raise
+        a = items[::-1][exc.index]["a"]
+        # e.g. a law whose jam on the branch's ring has no flat plateaus yet (the IDM's long acceleration ramps):
+        # the longer ring's guess, cars inserted at the plateaus' midpoints, is then too far for Newton's method
+        raise UsageError(f"{name}: the jam at a = {a:.6g} ({a / a_c:.4g} a_c) could not be carried to longer rings "
+                         f"(converge_in_n: {exc.exception}); its plateaus on the branch's {BRANCH_N} cars may not be flat yet") from None
     return Binodal(points, branch, collision, time.perf_counter() - t0)
 
 
@@ -192,7 +207,7 @@ def near_critical_row(ref: tuple[str, dict], tol: float, m_max: int, eps: float)
     """One row of :func:`near_critical` (an engine task): the exact plateaus at a = a_c (1 - eps^2)
     and their deviations from eq. (coex)."""
     mod = load_ref(ref)
-    a = mod.A_C * (1 - eps**2)
+    a = critical_drag(mod) * (1 - eps**2)
     pt = converge_in_n(start(mod, eps, first_ring(eps)), tol=tol, m_max=m_max)
     d_jam, d_free = pt.h_jam - pt.theory_h_jam, pt.h_free - pt.theory_h_free
     return {"eps": eps, "a": a, "h_jam": pt.h_jam, "h_free": pt.h_free, "error": pt.error,

@@ -5,7 +5,8 @@ flux of the jammed state, linear in rho between the two plateau densities of the
 adiabatic density sweeps of the RK4 simulator up and down (each run starts from the previous end
 state, rescaled to the new mean headway), which show the hysteresis loop. The down sweep starts at
 the dense end from the uniform flow (plus its own seeded perturbation), where that flow is the
-only state (outside the binodal and the spinodal), so the two sweeps are independent.
+only state (outside the binodal and the spinodal), so the two sweeps are independent. A law
+(runtime.law) is swept by its own simulator, the same way (:func:`_law_density_sweep`).
 """
 
 from __future__ import annotations
@@ -16,10 +17,13 @@ from functools import partial
 
 import numpy as np
 
+from ..core.bound import bind
 from ..core.engine import Engine
 from .binodal import BinodalPoint, flow_speed
+from .continuation import is_law
 from .phase_defaults import SWEEP_N_CARS, SWEEP_SEED, SWEEP_T_RUN
 from .phase_tasks import bound_module, load_ref, model_ref, run_tasks
+from .phase_theory import headway_floor
 from .simulate import simulate
 from .spinodal import spinodal_headways
 
@@ -84,6 +88,8 @@ def density_sweep(model, a: float, h_values, n_cars: int = SWEEP_N_CARS, t_run: 
     (to start another sweep from).
     """
     mod = bound_module(model)
+    if is_law(mod):
+        return _law_density_sweep(mod, a, h_values, n_cars, t_run, noise, seed, state, dt, min_spread)
     rng = np.random.default_rng(seed)
     if state is None:
         state = (np.zeros(n_cars), np.zeros(n_cars))
@@ -106,6 +112,42 @@ def density_sweep(model, a: float, h_values, n_cars: int = SWEEP_N_CARS, t_run: 
         out.append({"h": float(h), "rho": 1.0 / float(h), "q": _flux(mod, tail, float(h)), "h_min": float(h + res.r.min()),
                     "h_max": float(h + res.r.max()), "spread": spread, "jams": jams, "h_jam": hj, "h_free": hf,
                     "seconds": res.metadata["wall_seconds"]})
+    return out, state
+
+
+def _law_density_sweep(mod, a: float, h_values, n_cars: int, t_run: float, noise: float, seed: int, state, dt: float,
+                       min_spread: float) -> tuple[list[dict], tuple[np.ndarray, np.ndarray]]:
+    """:func:`density_sweep` for a law (runtime.law.simulate, init "state"): the state is (headways, speeds);
+    a new mean headway scales the headways and shifts the speeds by V_e(h_new) - V_e(h_old); the seeded
+    perturbation of the headways has its mean removed (the ring's length is N h). The flux is rho times
+    the mean speed of the cars, averaged over the samples of the last quarter of the run."""
+    from ..law.simulate import simulate as simulate_law
+
+    at_a = bind(mod, {mod.CONTROL: float(a)})
+    rng = np.random.default_rng(seed)
+    h_old = None
+    out = []
+    for h in h_values:
+        h = float(h)
+        if state is None:
+            gaps, speeds = np.full(n_cars, h), np.full(n_cars, float(flow_speed(mod, h, a)))
+        else:
+            gaps, speeds = (np.asarray(x, dtype=float) for x in state)
+            if h_old is not None:
+                gaps, speeds = gaps * (h / h_old), speeds + float(flow_speed(mod, h, a) - flow_speed(mod, h_old, a))
+        kick = noise * rng.standard_normal(n_cars)
+        gaps = gaps + (kick - kick.mean())
+        gaps += h - gaps.mean()
+        res = simulate_law(at_a, n_cars, h=h, dt=dt, t_max=t_run, init="state", state=(gaps, speeds), seed=seed)
+        state = (np.array(res.headway), np.array(res.v))
+        h_old = h
+        r = res.headway - h
+        tail = res.v_mean[3 * len(res.v_mean) // 4:]
+        jams = count_jams(r, min_spread)
+        hj, hf = lattice_plateaus(r, h) if jams == 1 else (math.nan, math.nan)
+        out.append({"h": h, "rho": 1.0 / h, "q": float(np.mean(tail)) / h, "h_min": float(res.headway.min()),
+                    "h_max": float(res.headway.max()), "spread": float(r.max() - r.min()), "jams": jams, "h_jam": hj,
+                    "h_free": hf, "seconds": res.metadata["wall_seconds"]})
     return out, state
 
 
@@ -144,7 +186,12 @@ def fundamental_diagram(model, a: float, point: BinodalPoint, n_cars: int = SWEE
     at its densest point).
     """
     mod = bound_module(model)
-    h_lo, h_hi = max(0.05, point.h_jam - margin), point.h_free + margin
+    if is_law(mod):  # margin and dh in units of the plateaus' distance; nothing below the law's minimum headway
+        width = point.h_free - point.h_jam
+        margin, dh = margin * width, dh * width
+        h_lo, h_hi = max(headway_floor(mod) + 0.05 * width, point.h_jam - margin), point.h_free + margin
+    else:
+        h_lo, h_hi = max(0.05, point.h_jam - margin), point.h_free + margin
     s_lo, s_hi = spinodal_headways(mod, a)
     grid = np.linspace(h_lo, h_hi, 400)
 
@@ -155,8 +202,8 @@ def fundamental_diagram(model, a: float, point: BinodalPoint, n_cars: int = SWEE
             return "metastable"
         return "stable"
 
-    uniform = [{"h": float(h), "rho": 1.0 / h, "q": float(flow_speed(mod, h) / h), "phase": phase(h)} for h in grid]
-    w_jam, w_free = flow_speed(mod, [point.h_jam, point.h_free])
+    uniform = [{"h": float(h), "rho": 1.0 / h, "q": float(flow_speed(mod, h, a) / h), "phase": phase(h)} for h in grid]
+    w_jam, w_free = flow_speed(mod, [point.h_jam, point.h_free], a)
     jam_line = {"rho": [1.0 / point.h_free, 1.0 / point.h_jam], "q": [float(w_free / point.h_free), float(w_jam / point.h_jam)]}
     sweep_h = np.round(np.arange(h_hi, h_lo - 1e-9, -dh), 10)
     t0 = time.perf_counter()

@@ -7,6 +7,8 @@
 * the spinodal (neutral curve, eq. neutral) and where it meets the binodal: :mod:`runtime.traffic.spinodal`;
 * the fundamental diagram at one drag with adiabatic density sweeps up and down: :mod:`runtime.traffic.fundamental`;
 * plain data for the engine's tasks: :mod:`runtime.traffic.phase_tasks`;
+* what each part reads of the model's theory, a traffic module's or a law's (runtime.law, any
+  x_n'' = F(h, dv, v, h_back); its waves through runtime.law.continuation): :mod:`runtime.traffic.phase_theory`;
 * the record, its Markdown summary and figures: :mod:`runtime.traffic.phase_record` (and ``phase_plots``).
 
 Its independent work runs as tasks of :mod:`runtime.core.engine` (in-process, a local Dask cluster
@@ -18,6 +20,7 @@ The names of the parts are importable from here as before.
 
 from __future__ import annotations
 
+import math
 import time
 from functools import partial
 from pathlib import Path
@@ -48,6 +51,7 @@ from .binodal import (
     near_critical_row,
     theory_plateaus,
 )
+from .continuation import is_law
 from .fundamental import (
     count_jams,
     density_sweep,
@@ -70,6 +74,7 @@ from .phase_defaults import (
 )
 from .phase_record import RECORD, summary_markdown, write_record
 from .phase_tasks import bound_module, load_ref, model_ref, run_tasks, wave_data, wave_from_data
+from .phase_theory import control_name, critical_drag, has_kink_theory, headway_floor, headway_scale
 from .spinodal import spinodal_crossings, spinodal_curve, spinodal_headways
 
 __all__ = [
@@ -122,10 +127,13 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     sweep = {"n_cars": SWEEP_N_CARS, "t_run": SWEEP_T_RUN, "seed": SWEEP_SEED, **(sweep or {})}
     _check_inputs(name, workers, scheduler, sweep["seed"])
     folder = check_output_folder(Path(out), name, not checks, force, record=RECORD, kind="phase diagram")
-    a_fd = float(a_fundamental if a_fundamental is not None else A_FUNDAMENTAL_OVER_AC * mod.A_C)
-    a_list = sorted({*(float(a) for a in (a_values or [x * mod.A_C for x in DEFAULT_A_OVER_AC])), a_fd}, reverse=True)
+    a_c = critical_drag(mod)
+    a_fd = float(a_fundamental if a_fundamental is not None else A_FUNDAMENTAL_OVER_AC * a_c)
+    a_list = sorted({*(float(a) for a in (a_values or [x * a_c for x in DEFAULT_A_OVER_AC])), a_fd}, reverse=True)
     if a_stop is None:
-        a_stop = 0.05 * mod.A_C if a_values is None else 0.98 * min(a_list)
+        a_stop = 0.05 * a_c if a_values is None else 0.98 * min(a_list)
+    # eq. (coex) and its eps -> 0 check need the kink theory (a law: only where its reduction is mKdV)
+    near_critical_eps = tuple(near_critical_eps) if has_kink_theory(mod) else ()
     ref = model_ref(mod)
     own = engine is None
     engine = Engine(workers=workers, scheduler=scheduler) if own else engine
@@ -144,13 +152,15 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
             items = [{"kind": "independence", "a": a_fd, "wave": None if at_fd is None else wave_data(at_fd)}]
             items += [{"kind": "near_critical", "eps": float(e)} for e in near_critical_eps]
             independence, *rows = run_tasks(engine, partial(check_task, ref, tol, m_max), items, f"{name} checks")
-            nc = near_critical_fits(rows)
+            nc = near_critical_fits(rows) if rows else None
         t2 = time.perf_counter()
         backend = {"backend": engine.backend, "workers": engine.n_workers, "jobs": engine.history[jobs_before:]}  # each job: engine, why
     finally:
         if own:
             engine.close()
-    h_grid = np.linspace(max(0.02, min(p.h_jam for p in bn.points) - 0.3), max(p.h_free for p in bn.points) + 0.5, 300)
+    scale = headway_scale(mod)
+    h_grid = np.linspace(max(0.02 * scale, headway_floor(mod), min(p.h_jam for p in bn.points) - 0.3 * scale),
+                         max(p.h_free for p in bn.points) + 0.5 * scale, 300)
     data = {
         "binodal": [p.row() for p in bn.points],
         "spinodal": spinodal_curve(mod, h_grid),
@@ -169,7 +179,11 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
                                     "checks": checks, "near_critical_eps": list(near_critical_eps)},
                      "seeds": {"sweep_up": sweep["seed"], "sweep_down": sweep["seed"] + 1},
                      "engine": backend,
-                     "constants": {"a_c": mod.A_C, "h_c": mod.H_C, "A": mod.AMPLITUDE},
+                     "constants": {"a_c": a_c, "h_c": mod.H_C,
+                                   "A": float(mod.AMPLITUDE) if has_kink_theory(mod) else math.nan,
+                                   "control": control_name(mod), "family": mod.MODEL.get("family", "traffic"),
+                                   "flow": "V_e" if is_law(mod) else "U V",
+                                   "reduction": getattr(mod, "REDUCTION", "mKdV")},
                      "code_version": code_version(phase=PHASE_VERSION),
                      "seconds": {"binodal": bn.seconds, "sweeps": fd["sweep"]["seconds"], "checks": t2 - t1,
                                  "total": time.perf_counter() - t0}},

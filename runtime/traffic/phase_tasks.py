@@ -8,6 +8,7 @@ every backend.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -16,11 +17,15 @@ from ..core.bound import bind
 from ..core.engine import Engine
 from ..core.loader import load_generated
 from .continuation import RingWave
+from .phase_theory import check_model
 
 
 def bound_module(model):
-    """The generated module (a plain parametric one bound at its defaults: its kernels take the parameters)."""
-    return bind(model if hasattr(model, "MODEL") else load_generated(model))
+    """The generated module (a plain parametric one bound at its defaults: its kernels take the parameters);
+    a law that the phase diagram cannot take is refused (:func:`runtime.traffic.phase_theory.check_model`)."""
+    mod = bind(model if hasattr(model, "MODEL") else load_generated(model))
+    check_model(mod)
+    return mod
 
 
 def model_ref(mod) -> tuple[str, dict]:
@@ -37,16 +42,23 @@ def load_ref(ref: tuple[str, dict]):
 
 def wave_data(wave: RingWave) -> dict:
     """A RingWave as plain data (everything but its module), for an engine task."""
-    return {"n_cars": wave.n_cars, "p": wave.p, "f": np.array(wave.f), "v": wave.v, "h": wave.h, "a": wave.a,
+    data = {"n_cars": wave.n_cars, "p": wave.p, "f": np.array(wave.f), "v": wave.v, "h": wave.h, "a": wave.a,
             "residual": wave.residual}
+    if wave.X is not None:  # a law's wave: its positions and the cars' mean speed
+        data.update(X=np.array(wave.X), u=wave.u)
+    return data
 
 
 def wave_from_data(mod, data: dict) -> RingWave:
     """The RingWave of :func:`wave_data` (bit for bit the same numbers)."""
     f = np.array(data["f"], dtype=float)
     f.flags.writeable = False
+    X = None
+    if data.get("X") is not None:
+        X = np.array(data["X"], dtype=float)
+        X.flags.writeable = False
     return RingWave(mod, int(data["n_cars"]), int(data["p"]), f, float(data["v"]), float(data["h"]), float(data["a"]),
-                    float(data["residual"]))
+                    float(data["residual"]), X=X, u=float(data.get("u", math.nan)))
 
 
 def run_tasks(engine: Engine | None, fn, tasks: list, desc: str) -> list:

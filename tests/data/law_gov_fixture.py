@@ -22,6 +22,7 @@ MODEL = {"name": "law_gov_fixture", "family": "law", "source": "tests/data/law_g
 PARAMETERS = dict(MODEL["parameters"])
 PARAMETER_RANGES = {}
 CONTROL = "a"
+FAST = {"nsz", "arcp", "contract", "afn"}  # derive's fast-math flags (the runtime's stepper imports them)
 CONTROL_C = _GOV.A_C
 H_C = _GOV.H_C
 H_MIN = 0.0

@@ -23,6 +23,7 @@ MODEL = {"name": "law_idm_fixture", "family": "law", "source": "tests/data/law_i
 PARAMETERS = dict(MODEL["parameters"])
 PARAMETER_RANGES = {}
 CONTROL = "a"
+FAST = {"nsz", "arcp", "contract", "afn"}  # derive's fast-math flags (the runtime's stepper imports them)
 H_MIN = 5.0  # l: F is singular at h = l
 # the flags and inlining of derive's kernels (a generated module's acceleration is inlined into the stepper's pass)
 FAST = {"nsz", "arcp", "contract", "afn"}

@@ -1,0 +1,89 @@
+"""The theory the phase diagram reads of a model, for a traffic module or a law module.
+
+The binodal, spinodal and fundamental diagram (:mod:`runtime.traffic.binodal`, ``spinodal``,
+``fundamental``) are computed on the exact lattice through :mod:`runtime.traffic.continuation`, which
+takes the waves of either family. What they read of the model's theory differs: a traffic module
+(eq. rOV2) has A_C, H_C, the flux U V and ``growth_rate(theta, a, h)``; a law module (runtime.law, any
+x_n'' = F(h, dv, v, h_back), issue 19) has CONTROL_C, H_C, ``equilibrium_speed(h, p..)`` and
+``growth_rate(theta, h, p..)``, and the kink constants (AMPLITUDE, ``coexistence_curve``) only where
+its reduction is mKdV. Here, "a" is the drag of the U, V family or the value of the law's control
+parameter (the law's other parameters as its module is bound); for both the jams are on the side
+a < a_c, where the uniform flow near h_c is unstable (a < a_n(h), eq. neutral).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core.errors import UsageError
+from .continuation import is_law
+
+
+def check_model(mod) -> None:
+    """Refuse a law the phase diagram cannot take, in one line naming what is missing."""
+    if not is_law(mod):
+        return
+    from ..families import LAW_ANALYSIS
+    from ..law.stepper import check_family
+
+    check_family(mod, "phase-diagram", LAW_ANALYSIS)
+    if not math.isfinite(float(getattr(mod, "CONTROL_C", math.nan))):
+        why = getattr(mod, "CRITICAL_REASON", None) or "CONTROL_C is missing or nan"
+        raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram follows the jams from the law's critical point, and "
+                         f"the law has none ({why}); its stability map (python -m runtime stability-map) still runs")
+
+
+def critical_drag(mod) -> float:
+    """a_c of a traffic module, CONTROL_C of a law."""
+    return float(mod.CONTROL_C if is_law(mod) else mod.A_C)
+
+
+def control_name(mod) -> str:
+    """The name of the parameter the phase diagram varies: a, or the law's CONTROL."""
+    return str(mod.CONTROL) if is_law(mod) else "a"
+
+
+def law_values(mod, a: float | None = None) -> tuple[float, ...]:
+    """A law's parameter values (PARAMETERS order) as bound, the control at a (if given)."""
+    from ..law.lattice import law_values as values
+
+    return values(mod) if a is None else values(mod, **{mod.CONTROL: float(a)})
+
+
+def plain_kernel(mod, name: str):
+    """A kernel of the plain module (its parameters as explicit trailing arguments)."""
+    return getattr(getattr(mod, "__plain_module__", mod), name)
+
+
+def has_kink_theory(mod) -> bool:
+    """True where eq. (coex) applies: every traffic module, a law whose reduction is mKdV."""
+    return not is_law(mod) or (getattr(mod, "REDUCTION", None) == "mKdV" and hasattr(mod, "AMPLITUDE"))
+
+
+def growth_at(mod, a: float, h: float, theta: float) -> float:
+    """Re sigma_+(theta), eq. (sigmapm), of the uniform flow of headway h at drag (control value) a."""
+    if is_law(mod):
+        return float(np.real(plain_kernel(mod, "growth_rate")(theta, h, *law_values(mod, a))))
+    return float(mod.growth_rate(theta, a, h).real)
+
+
+def flow_speed(mod, h, a: float | None = None):
+    """Speed of the cars in the uniform flow of headway h: w(h) = U(h) V(h) (a law: V_e(h) at control a)."""
+    if is_law(mod):
+        values = law_values(mod, a)
+        speed = plain_kernel(mod, "equilibrium_speed")
+        return np.vectorize(lambda x: speed(x, *values), otypes=[float])(np.asarray(h, dtype=float))
+    u, v = np.vectorize(mod.site, otypes=[float, float])(np.asarray(h, dtype=float))
+    return u * v
+
+
+def headway_floor(mod) -> float:
+    """The smallest headway the model's uniform flow has (a law's H_MIN; 0 for a traffic model)."""
+    return float(getattr(mod, "H_MIN", 0.0) or 0.0) if is_law(mod) else 0.0
+
+
+def headway_scale(mod) -> float:
+    """The model's unit of headway for margins and grids: 1 for a traffic model (scaled variables), H_C for a law."""
+    return float(mod.H_C) if is_law(mod) else 1.0
