@@ -74,12 +74,16 @@ REGISTRY: dict[str, RuntimeFamily] = {
         ("spectrum", "validate"), "the noisy granular lattice (eq. 1d_powder)",
         validate_options=("runs", "workers", "scheduler"), flagged={"SHARED_TANH": SHARED_TANH_NAMES}),
     # any law x_n'' = F(h, dv, v, h_back) (issue 19; kernels take the parameters as trailing p_NAME arguments):
-    # what runtime.law reads; CONTROL_C and H_C only for eps, where the law has a critical point
+    # what runtime.law's stepper reads; CONTROL_C and H_C only for eps, where the law has a critical point;
+    # its analysis commands (stability-map, phase-diagram, travelling waves) also read LAW_ANALYSIS
     "law": RuntimeFamily(
         "law", "runtime.law",
         ("MODEL", "FAST", "PARAMETERS", "CONTROL", "H_MIN", "acceleration", "acceleration_slopes", "equilibrium_speed"),
-        ("simulate",), "a car-following law x_n'' = F(h, dv, v, h_back)"),
+        ("simulate", "stability-map", "phase-diagram"), "a car-following law x_n'' = F(h, dv, v, h_back)"),
 }
+#: What the law family's analysis commands read beyond its contract (runtime.law: stability-map, travelling
+#: waves, phase-diagram): the linear theory of the generated module (issue 19 item 2); refused by name when missing.
+LAW_ANALYSIS = ("linear_coefficients", "string_unstable", "growth_rate", "neutral_curve")
 #: The family of a checkpoint that records none: format 1, written when traffic was the only family with
 #: checkpoints (the traffic family then refuses it as an older runtime's, naming what to do).
 UNRECORDED_CHECKPOINT_FAMILY = "traffic"
@@ -142,8 +146,14 @@ def validate_options(mod: ModuleType, options: dict) -> dict:
     return given
 
 
-def missing_names(mod: ModuleType) -> list[str]:
-    """The names of :data:`CONTRACT` (and of the module's flags, e.g. SHARED_TANH_NAMES) that a generated module lacks."""
+def in_family(mod: ModuleType, name: str) -> bool:
+    """Whether a generated module is of the family ``name`` (the one place the runtime compares a family's name)."""
+    return mod.MODEL.get("family") == name
+
+
+def missing_names(mod: ModuleType, extra: tuple[str, ...] = ()) -> list[str]:
+    """The names of :data:`CONTRACT` (and of the module's flags, e.g. SHARED_TANH_NAMES, and ``extra``, e.g.
+    :data:`LAW_ANALYSIS`) that a generated module lacks."""
     entry = REGISTRY.get(mod.MODEL.get("family"))
-    names = entry.required_names(mod) if entry else []
+    names = (entry.required_names(mod) if entry else []) + list(extra)
     return [n for n in names if not hasattr(mod, n)]

@@ -108,12 +108,21 @@ def stepper_for(model: str | Path | ModuleType) -> Stepper:
     return compile_stepper(Stepper, "law", TEMPLATE, mod, "hn_law")
 
 
-def check_family(mod: ModuleType) -> None:
-    """Refuse a module of another family (:func:`runtime.families.require`)."""
-    entry = require(mod, "simulate", "simulate (a law x_n'' = F(h, dv, v, h_back))")
-    if entry.package != __package__:  # another family that simulate runs (the U, V lattice): its own stepper
-        raise UsageError(f"{mod.MODEL.get('name')}: a {entry.name} model, not a law (the law stepper integrates "
-                         "x_n'' = F(h, dv, v, h_back) of a generated law module)")
+def check_family(mod: ModuleType, command: str | None = None, extra: tuple[str, ...] = ()) -> None:
+    """Refuse a module of another family (:func:`runtime.families.require`), or one that lacks names of the
+    family's contract (:data:`runtime.families.CONTRACT`, plus ``extra``: e.g. :data:`runtime.families.LAW_ANALYSIS`
+    for the analysis commands). ``command`` is the refusing command (default: simulate, the law stepper's)."""
+    from ..families import missing_names
+
+    what = f"{command} (a law x_n'' = F(h, dv, v, h_back))" if command else "simulate (a law x_n'' = F(h, dv, v, h_back))"
+    entry = require(mod, command or "simulate", what)
+    if entry.package != __package__:  # another family that the command runs (the U, V lattice): its own code
+        raise UsageError(f"{mod.MODEL.get('name')}: a {entry.name} model, not a law ({command or 'the law stepper'} "
+                         "takes a generated law module, x_n'' = F(h, dv, v, h_back))")
+    missing = missing_names(mod, extra)
+    if missing:
+        raise UsageError(f"{mod.MODEL.get('name')}: {command or 'the law stepper'} needs {', '.join(missing)}, which "
+                         "the generated law module lacks (regenerate it with python -m derive)")
 
 
 WORK_ROWS = CORE_ROWS + Stepper.FAMILY_ROWS  # the skeleton's rows and the family's

@@ -14,12 +14,14 @@ from scipy.optimize import brentq
 
 from .continuation import Branch, RingWave, solve
 from .phase_tasks import bound_module
+from .phase_theory import critical_drag, headway_floor, headway_scale
 
 
 def spinodal_curve(model, h_values) -> list[dict]:
     """The neutral curve a_n(h), eq. (neutral), on a grid of headways."""
     mod = bound_module(model)
-    return [{"h": float(h), "a": float(mod.neutral_curve(h))} for h in h_values]
+    floor = headway_floor(mod)  # a law's neutral curve is nan at or below its minimum headway
+    return [{"h": float(h), "a": float(mod.neutral_curve(h)) if h > floor else math.nan} for h in h_values]
 
 
 def spinodal_headways(model, a: float, h_span: float = 20.0) -> tuple[float, float]:
@@ -27,14 +29,16 @@ def spinodal_headways(model, a: float, h_span: float = 20.0) -> tuple[float, flo
     mod = bound_module(model)
 
     def g(h: float) -> float:
-        return mod.neutral_curve(h) - a
+        value = float(mod.neutral_curve(h)) - a
+        return value if math.isfinite(value) else -abs(a)  # no neutral value at h (a law): stable there
 
     if g(mod.H_C) <= 0:
-        raise ValueError(f"a = {a} is not below a_c = {mod.A_C}: no unstable headways")
+        raise ValueError(f"a = {a} is not below a_c = {critical_drag(mod)}: no unstable headways")
+    scale, floor = headway_scale(mod), headway_floor(mod)  # a law's headways are in its own units
     roots = []
     for direction in (-1.0, 1.0):
-        grid = mod.H_C + direction * np.geomspace(1e-3, h_span, 400)
-        grid = grid[grid > 0] if direction < 0 else grid
+        grid = mod.H_C + direction * scale * np.geomspace(1e-3, h_span, 400)
+        grid = grid[grid > floor] if direction < 0 else grid
         vals = np.array([g(h) for h in grid])
         k = int(np.argmax(vals <= 0))
         if vals[k] > 0:
@@ -53,7 +57,8 @@ def spinodal_crossings(mod, branch: Branch) -> list[dict]:
     unstable as a uniform flow, and there is no metastable band on that side.
     """
     out = []
-    pts = [w for w in branch.points if w.a < mod.A_C]
+    a_c = critical_drag(mod)
+    pts = [w for w in branch.points if w.a < a_c]
 
     def gap(w: RingWave, side: int) -> float:
         lo, hi = spinodal_headways(mod, w.a)
@@ -66,7 +71,7 @@ def spinodal_crossings(mod, branch: Branch) -> list[dict]:
             if gaps[i] * gaps[i + 1] < 0:
                 near = pts[i]
                 a = brentq(lambda x, near=near, side=side: gap(solve(near, a=x), side), pts[i + 1].a, pts[i].a, xtol=1e-10)
-                out.append({"side": name, "a": float(a), "a_over_ac": float(a / mod.A_C),
+                out.append({"side": name, "a": float(a), "a_over_ac": float(a / a_c),
                             "spinodal_outside_above": bool(gaps[i] < 0)})
     return out
 

@@ -20,7 +20,7 @@ T, G = str(ROOT / "generated" / "gov_paper.py"), str(ROOT / "generated" / "granu
 @pytest.mark.parametrize(("argv", "expected"), [
     (["spectrum", T, "--out", "s.npz"], "not a granular model"),
     (["sweep", G, "--out", "sweep"], "not a traffic model"),
-    (["phase-diagram", G, "--out", "phase"], "not a traffic model"),
+    (["phase-diagram", G, "--out", "phase"], "not a traffic or law model"),  # both families have phase diagrams
     (["validate", T, "--runs", "3", "--out", "v"], "takes no --runs"),
     (["validate", T, "--workers", "2", "--out", "v"], "takes no --workers"),
 ])
