@@ -27,7 +27,8 @@ from scipy.optimize import brentq
 
 from ..core.engine import Engine, TaskError
 from ..core.errors import UsageError
-from .continuation import Branch, RingWave, follow, move_cars, resize, solve, start
+from .arclength import Branch, follow
+from .continuation import RingWave, move_cars, resize, solve, start
 from .phase_defaults import BRANCH_EPS, BRANCH_N, DEFAULT_A_OVER_AC, NEAR_CRITICAL_EPS, TOL
 from .phase_tasks import bound_module, load_ref, model_ref, run_tasks, wave_data, wave_from_data
 from .phase_theory import critical_drag, flow_speed, growth_at, has_kink_theory

@@ -12,7 +12,8 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from .continuation import Branch, RingWave, solve
+from .arclength import Branch
+from .continuation import RingWave, solve
 from .phase_tasks import bound_module
 from .phase_theory import critical_drag, headway_floor, headway_scale
 

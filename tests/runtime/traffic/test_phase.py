@@ -14,6 +14,7 @@ import pytest
 from runtime.cli import main
 from runtime.traffic import continuation as C
 from runtime.traffic import phase as P
+from runtime.traffic.arclength import follow
 from runtime.traffic.simulate import simulate
 from tests.conftest import load_generated
 
@@ -63,7 +64,7 @@ def test_continuation_reaches_half_a_c_and_agrees_with_direct_solutions():
     cars the plateaus still depend on the jam fraction, which the two fix slightly differently,
     at 4e-8)."""
     targets = (0.8 * PAPER.A_C, 0.5 * PAPER.A_C)
-    branch = C.follow(C.start(PAPER, 0.2, 64), 0.48 * PAPER.A_C, targets=targets)
+    branch = follow(C.start(PAPER, 0.2, 64), 0.48 * PAPER.A_C, targets=targets)
     assert branch.stopped_by.startswith("reached") and not branch.folds
     assert all(w.plateaus().crossings == 2 for w in branch.points)
     assert branch.points[-1].p > branch.points[0].p  # the grid was refined as the kinks sharpened
