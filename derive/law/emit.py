@@ -152,7 +152,14 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
         decades=P_DECADES, points=P_POINTS, h_scale=repr(_h_scale(der)), constant_names=repr(LAW_CONSTANTS),
         kink_names=repr(KINK_CONSTANTS if der.reduction_kind == "mKdV" else ()),
     )
-    return seal(body + _tanh_if_needed(body + text) + text)
+    return seal(_without_unused_numpy(body + _tanh_if_needed(body + text) + text))
+
+
+def _without_unused_numpy(code: str) -> str:
+    """The module without the header's numpy import when no kernel uses it (a law without tanh: the
+    generated modules pass pyflakes, tests/project/test_lint.py)."""
+    head, sep, rest = code.partition("import numpy as np\n")
+    return code if not sep or "np." in rest else head + rest
 
 
 def _double(x) -> str:
