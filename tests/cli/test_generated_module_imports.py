@@ -68,6 +68,7 @@ def _simulate_uses_the_cache(run, proj: Path, env: dict) -> None:
 ROTATIONS = [("package", "importlib", "runtime"), ("importlib", "runtime", "package"), ("runtime", "package", "importlib")]
 
 
+@pytest.mark.full
 @pytest.mark.parametrize("place", CACHE_PLACES)
 @pytest.mark.parametrize("rotation", ROTATIONS, ids="-".join)
 def test_generated_module_works_however_imported(run, proj, rotation, place, runslow):

@@ -64,6 +64,7 @@ def test_hand_edited_generated_module_is_noticed(run, proj):
     assert not (proj / "r.npz").exists()
 
 
+@pytest.mark.full
 def test_results_and_checkpoints_record_the_generated_files_hash(run, proj):
     """Issue 9: "Results and checkpoints should record the generated file's own hash" (suggested key:
     ``generated_sha256``; the test looks for the value anywhere in the metadata)."""

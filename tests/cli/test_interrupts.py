@@ -30,6 +30,7 @@ from tests.cli.commands import (
 )
 
 
+@pytest.mark.full
 def test_interrupted_validate_leaves_no_stale_report(spawn, proj):
     """Issue 9: "an interrupted validate leaves a report that does not match its run files."
 
@@ -74,7 +75,7 @@ def _cpu_seconds(pid: int) -> float:
 
 
 @linux_only
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("sig", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.full)], ids=["SIGINT", "SIGTERM"])
 def test_simulate_stops_promptly_on_a_signal(spawn, proj, sig):
     """Issue 9: "Ctrl-C in `simulate` waits for the current 16384-step chunk (12 s at N = 2e5) and prints a
     traceback" -- "one signal handler per long command (SIGINT and SIGTERM: stop within about a second, clean up
@@ -120,6 +121,7 @@ def _wait_for_workers(p: Process) -> None:
     time.sleep(1.0)
 
 
+@pytest.mark.full
 @linux_only
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_spectrum_stops_promptly_on_a_signal(spawn, proj, sig):
@@ -136,6 +138,7 @@ def test_spectrum_stops_promptly_on_a_signal(spawn, proj, sig):
     assert not p.wait_for_empty_group(), f"processes left running after the exit: {p.group()}"
 
 
+@pytest.mark.full
 @linux_only
 def test_granular_validate_stops_promptly_on_ctrl_c(spawn, proj):
     """Issue 9: "[Ctrl-C] in `spectrum` and granular `validate` it waits for every queued run.\""""
@@ -149,7 +152,7 @@ def test_granular_validate_stops_promptly_on_ctrl_c(spawn, proj):
 
 
 @linux_only
-@pytest.mark.parametrize("inherited", ["default", "ignored"])
+@pytest.mark.parametrize("inherited", ["default", pytest.param("ignored", marks=pytest.mark.full)])
 def test_derive_stops_promptly_on_ctrl_c(spawn, proj, tmp_path, inherited):
     """Issue 9: "Tracebacks instead of one line ... SIGINT anywhere." -- derive, interrupted while deriving (cold
     cache and five models, a family among them, so it is still at work, on the cores: its workers stop too), exits 130

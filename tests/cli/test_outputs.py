@@ -110,7 +110,7 @@ def test_quick_validate_refuses_to_replace_a_full_record(run, proj):
 
 
 
-@pytest.mark.parametrize("command", ["simulate", "spectrum", "derive"])
+@pytest.mark.parametrize("command", ["simulate", pytest.param("spectrum", marks=pytest.mark.full), "derive"])
 def test_outputs_respect_the_umask(run, proj, command):
     """Issue 9: "results are written with mode 0600" -- with umask 022 every written file is 0644."""
     if command == "simulate":

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import time
 
+import pytest
+
 from tests.cli.commands import SHORT_ENSEMBLE, linux_only, runtime
 
 
+@pytest.mark.full
 @linux_only
 def test_workers_beyond_the_runs_are_not_started(spawn, proj):
     """Issue 9: "`--workers 1000 --runs 4` forks 1000 processes (19 s instead of 0.3 s)." (here 40 workers for 2

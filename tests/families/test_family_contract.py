@@ -70,26 +70,36 @@ def test_every_family_ships_a_model():
     assert {load_model(ROOT / "models" / f"{n}.py").family for n in SHIPPED} == set(REGISTRY)
 
 
-@pytest.fixture(scope="module")
-def rendered(derivations, verifications, granular_derivations, granular_verifications):
-    """{name: (module text, report text)} of a fresh derivation of every shipped model (the session's
-    derivations where conftest has them, the others, such as the parametric family, derived here)."""
-    out = {}
-    for name in SHIPPED:
-        if name in MODELS or name in GRANULAR_MODELS:
-            der, ver = ((derivations[name], verifications[name]) if name in MODELS
-                        else (granular_derivations[name], granular_verifications[name]))
-            impl = family(der.model.family).implementation()
-            out[name] = (impl.render_module(der, ver), impl.render_report(der, ver))
-        else:
-            r = render(ROOT / "models" / f"{name}.py", ROOT / "generated")
-            out[name] = (r.module, r.report)
-    return out
+_RENDERED: dict[str, tuple[str, str]] = {}
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.fixture
+def rendered(request):
+    """A function {name: (module text, report text)} of a fresh derivation of a shipped model: the session's
+    derivations where conftest has them, the others (the parametric family, the laws) derived here, once."""
+    def render_one(name: str) -> tuple[str, str]:
+        if name not in _RENDERED:
+            if name in MODELS or name in GRANULAR_MODELS:
+                prefix = "" if name in MODELS else "granular_"
+                der = request.getfixturevalue(f"{prefix}derivations")[name]
+                ver = request.getfixturevalue(f"{prefix}verifications")[name]
+                impl = family(der.model.family).implementation()
+                _RENDERED[name] = (impl.render_module(der, ver), impl.render_report(der, ver))
+            else:
+                r = render(ROOT / "models" / f"{name}.py", ROOT / "generated")
+                _RENDERED[name] = (r.module, r.report)
+        return _RENDERED[name]
+    return render_one
+
+
+# the session's derivations in the default tier; the models derived only for this test (the parametric family,
+# the laws: about a minute together) in the second tier, and by `python -m derive models/*.py --check`
+DRIFT_CASES = [n if n in MODELS or n in GRANULAR_MODELS else pytest.param(n, marks=pytest.mark.full) for n in SHIPPED]
+
+
+@pytest.mark.parametrize("name", DRIFT_CASES)
 def test_checked_in_module_and_report_equal_a_fresh_derivation(rendered, name):
-    module, report = rendered[name]
+    module, report = rendered(name)
     on_disk = (ROOT / "generated" / f"{name}.py").read_text(encoding="utf-8")
     assert drift_view(on_disk) == drift_view(module), f"generated/{name}.py drifted: run python -m derive models/{name}.py"
     on_disk_report = (ROOT / "generated" / f"{name}.md").read_text(encoding="utf-8")

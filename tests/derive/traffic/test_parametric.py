@@ -95,6 +95,7 @@ def load_generated_path(path):
     return load(path)
 
 
+@pytest.mark.full
 def test_simulate_with_set_runs_the_fixed_value_model(parametric, tmp_path):
     """`python -m runtime simulate FAMILY --set f0=0.6` is the run of the fixed-value module (to rounding: sympy
     writes p_f0 (1 - t) in one and 0.6 - 0.6 t in the other) and records the value it ran at."""

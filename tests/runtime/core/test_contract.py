@@ -104,7 +104,9 @@ def granular_against_reference(mod, n=11, dt=2.0**-4, steps=32, seed=9, X=0.05) 
 AGAINST_REFERENCE = {"traffic": traffic_against_reference, "granular": granular_against_reference}
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+# one model per family in the default tier (each a compile of its own); every shipped model in the second tier
+@pytest.mark.parametrize("name", [n if n in (MODELS[0], GRANULAR_MODELS[0]) else pytest.param(n, marks=pytest.mark.full)
+                                  for n in SHIPPED])
 def test_stepper_equals_textbook_rk4_on_rhs_reference(name):
     """Operation for operation up to fused multiply-adds (and the vectorised sum of U~): 1e-13."""
     mod = load_generated(name)

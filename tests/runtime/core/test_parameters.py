@@ -25,7 +25,7 @@ def _modules(parametric, name):
     return family, bind(family, entry["values"]), load_generated(entry["fixed"])
 
 
-@pytest.mark.parametrize("name", ["gov_family", "granular_family"])
+@pytest.mark.parametrize("name", ["gov_family", pytest.param("granular_family", marks=pytest.mark.full)])
 def test_parametric_stepper_is_lint_clean_and_equals_rk4_on_rhs_reference(parametric, name, tmp_path):
     family, bound, _ = _modules(parametric, name)
     run = lint_rendered(family, tmp_path)
