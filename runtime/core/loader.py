@@ -123,17 +123,22 @@ def _load(model: str | Path, name: str | None) -> ModuleType:
     shown = resolve(model)  # as the user gave it, for messages
     path = shown.resolve()
     name = name or module_name(path)
+    raw = path.read_bytes()
+    digest = hashlib.sha256(raw).hexdigest()
     loaded = sys.modules.get(name)
     if loaded is not None and Path(getattr(loaded, "__file__", "")).resolve() == path:
-        if getattr(loaded, _SHA_ATTR, None) is None:  # imported by its own header: check it once
-            raw = path.read_bytes()
+        recorded = getattr(loaded, _SHA_ATTR, None)
+        if recorded == digest:
+            return loaded
+        if recorded is None:  # imported by its own header: check it once
             check_generated(shown, raw)
-            setattr(loaded, _SHA_ATTR, hashlib.sha256(raw).hexdigest())
-        return loaded
-    raw = path.read_bytes()
+            setattr(loaded, _SHA_ATTR, digest)
+            return loaded
+        # the file changed on disk since this process loaded it (edited, or derived again): the module in memory
+        # is not the file any more, so the file is checked and imported anew (a resume must see the change)
     check_generated(shown, raw)
     try:
-        module = import_file(path, name, {_SHA_ATTR: hashlib.sha256(raw).hexdigest()})
+        module = import_file(path, name, {_SHA_ATTR: digest})
     except (SyntaxError, ImportError, AttributeError, NameError) as exc:
         raise UsageError(f"{shown}: the generated module does not import ({type(exc).__name__}: {exc}); "
                          f"regenerate it with `{regenerate_command(raw.decode('utf-8', 'replace'), path)}`") from None

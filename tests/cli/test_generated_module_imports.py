@@ -97,7 +97,7 @@ def test_generated_module_works_however_imported(run, proj, rotation, place, run
         _simulate_uses_the_cache(run, proj, env)
 
 
-@pytest.mark.parametrize("place", CACHE_PLACES)
+@pytest.mark.parametrize("place", [pytest.param(CACHE_PLACES[0], marks=pytest.mark.full), CACHE_PLACES[1]])
 def test_generated_module_all_import_styles_in_one_process(run, proj, place):
     """Issue 9: "A generated module must work however it is imported" -- a user script that imports the module as a
     package, then by importlib, then through the runtime, in one process; then the runtime still works."""

@@ -107,6 +107,7 @@ def test_numerical_instability_hints_at_dt(run, proj, case):
     assert_refused(r, "runtime", r"\bdt\b")
 
 
+@pytest.mark.full
 def test_noisy_run_failure_names_the_run(run, proj, runslow):
     """Issue 9: "noisy-run failures print `np.float64(...)` and no run index" -- the same run is named whatever the
     number of workers (in-process, and in the second tier also on a 2-worker cluster)."""

@@ -98,6 +98,7 @@ def test_law_spinodal_and_uniform_flux_equal_the_traffic_path(paper_law):
     assert P.critical_drag(paper_law) == GOV.A_C and P.control_name(paper_law) == "a"
 
 
+@pytest.mark.full
 def test_law_density_sweep(paper_law):
     """A law's sweep (runtime.law.simulate): outside the binodal the uniform flow stays, with the flux
     V_e(h)/h; inside the spinodal a jam forms; the state carries over to the next density."""
@@ -118,6 +119,7 @@ def test_wave_data_round_trips_a_law_wave(paper_law):
     assert np.array_equal(back.X, wave.X) and back.u == wave.u and np.array_equal(back.f, wave.f)
 
 
+@pytest.mark.full
 def test_cli_phase_diagram_of_a_law(law_files, paper_law, tmp_path, capsys):
     """`python -m runtime phase-diagram LAW_MODULE ...`: the record and figures; the table equals the
     traffic path's."""

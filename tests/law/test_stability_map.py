@@ -160,6 +160,7 @@ def test_long_wave_rate_with_h_back(paper_law):
         assert dispersion.long_wave_rate(slopes) == pytest.approx(numeric, rel=1e-4, abs=1e-9)
 
 
+@pytest.mark.full
 def test_engine_gives_the_same_record(law_files, tmp_path, idm_map):
     data, _ = idm_map
     path = stability_map(str(law_files["idm"]), GRID, out=tmp_path / "dask", n_headways=41, workers=2)

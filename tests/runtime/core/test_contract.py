@@ -133,3 +133,25 @@ def test_a_call_the_compiled_loop_would_run_out_of_bounds_is_refused():
         stepper.advance_steps(r, np.zeros(n + 1), *args, 20, 0, 5, work, full, full)
     assert stepper.advance_steps(r, v, *args, 20, 0, 5, work, full, full) == (0, 20, -1)
     assert stepper.advance_steps(r, v, *args, 3, 18, 5, work, full, full) == (0, 3, -1)  # ends in sample 4: 4 suffice
+
+
+def test_loader_sees_a_generated_file_changed_since_this_process_loaded_it(tmp_path):
+    """A module already in sys.modules is not the file any more once the file changes on disk: load_generated
+    checks the file again (an edit is refused; a new derivation is imported anew), so an in-process resume or a
+    notebook never runs the old code under the new file's name."""
+    import shutil
+
+    from runtime.core.errors import UsageError
+    from runtime.core.loader import generated_sha256
+    from runtime.core.loader import load_generated as load_path
+    from tests.conftest import ROOT
+
+    copy = tmp_path / "gov_paper.py"
+    shutil.copy(ROOT / "generated" / "gov_paper.py", copy)
+    first = load_path(copy)
+    assert load_path(copy) is first
+    copy.write_text(copy.read_text().replace("return t0 + 0.96402758007581688", "return t0 + 0.97402758007581688", 1))
+    with pytest.raises(UsageError, match="changed after derive wrote it"):
+        load_path(copy)
+    shutil.copy(ROOT / "generated" / "gov_paper.py", copy)
+    assert generated_sha256(load_path(copy)) == generated_sha256(first)

@@ -330,7 +330,7 @@ def test_a_ctrl_c_while_the_forkserver_starts_is_not_lost(monkeypatch):
 
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("where", ["starting", "starting, Ctrl-C", "cluster", "threads"])
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("sig", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.full)])
 def test_interrupt_cancels_the_job_and_stops_the_workers(tmp_path, sig, where):
     """A job whose tasks run for hours: on 2 local workers holding the GIL in compiled code (signalled while the
     cluster starts, as soon as the first process is forked, or once both workers run a task), or on the default

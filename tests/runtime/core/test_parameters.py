@@ -70,6 +70,7 @@ def test_a_bound_module_has_the_travelling_wave_of_the_fixed_value_module(parame
     assert abs(waves[2].v - waves[1].v) > 1e-3  # the plain module runs at its default f0 = 0.5
 
 
+@pytest.mark.full
 def test_a_bound_granular_module_runs_like_the_fixed_value_module(parametric):
     family, bound, fixed = _modules(parametric, "granular_family")
     assert noisy_stepper_for(bound).compiled is noisy_stepper_for(family).compiled

@@ -19,7 +19,7 @@ from runtime.granular.run import NoisySetup, run_noisy
 SETUP = NoisySetup(t_max=64.0, X=0.05)
 
 
-@pytest.mark.parametrize("name", ["granular_paper", "granular_atan_exp"])
+@pytest.mark.parametrize("name", ["granular_paper", pytest.param("granular_atan_exp", marks=pytest.mark.full)])
 def test_rho_is_the_mean_inverse_headway_at_every_checked_sample(name):
     long = run_noisy(name, SETUP, 3)
     assert np.array_equal(long["t"], np.arange(1.0, 65.0))
