@@ -95,7 +95,10 @@ class LawRing:
         return X[self.ahead] - X
 
     def residual(self, X: np.ndarray, s: float, u: float, values: tuple[float, ...], h: float | None = None) -> np.ndarray:
-        return s * s * self.d2(X) - self._acc(*self.arguments(X, s, u, h), *values)
+        # a Newton trial may step outside the law's domain (a headway below its singular one): the residual is
+        # then not finite and Newton refuses the step or fails with its own message, without numpy's warning
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            return s * s * self.d2(X) - self._acc(*self.arguments(X, s, u, h), *values)
 
     def jacobian(self, X: np.ndarray, s: float, u: float, values: tuple[float, ...], h: float | None = None):
         """(d residual/d X as an m x m matrix, d/ds, d/du) exactly, from acceleration_slopes."""
