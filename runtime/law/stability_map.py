@@ -33,11 +33,11 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from .. import __version__
 from ..core.engine import Engine
 from ..core.errors import UsageError
 from ..core.loader import generated_sha256, load_generated
 from ..core.outputs import check_output_folder, record_files, staged_folder
+from ..core.provenance import code_version
 from ..families import LAW_ANALYSIS
 from . import dispersion
 from .stepper import check_family
@@ -370,7 +370,7 @@ def stability_map(model, settings: list[str], out: str | Path = "stability_map",
         "metadata": {"model": name, "model_sha256": mod.MODEL.get("sha256"), "generated_sha256": generated_sha256(mod),
                      "control": getattr(mod, "CONTROL", None), "fixed_parameters": dict(zip(_names(mod), tasks[0], strict=True)),
                      "seed": None, "seed_free": True, "classes": list(CLASSES),
-                     "code_version": {"runtime": __version__, "git": _git_version()}, "engine": backend,
+                     "code_version": code_version(), "engine": backend,
                      "wall_seconds": time.perf_counter() - t0},
     }
     for key in grid:
@@ -387,18 +387,6 @@ def stability_map(model, settings: list[str], out: str | Path = "stability_map",
 def _message(exc: BaseException) -> str:
     inner = getattr(exc, "exception", exc)
     return f"{type(inner).__name__}: {' '.join(str(inner).split())}"
-
-
-def _git_version() -> str:
-    """The commit of the code (git rev-parse), or "unknown" outside a repository."""
-    import subprocess
-
-    try:
-        done = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "--short=12", "HEAD"],
-                              capture_output=True, text=True, timeout=10, check=False)
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return done.stdout.strip() or "unknown"
 
 
 def run_cli(args) -> str:
