@@ -64,22 +64,13 @@ def build_c(folder: Path) -> Path | None:
     return folder / "sim_idm"
 
 
-def _load(model: str):
-    """The generated IDM; the tests' hand-written fixture of the same law (tests/data/law_idm_fixture.py) where
-    that is what --model names (before generated/idm.py exists)."""
-    path = Path(model)
-    if path.parent.resolve() == (ROOT / "tests" / "data").resolve():
-        from tests.law.laws import fixture
-
-        return fixture(path.stem)
-    return load_generated(model)
 
 
 class Ring:
     """The IDM ring of the benchmark: the bound module, its compiled stepper and the frame (h, u0, floor)."""
 
     def __init__(self, model: str, h: float, settings: dict[str, float]):
-        self.mod = bind(_load(model), settings)
+        self.mod = bind(load_generated(model), settings)
         self.stepper = stepper_for(self.mod)
         self.h = h
         self.u0 = float(kernel(self.mod, "equilibrium_speed")(h))

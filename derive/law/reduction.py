@@ -282,7 +282,7 @@ def kdv_coefficients(F: sp.Expr, params: dict, h0, v0, *, dps: int = 30, control
     control = control_n (1 - control_side eps^2) (control_side = +1: the linearly unstable side below the curve).
     'speed_of_control' = -control_n dc0/dcontrol. On a ring of N cars at mean headway h0 the background under the
     soliton is h0 + delta, delta = -2 eps amplitude width / N, and the speed is measured from V_e'(h0 + delta)
-    (tests/law/test_kdv_lattice.py holds these laws against the exact lattice). ValueError off the uniform flow or
+    (tests/runtime/law/test_kdv_lattice.py holds these laws against the exact lattice). ValueError off the uniform flow or
     off the neutral curve.
     """
     control = _control(F, params, control, "kdv_coefficients")

@@ -20,7 +20,7 @@ The Jacobian in (X, s, u, h) is exact (the generated ``acceleration_slopes``); t
 control is a central difference of ``acceleration`` (:meth:`runtime.law.lattice.LawRing.d_control`), used
 only by the predictor and the arclength condition: the waves at fixed control are solved to the
 tolerance whatever it is. For F = a (U(h) V(h_back) - v) the headway profile of the solution solves the
-traffic family's equation exactly, so both paths give the same binodal (tests/law/test_phase.py).
+traffic family's equation exactly, so both paths give the same binodal (tests/runtime/law/test_phase.py).
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ from runtime.law import stepper as law_stepper
 from runtime.law.simulate import simulate as simulate_law
 from runtime.traffic.simulate import simulate as simulate_traffic
 from tests.conftest import ROOT
-from tests.law.laws import gov_law, idm, idm_acceleration
+from tests.support.laws import gov_law, idm, idm_acceleration
 
 
 @pytest.mark.parametrize(("eps", "n_cars", "t_max"), [(0.5, 32, 300.0), (0.25, 64, 1500.0)])  # the paper's pairs

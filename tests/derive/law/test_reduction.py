@@ -17,7 +17,7 @@ import sympy as sp
 from derive.law import kdv, kink
 from derive.law.reduction import GUARD, _mkdv, _point, kdv_coefficients, reduce_law
 from derive.law.variables import h, h_back, v
-from tests.law.reduction_laws import (
+from tests.support.reduction_laws import (
     FVDM,
     FVDM_H_C,
     FVDM_KAPPA_C,

@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 
 from runtime.law.powers import LARGEST, expanded
-from tests.law.laws import idm
+from tests.support.laws import idm
 
 
 def _powers(x, y):

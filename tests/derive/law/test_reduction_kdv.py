@@ -18,7 +18,7 @@ import sympy as sp
 from derive.law import kdv
 from derive.law.reduction import kdv_coefficients, reduce_law, verify_reduction
 from derive.law.variables import dv, h, h_back, v
-from tests.law.reduction_laws import FVDM, FVDM_H_C, FVDM_PARAMS, IDM, IDM_PARAMS, a, idm_critical, kappa, uv_law
+from tests.support.reduction_laws import FVDM, FVDM_H_C, FVDM_PARAMS, IDM, IDM_PARAMS, a, idm_critical, kappa, uv_law
 
 
 def close(x, y, tol=1e-12) -> bool:

@@ -1,7 +1,6 @@
 """The law modules of the law runtime's tests.
 
-``idm()`` is generated/idm.py where it exists, else the hand-written fixture tests/data/law_idm_fixture.py
-(the same contract; the IDM of Wilson & Ward 2011). ``gov_law()`` is the paper's model written as a law,
+``idm()`` is generated/idm.py (the IDM with Wilson & Ward's 2011 values). ``gov_law()`` is the paper's model written as a law,
 F = a (U(h) V(h_back) - v), calling generated/gov_paper.py's own U and V (tests/data/law_gov_fixture.py).
 A fixture is imported under the canonical name the loader would give it (the rendered stepper imports
 its kernels by that name).
@@ -33,11 +32,11 @@ def sealed(stem: str, folder: Path) -> Path:
     only: derive's first line and a matching content sha256 line, runtime.core.loader.check_generated).
 
     The header says what the copy is; a fixture that reads generated/ beside it reads this project's. For the
-    command line's tests while generated/idm.py does not exist (where it does, they run that)."""
+    command line's tests of a law that is not derived (the paper's model calling gov_paper's own U and V)."""
     text = (DATA / f"{stem}.py").read_text(encoding="utf-8")
     text = text.replace("Path(__file__).resolve().parents[2]", f"Path({str(ROOT)!r})")
     text = (f"{HEADER_PREFIX} tests/data/{stem}.py` -- NOT derived: a sealed copy of a hand-written test fixture "
-            f"(tests/law/laws.py)\n# content sha256: {'0' * 64}\n" + text)
+            f"(tests/support/laws.py)\n# content sha256: {'0' * 64}\n" + text)
     digest = content_sha256(text)  # of the text with that line blanked
     path = folder / f"{stem}.py"
     path.write_text(text.replace("0" * 64, digest, 1), encoding="utf-8")
@@ -45,9 +44,8 @@ def sealed(stem: str, folder: Path) -> Path:
 
 
 def idm() -> ModuleType:
-    """The IDM law module: the generated one, else the fixture."""
-    generated = ROOT / "generated" / "idm.py"
-    return load_generated(generated) if generated.is_file() else fixture("law_idm_fixture")
+    """The IDM law module, generated/idm.py."""
+    return load_generated(ROOT / "generated" / "idm.py")
 
 
 def gov_law() -> ModuleType:

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from derive.law.variables import dv, h, h_back, v
 from runtime.cli import main
 from runtime.core.errors import UsageError
 from runtime.core.loader import load_generated
 from runtime.law import dispersion
 from runtime.law.stability_map import headway_range, parse_ranges, stability_map
-
-from .law_fixture import dv, h, h_back, idm_law, v
+from tests.support.reduction_laws import IDM, IDM_PARAMS
 
 GRID = ["a=0.5:1.5:3", "T=1.0:1.6:2"]
 
@@ -34,9 +34,8 @@ def idm_map(law_files, tmp_path_factory):
 def _ww_reference(values: dict, lo: float, hi: float) -> list[tuple[float, float]]:
     """The string-unstable headway intervals of the IDM from its sympy law, in mpmath (30 digits): V_e by
     findroot, the slopes by sympy diff, Wilson & Ward's F_h > F_v^2/2 - F_dv F_v, its roots by findroot."""
-    law = idm_law()
-    subs = {s: sp.Float(values[str(s)], 30) for s in law["parameters"]}
-    F = law["F"].subs(subs)
+    subs = {s: sp.Float(values[str(s)], 30) for s in IDM_PARAMS}
+    F = IDM.subs(subs)
     slopes = [sp.lambdify((h, dv, v, h_back), sp.diff(F, x), "mpmath") for x in (h, dv, v)]
     acc = sp.lambdify((h, dv, v, h_back), F, "mpmath")
     v0 = values["v0"]
@@ -201,7 +200,7 @@ BAD_SETS = [
 def test_bad_ranges_are_refused(idm, settings, message):
     with pytest.raises(UsageError, match=message) as err:
         parse_ranges(idm, settings)
-    assert "\n" not in str(err.value) and str(err.value).startswith("idm_fixture: stability-map --set")
+    assert "\n" not in str(err.value) and str(err.value).startswith(f"{idm.MODEL['name']}: stability-map --set")
 
 
 def test_bad_range_at_the_command_line_writes_nothing(law_files, tmp_path, capsys):
@@ -217,7 +216,10 @@ def test_bad_headway_ranges_are_refused(idm):
         headway_range(idm, (30.0, 10.0))
     with pytest.raises(UsageError, match="above the law's minimum headway 5"):
         headway_range(idm, (4.0, 10.0))
-    assert headway_range(idm) == (6.0, 150.0)
+    # without a range of its own, from 5 % to 6 times H_C - H_MIN above the minimum
+    floor, span = idm.H_MIN, idm.H_C - idm.H_MIN
+    assert headway_range(idm) == pytest.approx((floor + 0.05 * span, floor + 6.0 * span), rel=1e-15)
+    assert headway_range(types.SimpleNamespace(MODEL={"name": "x", "h_range": (6.0, 150.0)}, H_MIN=5.0)) == (6.0, 150.0)
 
 
 def test_other_refusals(idm, law_files, tmp_path):

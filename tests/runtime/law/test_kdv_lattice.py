@@ -7,7 +7,7 @@ eps, for a law whose reduction is KdV: the distance from the neutral curve in th
 at the critical point: the ring's mean headway is h_c, where the neutral curve a_n(h) has its maximum a_c. For
 the IDM s = +1, the linearly unstable side. The theory (:func:`derive.law.reduction.kdv_coefficients`, eq.
 r = eps^2 amplitude sech^2(eps (n + c t) / width), c = speed + eps^2 speed_shift) is computed by derive's mpmath
-reduction of the sympy law (tests/law/reduction_laws.py), independently of the lattice; the lattice wave is
+reduction of the sympy law (tests/support/reduction_laws.py), independently of the lattice; the lattice wave is
 Newton's solution of the advance-delay equation s^2 X'' = F(...) built from the module's own kernels
 (runtime.law.travelling.solve, started from the soliton), on N = L / eps cars (L = 40: the soliton's tails,
 exp(-eps N / width) ~ 1e-7, do not meet round the ring).
@@ -43,8 +43,8 @@ from derive.law.reduction import kdv_coefficients, reduce_law
 from runtime.law.lattice import headway_to_positions
 from runtime.law.travelling import solve, travelling_wave
 from runtime.traffic.travelling import TravellingWaveError, extrapolate
-from tests.law.laws import WILSON_WARD, gov_law, idm
-from tests.law.reduction_laws import IDM, a, idm_critical, uv_law
+from tests.support.laws import WILSON_WARD, gov_law, idm
+from tests.support.reduction_laws import IDM, a, idm_critical, uv_law
 
 #: eps N: the ring in units of 1/eps cars
 RING = 40

@@ -16,7 +16,7 @@ import runtime
 from runtime import SimulationError, UsageError, bind, load_generated
 from runtime.core.bound import kernel, parameter_values
 from runtime.law.simulate import simulate
-from tests.law.laws import WILSON_WARD, gov_law, idm
+from tests.support.laws import WILSON_WARD, gov_law, idm
 
 N_CARS = 100
 HEADWAYS = np.linspace(6.0, 120.0, 229)  # a grid over which the band is located (not the band itself)

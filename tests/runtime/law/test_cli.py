@@ -21,7 +21,7 @@ import runtime
 from runtime import bind
 from runtime.core.loader import load_generated
 from tests.conftest import ROOT
-from tests.law.laws import sealed
+from tests.support.laws import sealed
 
 GENERATED_IDM = ROOT / "generated" / "idm.py"
 
@@ -29,8 +29,7 @@ GENERATED_IDM = ROOT / "generated" / "idm.py"
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
     folder = tmp_path_factory.mktemp("laws")
-    idm = GENERATED_IDM if GENERATED_IDM.is_file() else sealed("law_idm_fixture", folder)
-    return {"idm": idm, "gov": sealed("law_gov_fixture", folder)}
+    return {"idm": GENERATED_IDM, "gov": sealed("law_gov_fixture", folder)}
 
 
 def cli(*args: str, cwd) -> subprocess.CompletedProcess:

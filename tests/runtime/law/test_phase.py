@@ -3,8 +3,8 @@ fundamental diagram with its density sweeps, the command line.
 
 The traffic family's machinery (runtime.traffic.continuation, runtime.traffic.phase) runs a law through
 its acceleration / acceleration_slopes kernels (runtime.law.continuation). The test that the
-generalisation holds: the paper's model written as a law (tests/law/law_fixture.py: plain Python
-kernels, nothing of the traffic path) gives generated/gov_paper.py's binodal, spinodal and uniform flux
+generalisation holds: the paper's model written as a law (generated/gov_paper_law.py: derive's law path, its
+own kernels, nothing of the traffic path) gives generated/gov_paper.py's binodal, spinodal and uniform flux
 through the traffic path to 1e-10. Every refusal has its test."""
 
 from __future__ import annotations

@@ -46,7 +46,7 @@ def test_ov_type_laws_against_wilson_ward_closed_forms(name, control, k, m_name,
     assert mod.V_C == pytest.approx(V1, rel=1e-14)
     assert mod.REDUCTION == "mKdV" and mod.CRITICAL_KIND == "inflection"
     assert mod.UV3 == pytest.approx(float(mpmath.diff(_v, LC + C2 / C1, 3)), rel=1e-12)
-    # the kinks (the values themselves: tests/law/test_reduction): the fourth derivative of a tanh vanishes at its
+    # the kinks (the values themselves: tests/derive/law/test_reduction.py): the fourth derivative of a tanh vanishes at its
     # inflection, so the pair is symmetric (beta = 0, gamma+ = gamma- = gamma*)
     assert mod.K > 0 and mod.AMPLITUDE > 0 and mod.BETA == 0.0
     assert mod.GAMMA_PLUS == pytest.approx(mod.GAMMA_STAR, rel=1e-12)

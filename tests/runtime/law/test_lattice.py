@@ -145,8 +145,9 @@ def test_law_without_critical_point_is_refused(paper_law):
 
 
 def test_law_without_reduction_is_refused(idm):
+    mod = _copy(idm, REDUCTION="none", REDUCTION_REASON="no reduction derived")
     with pytest.raises(TravellingWaveError, match="no weakly nonlinear theory to start a travelling wave from"):
-        travelling_wave(idm, 0.25, 64)
+        travelling_wave(mod, 0.25, 64)
 
 
 def test_newton_landing_on_the_uniform_flow_is_refused(paper_law):
