@@ -1,7 +1,8 @@
 """`python -m runtime simulate MODEL --h 25 --set a=0.73 --init perturbed` for a law (issue 19 item 5).
 
-The IDM is generated/idm.py where it exists, else a sealed copy of the hand-written fixture (the command line
-runs generated modules only). The result file holds the headway extremes per sample and records the model,
+The IDM is generated/idm.py; the paper's OV model written as a law is a sealed copy of a hand-written fixture
+(the command line runs generated modules only). The commands run through main(argv) in the default tier and as
+real processes in the second. The result file holds the headway extremes per sample and records the model,
 its parameters (the --set value), the seed and the code version; the same call in Python gives the same
 arrays bitwise. A collision (the paper's OV model written as a law, well below its critical drag) ends the run
 with exit status 2 and one line naming the car and the time, and leaves no file behind.
@@ -20,8 +21,11 @@ import pytest
 import runtime
 from runtime import bind
 from runtime.core.loader import load_generated
+from tests.cli.commands import main_in_process
 from tests.conftest import ROOT
 from tests.support.laws import sealed
+
+pytestmark = pytest.mark.slow  # main(argv) in the default tier, real processes in the second
 
 GENERATED_IDM = ROOT / "generated" / "idm.py"
 
@@ -32,13 +36,22 @@ def models(tmp_path_factory):
     return {"idm": GENERATED_IDM, "gov": sealed("law_gov_fixture", folder)}
 
 
-def cli(*args: str, cwd) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "runtime", *args], cwd=cwd, env=env, capture_output=True, text=True,
-                          timeout=600, check=False)
+@pytest.fixture
+def cli(runslow):
+    """``python -m runtime ARGS`` in cwd: through runtime.cli.main(argv) in this process in the default tier, as a
+    real process in the second (tests/tiers.py); either way its exit status and its two streams."""
+
+    def run(*args: str, cwd):
+        if not runslow:
+            return main_in_process(["-m", "runtime", *args], cwd)
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        return subprocess.run([sys.executable, "-m", "runtime", *args], cwd=cwd, env=env, capture_output=True,
+                              text=True, timeout=600, check=False)
+
+    return run
 
 
-def test_simulate_a_law_from_the_command_line(models, tmp_path):
+def test_simulate_a_law_from_the_command_line(cli, models, tmp_path):
     out = tmp_path / "idm.npz"
     r = cli("simulate", str(models["idm"]), "--h", "25", "--set", "a=0.73", "--init", "perturbed", "--N", "100",
             "--t-max", "200", "--seed", "1", "--out", str(out), cwd=tmp_path)
@@ -57,7 +70,7 @@ def test_simulate_a_law_from_the_command_line(models, tmp_path):
     assert np.array_equal(res.h_max, arrays["h_max"]) and np.array_equal(res.x, arrays["x"])
 
 
-def test_a_collision_ends_the_command_with_one_line_and_no_file(models, tmp_path):
+def test_a_collision_ends_the_command_with_one_line_and_no_file(cli, models, tmp_path):
     out = tmp_path / "crash.npz"
     r = cli("simulate", str(models["gov"]), "--set", "a=0.6", "--h", "2", "--init", "perturbed", "--N", "50",
             "--t-max", "500", "--seed", "1", "--out", str(out), cwd=tmp_path)
