@@ -124,22 +124,39 @@ def load_generated(name: str):
 PARAMETRIC = {"gov_family": ("f0", "0.6", "gov_family_f0_0p6"), "granular_family": ("s", "1.5", "granular_family_s_1p5")}
 
 
+class _Parametric(Mapping):
+    """{name: {"module", "fixed", "values"}} of the parametric models of tests/data, each derived (with its
+    fixed-value module) the first time a test asks for it, once per session."""
+
+    def __init__(self, folder: Path) -> None:
+        self._folder, self._done = folder, {}
+
+    def __getitem__(self, name: str) -> dict:
+        if name not in self._done:
+            import shutil
+
+            from derive.cli import main as derive_main
+
+            parameter, value, fixed = PARAMETRIC[name]
+            (self._folder / "models").mkdir(exist_ok=True)
+            model = shutil.copy(ROOT / "tests" / "data" / f"{name}.py", self._folder / "models" / f"{name}.py")
+            generated = self._folder / "generated"
+            for extra in ([], ["--set", f"{parameter}={value}"]):
+                assert derive_main([str(model), "--out", str(generated), *extra]) == 0
+            self._done[name] = {"module": generated / f"{name}.py", "fixed": generated / f"{fixed}.py",
+                                "values": {parameter: float(value)}}
+        return self._done[name]
+
+    def __iter__(self):
+        return iter(PARAMETRIC)
+
+    def __len__(self) -> int:
+        return len(PARAMETRIC)
+
+
 @pytest.fixture(scope="session")
-def parametric(tmp_path_factory) -> dict[str, dict]:
+def parametric(tmp_path_factory) -> Mapping:
     """The parametric models of tests/data (gov_family: the paper's traffic model with f0 free, default 1/2;
-    granular_family: the section-4 model with phi scaled by s, default 1), derived once per session:
+    granular_family: the section-4 model with phi scaled by s, default 1), each derived when first asked for:
     {name: {"module": its generated module, "fixed": the fixed-value module, "values": {parameter: value}}}."""
-    import shutil
-
-    from derive.cli import main as derive_main
-
-    proj = tmp_path_factory.mktemp("parametric")
-    (proj / "models").mkdir()
-    out = {}
-    for name, (parameter, value, fixed) in PARAMETRIC.items():
-        model = shutil.copy(ROOT / "tests" / "data" / f"{name}.py", proj / "models" / f"{name}.py")
-        for extra in ([], ["--set", f"{parameter}={value}"]):
-            assert derive_main([str(model), "--out", str(proj / "generated"), *extra]) == 0
-        out[name] = {"module": proj / "generated" / f"{name}.py", "fixed": proj / "generated" / f"{fixed}.py",
-                     "values": {parameter: float(value)}}
-    return out
+    return _Parametric(tmp_path_factory.mktemp("parametric"))

@@ -40,6 +40,12 @@ def pytest_collection_modifyitems(config, items):
         items[:] = keep
 
 
+def first_in_default(names, first: int = 1) -> list:
+    """``names`` as pytest parameters: the first ``first`` in the default tier (they stand for their kind there: one
+    derivation and one compile each), every one in the second tier (the others marked ``full``)."""
+    return [n if i < first else pytest.param(n, marks=pytest.mark.full) for i, n in enumerate(names)]
+
+
 @pytest.fixture(scope="session")
 def runslow(request) -> bool:
     """True in the second tier (--full): slow tests run at full length; otherwise in their short form."""

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from tests.cli.commands import SHORT_RUN, Run, assert_refused, derive, python_script, runtime, tree_digest
+from tests.tiers import first_in_default
 
 pytestmark = pytest.mark.slow  # main(argv) in the default tier, real processes in the second (tests/cli/commands.py)
 
@@ -125,7 +126,8 @@ def _assert_nothing_compiled(tmp_path: Path, r: Run) -> None:
     assert not rendered, f"the runtime prepared a run before refusing it ({rendered}):\n{r.describe()}"
 
 
-@pytest.mark.parametrize("case", sorted(UNWRITABLE))
+# one case of each matrix in the default tier (a real process each), the whole matrix in the second
+@pytest.mark.parametrize("case", first_in_default(sorted(UNWRITABLE, key=lambda c: c != "simulate-out")))
 def test_unwritable_output_is_found_before_the_run(run, proj, tmp_path, case):
     """Issue 9: "An unwritable `--out` or `--checkpoint` is discovered only after the whole run." -- "one place that
     validates inputs and output writability before any computation" (the target lies under a regular file)."""
@@ -143,7 +145,7 @@ MEMORY = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(MEMORY))
+@pytest.mark.parametrize("case", first_in_default(sorted(MEMORY)))
 def test_memory_is_checked_before_anything_is_allocated(run, proj, tmp_path, case):
     """Issue 9: "memory errors for `--N 1000000000` or `--t-max 1e12` (say how much memory is needed)" -- refused up
     front with a line that says how much memory the run needs (the process runs under a 4 GiB address-space

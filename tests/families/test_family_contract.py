@@ -116,7 +116,11 @@ def test_header_names_source_hash_and_command(name):
     assert lines[2] == f"# model sha256: {hashlib.sha256(source.read_bytes()).hexdigest()}"
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+# one model per family in the default tier (each a compile of its kernels), every shipped one in the second
+ONE_PER_FAMILY = ("gov_paper", "granular_paper", "idm")
+
+
+@pytest.mark.parametrize("name", [n if n in ONE_PER_FAMILY else pytest.param(n, marks=pytest.mark.full) for n in SHIPPED])
 def test_module_exports_its_familys_contract(name):
     mod = load_generated(name)
     assert set(mod.MODEL) >= MODEL_KEYS and mod.MODEL["name"] == name

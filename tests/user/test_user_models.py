@@ -36,6 +36,8 @@ from pathlib import Path
 import mpmath
 import pytest
 
+from tests.tiers import first_in_default
+
 from . import oracle
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -214,8 +216,8 @@ def test_oracle_reproduces_the_paper(name, expected):
         assert abs(values["GAMMA_STAR"] - mpmath.mpf(5) / 6) < mpmath.mpf("1e-35")
 
 
-@pytest.mark.parametrize("name", ["gov_paper", "ov_bando", "gov_f0_half", "gov_exp_back", "granular_paper",
-                                  "granular_atan_exp"])
+@pytest.mark.parametrize("name", first_in_default(["gov_paper", "granular_paper", "ov_bando", "gov_f0_half", "gov_exp_back",
+                                                   "granular_atan_exp"], first=2))
 def test_oracle_matches_the_shipped_modules(name):
     """Two independent implementations: the oracle and the checked-in generated modules agree to 1e-25."""
     values = oracle.constants(ROOT / "models" / f"{name}.py")

@@ -2,9 +2,10 @@
 
 Each model of the corpus is derived, then validated quickly (eps = 1/2 and 1/4 rings); every
 time-stepped run must reach its steady state (co-moving distance to the exact travelling wave
-below 1e-5 of eps A at two snapshots). By default two models (the rational OV function, whose
+below 1e-5 of eps A at two snapshots): six models, among them the rational OV function, whose
 h_c = 0.577 is smaller than the paper's initial amplitude, and Helbing and Tilch's SI-unit
-function, where the paper's kick grew two jams); six with --runslow.
+function, where the paper's kick grew two jams. Every user-model file is of the second tier
+(tests/tiers.py); the default tier validates the shipped models (tests/runtime/traffic/test_validate.py).
 """
 
 from __future__ import annotations
@@ -22,11 +23,11 @@ DEFAULT = ("rational_hill2.py", "helbing_tilch1998.py")
 MORE = ("bando1995_si_units.py", "piecewise_smoothstep.py", "clipped_max.py", "gov_f0_decimal.py")
 
 
-@pytest.mark.slow
+@pytest.mark.full
 @pytest.mark.parametrize("position", range(len(DEFAULT)))
-def test_quick_validation_reaches_steady_states(position, tmp_path, runslow):
-    """Model `position` of DEFAULT; with --runslow also the one of MORE at the same position and the rest."""
-    names = [DEFAULT[position]] + (list(MORE[position::len(DEFAULT)]) if runslow else [])
+def test_quick_validation_reaches_steady_states(position, tmp_path):
+    """Model `position` of DEFAULT, then those of MORE at the same position."""
+    names = [DEFAULT[position], *MORE[position::len(DEFAULT)]]
     for name in names:
         _validate_quickly(name, tmp_path / name.removesuffix(".py"))
 

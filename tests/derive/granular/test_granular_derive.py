@@ -12,6 +12,7 @@ import sympy as sp
 from derive.model import H
 from tests.conftest import GRANULAR_MODELS, load_generated
 from tests.derive.traffic.test_paper_constants import assert_printed
+from tests.tiers import first_in_default
 
 
 def test_paper_critical_point(granular_derivations):
@@ -45,7 +46,7 @@ def test_second_model_closed_forms(granular_derivations):
     assert abs(3 * math.sqrt(2) / 1.5 / float(der.constants["EPS_COEFF"]) - 1 / math.sqrt(2)) < 1e-14
 
 
-@pytest.mark.parametrize("name", GRANULAR_MODELS)
+@pytest.mark.parametrize("name", first_in_default(GRANULAR_MODELS))
 def test_constants_match_the_derivation(granular_derivations, name):
     mod = load_generated(name)
     der = granular_derivations[name]
@@ -70,7 +71,7 @@ def _sympy_dv(der, h, v, noise, zeta, T):
     return out
 
 
-@pytest.mark.parametrize("name", GRANULAR_MODELS)
+@pytest.mark.parametrize("name", first_in_default(GRANULAR_MODELS))
 def test_numba_rhs_matches_the_symbolic_expression(granular_derivations, name):
     mod = load_generated(name)
     der = granular_derivations[name]
@@ -94,7 +95,7 @@ def test_numba_rhs_matches_the_symbolic_expression(granular_derivations, name):
         assert np.max(np.abs(ref_dv - dv)) <= 1e-12 * scale
 
 
-@pytest.mark.parametrize("name", GRANULAR_MODELS)
+@pytest.mark.parametrize("name", first_in_default(GRANULAR_MODELS))
 def test_generated_linear_kernels(granular_derivations, name):
     """neutral_curve, growth_rate and scaled_variables of the module against sympy and eq. (4)."""
     mod = load_generated(name)
@@ -181,7 +182,7 @@ def test_shared_tanh_forms_detection_and_identities():
     assert shared_tanh_forms(sp.tanh(20 * y), tanh_phi, y) is None  # multiple too large
 
 
-@pytest.mark.parametrize("name", GRANULAR_MODELS)
+@pytest.mark.parametrize("name", first_in_default(GRANULAR_MODELS))
 def test_every_emitted_constant_is_backed_by_a_check(granular_verifications, name):
     from derive.core.checks import backing
     from derive.granular.derivation import GRANULAR_CONSTANTS

@@ -25,6 +25,7 @@ import sympy as sp
 
 from derive.model import H, load_model
 from tests.conftest import GRANULAR_MODELS, ROOT, load_generated
+from tests.tiers import first_in_default
 
 NUS = (mpmath.mpf("1e-4"), mpmath.mpf("1e-6"))  # T = T_c (1 + nu): eq. (4) is the nu -> 0 limit
 KS = (0.5, 1.0, 2.0)  # scaled wave numbers k = theta / z_scale
@@ -70,7 +71,7 @@ class Lattice:
         return 1 / (-(omega**2) + 1j * self.zeta * omega - self.g(theta, temperature))
 
 
-@pytest.fixture(scope="module", params=GRANULAR_MODELS)
+@pytest.fixture(scope="module", params=first_in_default(GRANULAR_MODELS))
 def lattice(request) -> Lattice:
     with mpmath.workdps(40):
         return Lattice(request.param)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import pytest
 
 from derive.cli import main
+from tests.tiers import first_in_default
 
 HEAD = ("from sympy import symbols, tanh, exp, sqrt\nh, dv, v, h_back = symbols('h dv v h_back', real=True)\n"
         "a = symbols('a', positive=True)\n")
@@ -65,7 +66,7 @@ NO_CRITICAL = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(NO_CRITICAL))
+@pytest.mark.parametrize("case", first_in_default(["unstable_everywhere", "stable_everywhere"]))
 def test_law_without_critical_point_says_which_and_keeps_its_linear_map(tmp_path, capsys, case):
     from runtime.core.loader import load_generated
 

@@ -9,6 +9,7 @@ curve kappa_n = 2 (V' - lambda)), and every refusal.
 from __future__ import annotations
 
 import dataclasses
+from functools import cache
 
 import mpmath
 import pytest
@@ -32,6 +33,7 @@ from tests.support.reduction_laws import (
     lam,
     uv_law,
 )
+from tests.tiers import first_in_default
 
 KINK_NAMES = ("GAMMA_STAR", "THETA_PLUS", "BETA", "AMPLITUDE", "RELAX_C")
 
@@ -41,25 +43,22 @@ def close(x, y, tol=1e-12) -> bool:
     return abs(mpmath.mpf(x) - mpmath.mpf(y)) <= tol * max(abs(mpmath.mpf(y)), 1)
 
 
-@pytest.fixture(scope="module")
-def uv_reductions():
-    """{model: (reduction, a_c found by the law's neutral curve, generated module)} at the module's H_C."""
-    out = {}
-    for name in UV_MODELS:
-        F, params, mod = uv_law(name)
-        h_c = mpmath.mpf(mod.CONSTANTS_30["H_C"])
-        a_c = kdv.neutral_value(F, {a: 1, **params}, h_c, control=a)
-        at = {a: a_c, **params}
-        v_c = kdv.equilibrium_speed(F, at, h_c, control=a)
-        out[name] = (reduce_law(F, at, h_c, v_c, control=a), a_c, mod)
-    return out
+@cache
+def uv_reduction(name: str):
+    """(reduction, a_c found by the law's neutral curve, generated module) of a U, V model at its module's H_C."""
+    F, params, mod = uv_law(name)
+    h_c = mpmath.mpf(mod.CONSTANTS_30["H_C"])
+    a_c = kdv.neutral_value(F, {a: 1, **params}, h_c, control=a)
+    at = {a: a_c, **params}
+    v_c = kdv.equilibrium_speed(F, at, h_c, control=a)
+    return reduce_law(F, at, h_c, v_c, control=a), a_c, mod
 
 
-@pytest.mark.parametrize("name", UV_MODELS)
-def test_uv_law_gives_the_traffic_modules_constants(uv_reductions, name):
+@pytest.mark.parametrize("name", first_in_default(UV_MODELS))
+def test_uv_law_gives_the_traffic_modules_constants(name):
     """F = a (U(h) V(h_back) - v): CONTROL_C == A_C and every constant, C_mn and dispersion coefficient of
     generated/NAME.py to 1e-12, through the general path (the law's expansion and the general solvability)."""
-    red, a_c, mod = uv_reductions[name]
+    red, a_c, mod = uv_reduction(name)
     assert close(a_c, mod.CONSTANTS_30["A_C"])
     assert red.kind == "mKdV"
     assert "vanishes" in red.reason and "gamma*" in red.reason

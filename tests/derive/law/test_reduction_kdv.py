@@ -19,6 +19,7 @@ from derive.law import kdv
 from derive.law.reduction import kdv_coefficients, reduce_law, verify_reduction
 from derive.law.variables import dv, h, h_back, v
 from tests.support.reduction_laws import FVDM, FVDM_H_C, FVDM_PARAMS, IDM, IDM_PARAMS, a, idm_critical, kappa, uv_law
+from tests.tiers import first_in_default
 
 
 def close(x, y, tol=1e-12) -> bool:
@@ -108,7 +109,7 @@ def cases():
     return {n: (*c, reduce_law(c[0], c[1], c[2], c[3], control=c[4])) for n, c in out.items()}
 
 
-@pytest.mark.parametrize("name", ["gov_paper mKdV", "FVDM mKdV", "FVDM KdV", "IDM KdV"])
+@pytest.mark.parametrize("name", first_in_default(["gov_paper mKdV", "IDM KdV", "FVDM mKdV", "FVDM KdV"], first=2))
 def test_verify_reduction_passes(cases, name):
     """Every independent check holds; the kink's gamma_pm, gamma*, alpha (mKdV) or the soliton's width (KdV) are
     among them (quadratures of the exact lattice residual)."""
@@ -129,12 +130,14 @@ def _doctored(red, **changes):
     return dataclasses.replace(red, kdv={**red.kdv, **changes})
 
 
+# one wrong constant of each reduction in the default tier (each a set of quadratures), all of them in the second
 @pytest.mark.parametrize(("name", "key", "factor", "check"), [
     ("gov_paper mKdV", "GAMMA_STAR", "1.000001", "GAMMA_STAR: quadrature"),
-    ("gov_paper mKdV", "ALPHA", "1.000001", "ALPHA: quadrature"),
-    ("FVDM mKdV", "K", "1.001", "GAMMA_STAR: quadrature"),  # a wrong scale: the leading order no longer vanishes
+    pytest.param("gov_paper mKdV", "ALPHA", "1.000001", "ALPHA: quadrature", marks=pytest.mark.full),
+    # a wrong scale: the leading order no longer vanishes
+    pytest.param("FVDM mKdV", "K", "1.001", "GAMMA_STAR: quadrature", marks=pytest.mark.full),
     ("IDM KdV", "width", "1.000001", "KDV width"),
-    ("FVDM KdV", "dispersive", "1.001", "KDV dispersive"),
+    pytest.param("FVDM KdV", "dispersive", "1.001", "KDV dispersive", marks=pytest.mark.full),
 ])
 def test_verify_reduction_catches_a_wrong_constant(cases, name, key, factor, check):
     F, at, h0, v0, control, red = cases[name]

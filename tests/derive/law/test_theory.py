@@ -15,6 +15,7 @@ from derive.law.derivation import derive_law
 from derive.law.emit import KINK_CONSTANTS
 from derive.model import load_model
 from tests.conftest import ROOT, load_generated
+from tests.tiers import first_in_default
 
 
 def _rel(x, y) -> mpmath.mpf:
@@ -209,7 +210,7 @@ def _as_law(tmp_path, name: str):
     return load_model(path)
 
 
-@pytest.mark.parametrize("name", ["ov_bando", "gov_f0_half", "gov_family"])
+@pytest.mark.parametrize("name", first_in_default(["gov_family", "ov_bando", "gov_f0_half"]))
 def test_shipped_uv_models_as_laws_give_their_generated_constants(tmp_path, name):
     der = derive_law(_as_law(tmp_path, name))
     exact = load_generated(name).CONSTANTS_30

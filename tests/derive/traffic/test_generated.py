@@ -12,9 +12,10 @@ import sympy as sp
 
 from derive.model import H
 from tests.conftest import MODELS, ROOT, load_generated
+from tests.tiers import first_in_default
 
 
-@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("name", first_in_default(MODELS))
 def test_constants_match_the_derivation(derivations, name):
     mod = load_generated(name)
     der = derivations[name]
@@ -33,7 +34,7 @@ def _sympy_rhs(der, r, v, a, h):
     return [a * (u(h + r[(i + 1) % n]) * w(h + r[i]) - u(h + r[i]) * w(h + r[(i - 1) % n]) - v[i]) for i in range(n)]
 
 
-@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("name", first_in_default(MODELS))
 def test_numba_rhs_matches_the_symbolic_expression(derivations, name):
     mod = load_generated(name)
     der = derivations[name]
@@ -52,7 +53,7 @@ def test_numba_rhs_matches_the_symbolic_expression(derivations, name):
         np.testing.assert_allclose(dv, dv_ref, rtol=1e-13, atol=1e-14)
 
 
-@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("name", first_in_default(MODELS))
 def test_model_functions_and_curves(derivations, name):
     mod = load_generated(name)
     der = derivations[name]
@@ -77,7 +78,7 @@ def test_model_functions_and_curves(derivations, name):
     assert mod.kink_headway(0.0, eps, n_cars / 4, 3 * n_cars / 4) == pytest.approx(hc - eps * amp, abs=1e-3)
 
 
-@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("name", first_in_default(MODELS))
 def test_growth_rate_matches_the_dispersion_series(name):
     mod = load_generated(name)
     theta = 1e-3
@@ -138,7 +139,7 @@ def test_tanh_rational_is_the_minimax_fit():
         assert abs(mpmath.mpf(mine) - fitted) <= 1e-20
 
 
-@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("name", first_in_default(MODELS))
 def test_model_records_whether_it_is_the_papers(name):
     """The runtime (no sympy) uses this flag to show the paper's simulated numbers only beside the paper's model."""
     assert load_generated(name).MODEL["is_paper_model"] is (name == "gov_paper")

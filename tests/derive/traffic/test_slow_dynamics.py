@@ -16,6 +16,7 @@ import pytest
 from derive.traffic import slow
 from runtime.traffic import stability as ts
 from tests.conftest import MODELS, load_generated
+from tests.tiers import first_in_default
 
 NEEDED = ("C0", "ALPHA", "GAMMA_STAR", "THETA_PLUS", "THETA_MINUS", "HIROTA")
 
@@ -34,7 +35,7 @@ def test_every_identity_of_the_derivation_holds():
     assert not bad
 
 
-@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("name", first_in_default(MODELS))
 def test_kink_extent_by_quadrature(name):
     """<Psi0, d_z(z R0)> loses J(1/theta^2)/|theta| = 2|theta| per kink (closed form vs mpmath quadrature)."""
     mod = load_generated(name)
@@ -43,7 +44,7 @@ def test_kink_extent_by_quadrature(name):
             assert abs(slow.extent_quadrature(mpmath.mpf(th)) - 2 * abs(mpmath.mpf(th))) < 1e-20
 
 
-@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("name", first_in_default(MODELS))
 def test_both_forms_of_the_prefactor_and_the_runtime_twin(name):
     mod = load_generated(name)
     k = slow.slow_constants(_constants(mod))

@@ -10,9 +10,10 @@ import pytest
 from derive.errors import VerificationError
 from derive.traffic import verify as verify_traffic
 from tests.conftest import MODELS, ROOT
+from tests.tiers import first_in_default
 
 
-@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("name", first_in_default(MODELS))
 def test_every_check_passes(verifications, name):
     record = verifications[name]
     assert len(record) >= 30
@@ -20,7 +21,7 @@ def test_every_check_passes(verifications, name):
         assert entry["residual"] <= entry["tolerance"], check
 
 
-@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("name", first_in_default(MODELS))
 def test_every_emitted_constant_is_backed_by_a_check(verifications, name):
     """Every number of the contract is held against an independent computation (its check's ``backs``)."""
     from derive.core.checks import backing

@@ -41,7 +41,8 @@ def external_scheduler():
         yield cluster.scheduler_address
 
 
-@pytest.mark.parametrize("workers", [0, 2, None])
+# a cluster in the second tier: the default tier's ensemble test holds the order on a cluster (run i is spawn i)
+@pytest.mark.parametrize("workers", [0, pytest.param(2, marks=pytest.mark.full), None])
 def test_results_come_back_in_task_order(workers):
     tasks = list(range(12))  # later tasks finish first on a cluster
     assert run_tasks(engine_tasks.square_late, tasks, workers=workers) == [i * i for i in tasks]

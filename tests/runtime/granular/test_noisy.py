@@ -11,6 +11,7 @@ import pytest
 from runtime.analysis.spectrum import ensemble_periodogram, fit_exponent
 from runtime.granular.ensemble import EnsembleError, load_ensemble, run_ensemble, setup_of
 from runtime.granular.run import NoisyRunError, NoisySetup, run_noisy
+from tests.tiers import first_in_default
 
 SHORT = NoisySetup(t_max=64.0)
 
@@ -106,7 +107,7 @@ def test_traffic_model_is_refused():
         run_noisy("gov_paper", SHORT, 0)
 
 
-@pytest.mark.parametrize("name", ["granular_paper", "granular_atan_exp"])
+@pytest.mark.parametrize("name", first_in_default(["granular_paper", "granular_atan_exp"]))
 def test_the_model_pass_of_the_noisy_stepper(name):
     """The paper's model takes the shared-tanh path (one tanh per particle, derive.granular.shared_tanh), the
     other the direct one; either way the model pass must compile to SIMD arithmetic with no scalar libm call

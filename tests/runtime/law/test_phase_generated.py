@@ -15,6 +15,7 @@ import pytest
 from runtime.core.loader import load_generated
 from runtime.traffic import phase as P
 from tests.conftest import ROOT
+from tests.tiers import first_in_default
 
 GOV = load_generated("generated/gov_paper.py")
 
@@ -35,7 +36,7 @@ def test_generated_paper_law_has_gov_papers_binodal():
         assert getattr(pl, key) == pytest.approx(getattr(pt, key), abs=1e-10), key
 
 
-@pytest.mark.parametrize("name", ["fvdm", "ovrv"])
+@pytest.mark.parametrize("name", first_in_default(["fvdm", "ovrv"]))
 def test_mkdv_law_binodal_meets_the_chord_condition_and_the_theory(name):
     mod = generated(name)
     assert mod.REDUCTION == "mKdV"
@@ -68,7 +69,7 @@ def test_a_jam_that_cannot_be_carried_to_longer_rings_is_refused_in_one_line(mon
         B.binodal(GOV, [0.95 * GOV.A_C], a_stop=0.94 * GOV.A_C)
 
 
-@pytest.mark.parametrize("name", ["fvdm", "ovrv"])
+@pytest.mark.parametrize("name", first_in_default(["fvdm", "ovrv"]))
 def test_mkdv_law_slow_eigenvalue_meets_its_relaxation_rate(name):
     """The slowest lattice eigenvalue about the exact jam (runtime.law.eigen) against the generated
     relaxation_rate(eps, N) of the kink pair, at eps N = 16: measured 3.5 % / 1.1 % (FVDM) and 4.6 % / 1.2 %

@@ -246,6 +246,7 @@ def _without_timings(x):
     return json.dumps(strip(x))
 
 
+@pytest.mark.full  # the engine's bitwise sameness is held in the default tier by tests/runtime/core/test_engine.py
 def test_record_is_bitwise_the_same_in_process_and_on_two_workers(tmp_path):
     """Binodal points, near-critical rows, mean-headway check and both density sweeps as engine tasks:
     in this process and on a LocalCluster of 2 workers, the same record bit for bit."""

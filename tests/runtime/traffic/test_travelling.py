@@ -10,6 +10,7 @@ from runtime.traffic.simulate import simulate
 from runtime.traffic.steady import Aligner
 from runtime.traffic.travelling import extrapolate, travelling_wave
 from tests.conftest import load_generated
+from tests.tiers import first_in_default
 
 EPS = np.array([1 / 4, 1 / 8, 1 / 16])
 
@@ -23,7 +24,7 @@ def _extrapolated(name: str, eps=EPS):
     return mod, amp, gam
 
 
-@pytest.mark.parametrize("name", ["gov_paper", "gov_f0_half", "ov_bando", "gov_exp_back"])
+@pytest.mark.parametrize("name", first_in_default(["gov_paper", "gov_f0_half", "ov_bando", "gov_exp_back"]))
 def test_lattice_meets_the_derived_amplitude_and_gamma_star(name):
     """Measured: A to 3e-5, gamma* to 7e-7 with eps = 1/4, 1/8, 1/16 (fit c0 + c2 eps^2 + c4 eps^4)."""
     mod, amp, gam = _extrapolated(name)
