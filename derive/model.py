@@ -76,6 +76,9 @@ class Model:
     label: str | None = None  # the path the outputs record (derive.codegen.files.model_label); set by the CLI
     parameters: dict[str, sp.Rational] = field(default_factory=dict)  # free symbols of the family, with defaults
     parameter_ranges: dict[str, tuple[sp.Rational, sp.Rational]] = field(default_factory=dict)
+    #: the sign a parameter's symbol declares ("positive", "nonnegative", "negative", "nonpositive"): values
+    #: given with --set or bind() are held to it (symbols("a", positive=True) means a > 0)
+    parameter_signs: dict[str, str] = field(default_factory=dict)
     family_name: str | None = None  # set on a fixed-value model made from a parametric one (see at)
     control: str | None = None  # a law's control parameter (family "law"; derive.law.load)
     linear_only: bool = False  # a law derived for its linear map only (``--linear-only``)
@@ -97,6 +100,7 @@ class Model:
             raise ModelError(self.source, "parameters", f"{', '.join(sorted(unknown))}: not a parameter of the model "
                                                         f"(it has {', '.join(self.parameters)})")
         chosen = {**self.parameters, **{k: as_rational(v) for k, v in (values or {}).items()}}
+        check_signs(self.source, "--set", self.parameter_signs, chosen)
         subs = {parameter_symbol(k): v for k, v in chosen.items()}
         return replace(self, name=name or self.name, functions={k: f.subs(subs) for k, f in self.functions.items()},
                        parameters={}, parameter_ranges={}, family_name=self.name,
@@ -154,6 +158,7 @@ def load_model(path: str | Path) -> Model:
     family = _family_of(src, namespace)
     headway = _headway_symbol(src, namespace, family)
     parameters, ranges, own = _parameters(src, namespace, headway, conversions)
+    signs = parameter_signs(src, namespace, parameters)
     functions = {}
     for fname in family.functions:
         expr = _as_function_of_h(src, fname, namespace[fname], headway, own)
@@ -183,6 +188,7 @@ def load_model(path: str | Path) -> Model:
         conversions=tuple(conversions),
         parameters=parameters,
         parameter_ranges=ranges,
+        parameter_signs=signs,
     )
 
 
@@ -222,6 +228,36 @@ def _parameters(src: str, namespace: dict, headway, conversions: list[Conversion
             raise ModelError(src, "parameter_ranges", f"{name}: the range ({lo}, {hi}) must contain the default {defaults[name]}")
         ranges[name] = (lo, hi)
     return defaults, ranges, own
+
+
+#: sympy's sign assumptions a parameter's symbol may carry, strongest first, and what each requires of a value
+SIGNS = {"positive": lambda x: x > 0, "negative": lambda x: x < 0, "nonnegative": lambda x: x >= 0,
+         "nonpositive": lambda x: x <= 0}
+
+
+def parameter_signs(src: str, namespace: dict, defaults: dict) -> dict[str, str]:
+    """{name: sign} of the parameters whose symbols declare one (``symbols("a", positive=True)``), each default
+    checked against it; a name whose symbols declare different signs is refused."""
+    signs: dict[str, str] = {}
+    declared = namespace.get("parameters", {})
+    for name in defaults:
+        symbols = {k for k in declared if isinstance(k, sp.Symbol) and k.name == name}
+        symbols |= {v for v in namespace.values() if isinstance(v, sp.Symbol) and v.name == name}
+        found = {next((sign for sign in SIGNS if getattr(sym, f"is_{sign}")), None) for sym in symbols} - {None}
+        if len(found) > 1:
+            raise ModelError(src, "parameters", f"{name}: its symbols declare different signs ({', '.join(sorted(found))})")
+        if found:
+            signs[name] = found.pop()
+    check_signs(src, "parameters", signs, defaults, what="the default")
+    return signs
+
+
+def check_signs(src: str, where: str, signs: dict[str, str], values: dict, what: str = "") -> None:
+    """ModelError naming the first value that breaks the sign its parameter's symbol declares."""
+    for name, sign in signs.items():
+        if name in values and not SIGNS[sign](values[name]):
+            raise ModelError(src, where, f"{what + ' ' if what else ''}{name} = {values[name]} must be {sign} (the model "
+                                         f"declares symbols({name!r}, {sign}=True))")
 
 
 def exact_rational(x: sp.Float) -> sp.Rational:

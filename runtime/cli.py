@@ -106,7 +106,7 @@ def _parser() -> argparse.ArgumentParser:
                          description="Integrate the ring lattice of a generated traffic model (eq. rOV2) or of a "
                                      "generated acceleration law with fixed-step RK4.")
     sim.add_argument("model", help="generated module path or model name (e.g. gov_paper, idm)")
-    sim.add_argument("--N", type=int, required=True, help="number of cars on the ring (>= 3)")
+    sim.add_argument("--N", type=int, default=100, help="number of cars on the ring (>= 3; default 100)")
     drag = sim.add_mutually_exclusive_group()
     drag.add_argument("--eps", type=float, help="distance below the critical point: a = a_c (1 - eps^2), 0 <= eps < 1 "
                                                 "(a law: its control parameter at CONTROL_C (1 - eps^2), h = H_C)")
@@ -126,7 +126,8 @@ def _parser() -> argparse.ArgumentParser:
                           "uniform flow, seeded displacements; the default) or uniform (exactly)")
     sim.add_argument("--init-file", type=Path, default=None, help="result .npz for --init file/continue")
     sim.add_argument("--seed", type=int, default=None, help="seed (>= 0) of the numpy SeedSequence (uniform init); recorded")
-    sim.add_argument("--out", type=Path, required=True, help="output .npz (written atomically when the run completes)")
+    sim.add_argument("--out", type=Path, default=None,
+                     help="output .npz, written atomically when the run completes (default MODEL.npz here)")
     sim.add_argument("--checkpoint", type=Path, default=None,
                      help="save the run state here every --checkpoint-interval and on Ctrl-C (continue with `resume`)")
     sim.add_argument("--checkpoint-interval", type=float, default=1.0e5,
@@ -276,7 +277,8 @@ def _fail(args, line: str, status: int) -> int:
 def _simulate(args) -> int:
     from .core.outputs import check_output_file
 
-    out = check_output_file(args.out, args.force)
+    target = args.out if args.out is not None else Path(f"{Path(args.model).stem}.npz")  # simulate's default
+    out = check_output_file(target, args.force)
     if args.command == "resume":
         from . import resume
 

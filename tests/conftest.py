@@ -36,6 +36,22 @@ def _private_caches(tmp_path_factory):
     os.environ["HN_RUNTIME_CACHE"] = str(tmp_path_factory.mktemp("runtime-cache"))
 
 
+@pytest.fixture(scope="session")
+def dask_scheduler():
+    """The address of a cluster the engine did not start (as `dask scheduler` + `dask worker` would be: 2 worker
+    processes), started when a test first asks for it and shared by the session's tests that only need a cluster;
+    the engine's own LocalCluster path has its tests in tests/runtime/core/test_engine.py."""
+    import logging
+
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}), \
+            LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                         scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR) as cluster:
+        yield cluster.scheduler_address
+
+
 class Derived(Mapping):
     """{model name: (derivation, VERIFICATION record)} of shipped models, each derived and verified through its
     family's implementation (derive.families) the first time a test asks for it, once per session."""

@@ -39,7 +39,14 @@ def parameter_block(model) -> list[str]:
     defaults = ", ".join(f"{k!r}: {float(v)!r}" for k, v in model.parameters.items())
     ranges = ", ".join(f"{k!r}: ({float(lo)!r}, {float(hi)!r})" for k, (lo, hi) in model.parameter_ranges.items())
     return ["# the model's free parameters and their defaults (the constants above hold at the defaults)",
-            f"PARAMETERS = {{{defaults}}}", f"PARAMETER_RANGES = {{{ranges}}}", ""]
+            f"PARAMETERS = {{{defaults}}}", f"PARAMETER_RANGES = {{{ranges}}}",
+            "#: the signs the model's symbols declare (symbols(\"a\", positive=True)): runtime.bind refuses a value against them",
+            f"PARAMETER_SIGNS = {signs_literal(model)}", ""]
+
+
+def signs_literal(model) -> str:
+    """PARAMETER_SIGNS as a Python literal: {name: "positive" | "nonnegative" | "negative" | "nonpositive"}."""
+    return "{" + ", ".join(f"{k!r}: {v!r}" for k, v in model.parameter_signs.items()) + "}"
 
 
 def constants_source(model, table: dict, base: sp.Expr, formulas, conditions, inputs: dict, scale,

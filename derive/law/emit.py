@@ -19,6 +19,7 @@ import numpy as np
 import sympy as sp
 
 from ..codegen.module import as_double, constants_30_block, header, model_block, seal, verification_block
+from ..codegen.parametric import signs_literal
 from ..codegen.printer import NJIT, kernel
 from ..core.pieces import piecewise_form
 from . import linear
@@ -142,6 +143,7 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
         parameters="{" + ", ".join(f"{k!r}: {float(val)!r}" for k, val in parameters.items()) + "}",
         parameter_ranges="{" + ", ".join(f"{k!r}: ({float(lo)!r}, {float(hi)!r})"
                                          for k, (lo, hi) in m.parameter_ranges.items()) + "}",
+        parameter_signs=signs_literal(m),
         control=m.control, kind=der.critical.kind, reason=der.critical.reason,
         reduction=reduction, reduction_reason=reduction_reason,
         kernels="\n\n".join(kernels), args=args,

@@ -32,6 +32,8 @@ from ..model import (
     _real_number,
     _sympy_object_hint,
     as_rational,
+    check_signs,
+    parameter_signs,
     parameter_symbol,
 )
 from .variables import VARIABLES
@@ -50,6 +52,7 @@ def load_law(src: str, path: Path, raw: bytes, text: str, namespace: dict, conve
     if clash:
         raise ModelError(src, "parameters", f"{clash[0]} is a variable of the law (h, dv, v, h_back), not a parameter")
     parameters, ranges, own = _parameters(src, namespace, None, conversions)
+    signs = parameter_signs(src, namespace, parameters)
     control = _control(src, namespace, parameters)
     expr = _law_expression(src, namespace["F"], own)
     return Model(
@@ -65,6 +68,7 @@ def load_law(src: str, path: Path, raw: bytes, text: str, namespace: dict, conve
         conversions=tuple(conversions),
         parameters=parameters,
         parameter_ranges=ranges,
+        parameter_signs=signs,
         control=control,
     )
 
@@ -140,6 +144,7 @@ def law_at(model: Model, values: dict, name: str | None) -> Model:
         raise ModelError(model.source, "parameters", f"{', '.join(sorted(unknown))}: not a parameter of the model "
                                                      f"(it has {', '.join(model.parameters)})")
     chosen = {**model.parameters, **{k: as_rational(v) for k, v in values.items()}}
+    check_signs(model.source, "--set", model.parameter_signs, chosen)
     if not chosen[model.control] > 0:
         raise ModelError(model.source, "--set", f"{model.control} must be positive, got {chosen[model.control]}")
     return replace(model, name=name or model.name, parameters=chosen, parameter_ranges={}, family_name=model.name,

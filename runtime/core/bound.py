@@ -24,6 +24,18 @@ from types import ModuleType
 
 from .errors import UsageError
 
+#: what each sign a model's symbol may declare (the generated module's PARAMETER_SIGNS) requires of a value
+SIGN_TESTS = {"positive": lambda x: x > 0, "negative": lambda x: x < 0, "nonnegative": lambda x: x >= 0,
+              "nonpositive": lambda x: x <= 0}
+
+
+def sign_violation(mod: ModuleType, name: str, value: float) -> str | None:
+    """Why ``value`` breaks the sign the model declares for the parameter ``name``, or None when it does not."""
+    sign = getattr(mod, "PARAMETER_SIGNS", {}).get(name)
+    if sign is None or SIGN_TESTS[sign](value):
+        return None
+    return f"{name} = {value:g} must be {sign} (the model declares symbols({name!r}, {sign}=True))"
+
 
 def parameter_values(mod: ModuleType) -> tuple[float, ...]:
     """The parameter values a (bound or plain) generated module stands for, in PARAMETERS order."""
@@ -97,7 +109,8 @@ def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
     Raises
     ------
     UsageError
-        Not a parametric model, an unknown parameter, or a value constants() refuses.
+        Not a parametric model, an unknown parameter, a value against the sign the model declares for it
+        (PARAMETER_SIGNS), or a value constants() refuses.
     """
     values = dict(values or {})
     if not values:
@@ -111,6 +124,10 @@ def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
     plain = getattr(mod, "__plain_module__", mod)
     chosen = {**dict(zip(plain.PARAMETERS, parameter_values(mod), strict=True)),
               **{k: float(v) for k, v in values.items()}}
+    for key, value in chosen.items():
+        why = sign_violation(plain, key, value)
+        if why:
+            raise UsageError(f"{plain.MODEL.get('name')}: parameter {why}")
     try:
         # a module without constants() (a law whose constants do not depend on its parameters, or one with
         # none yet) binds its kernels only

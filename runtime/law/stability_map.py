@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
+from ..core.bound import sign_violation
 from ..core.engine import Engine
 from ..core.errors import UsageError
 from ..core.loader import generated_sha256, load_generated
@@ -98,6 +99,10 @@ def parse_ranges(mod, settings: list[str]) -> dict[str, list[float]]:
             raise UsageError(f"{where} {item!r}: LOW must be below HIGH for COUNT > 1")
         if count == 1 and lo != hi:
             raise UsageError(f"{where} {item!r}: COUNT 1 needs LOW == HIGH (one value)")
+        for end in (lo, hi):
+            why = sign_violation(mod, key, end)
+            if why:
+                raise UsageError(f"{where} {item!r}: {why}")
         # to 12 digits, so 0.5:3:26 gives 0.6, not 0.6000000000000001
         grid[key] = [float(f"{x:.12g}") for x in np.linspace(lo, hi, count)]
     if len(grid) > 2:

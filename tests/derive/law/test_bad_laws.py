@@ -14,6 +14,12 @@ HEAD = ("from sympy import symbols, tanh, exp, sqrt\nh, dv, v, h_back = symbols(
 CONTROL = "parameters = {a: 1.5}\ncontrol = a\n"
 
 CASES = {
+    "default_against_its_sign": ("b = symbols('b', positive=True)\nF = a * (tanh(h - 2) + tanh(2) - v) + b * dv\n"
+                                 "parameters = {a: 1.5, b: -0.5}\ncontrol = a\n",
+                                 ["parameters", "the default b = -1/2 must be positive"]),
+    "signs_disagree": ("b = symbols('b', positive=True)\nb2 = symbols('b', negative=True)\n"
+                       "F = a * (tanh(h - 2) + tanh(2) - v) + b * dv + b2 * dv\nparameters = {a: 1.5, b: 1}\ncontrol = a\n",
+                       ["parameters", "b: its symbols declare different signs (negative, positive)"]),
     "no_h": ("F = a * (1 - v)\n" + CONTROL, ["F", "does not depend on h"]),
     "no_v": ("F = a * (tanh(h - 2) - 1)\n" + CONTROL, ["F", "does not depend on v"]),
     "no_equilibrium": ("F = -a * (1 + v + exp(-h))\n" + CONTROL, ["F", "no equilibrium with positive speed"]),

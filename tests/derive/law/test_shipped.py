@@ -147,7 +147,9 @@ def test_set_derives_a_law_at_other_values(tmp_path, capsys):
     for name in ("H_C", "CONTROL_C", "V_C", "C0", "F_H", "F_DV", "F_V"):
         assert getattr(fixed, name) == pytest.approx(there[name], rel=1e-9), name
     assert fixed.REDUCTION == "KdV" and fixed.CONTROL_C != shipped.CONTROL_C
-    assert main([str(ROOT / "models" / "idm.py"), "--set", "a=-1", "--out", str(tmp_path / "bad")]) == 2
-    err = capsys.readouterr().err
-    assert "a must be positive" in err and len(err.strip().splitlines()) == 1
-    assert not (tmp_path / "bad").exists()
+    for setting, message in (("a=-1", "a = -1 must be positive"), ("T=0", "T = 0 must be positive")):
+        # the IDM's symbols are declared positive: a value against the sign is refused before anything is derived
+        assert main([str(ROOT / "models" / "idm.py"), "--set", setting, "--out", str(tmp_path / "bad")]) == 2
+        err = capsys.readouterr().err
+        assert message in err and "positive=True" in err and len(err.strip().splitlines()) == 1, err
+        assert not (tmp_path / "bad").exists()

@@ -85,8 +85,8 @@ def test_bound_module_equals_the_fixed_value_module(family, tmp_path, capsys):
         assert bound.coexistence_curve(y) == pytest.approx(fixed.coexistence_curve(y), rel=1e-12)
     assert bound.kink_headway(5.0, 0.25, 16.0, 48.0) == pytest.approx(fixed.kink_headway(5.0, 0.25, 16.0, 48.0), rel=1e-12)
     assert bound.relaxation_rate(0.125, 128) == pytest.approx(fixed.relaxation_rate(0.125, 128), rel=1e-12)
-    with pytest.raises(UsageError, match="not physical"):
-        bind(family, {"f0": -0.1})
+    with pytest.raises(UsageError, match=r"gov_family: parameter f0 = -0.1 must be positive \(the model declares"):
+        bind(family, {"f0": -0.1})  # models/gov_family.py: symbols("h f0", positive=True)
 
 
 def load_generated_path(path):

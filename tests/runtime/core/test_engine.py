@@ -3,7 +3,6 @@ errors, worker counts, Ctrl-C."""
 
 from __future__ import annotations
 
-import logging
 import os
 import re
 import signal
@@ -29,18 +28,6 @@ ROOT = Path(__file__).resolve().parents[3]
 SMALL = replace(NoisySetup(), N=64, t_max=32.0)  # the paper's setup, shorter and smaller: ~10 ms a run
 
 
-@pytest.fixture(scope="module")
-def external_scheduler():
-    """A cluster the engine did not start (as `dask scheduler` + `dask worker` would be): its address."""
-    import dask
-    from distributed import LocalCluster
-
-    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}), \
-            LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                         scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR) as cluster:
-        yield cluster.scheduler_address
-
-
 # a cluster in the second tier: the default tier's ensemble test holds the order on a cluster (run i is spawn i)
 @pytest.mark.parametrize("workers", [0, pytest.param(2, marks=pytest.mark.full), None])
 def test_results_come_back_in_task_order(workers):
@@ -49,7 +36,7 @@ def test_results_come_back_in_task_order(workers):
     assert run_tasks(engine_tasks.square_late, [], workers=workers) == []
 
 
-def test_ensemble_is_bitwise_the_same_on_every_backend(external_scheduler):
+def test_ensemble_is_bitwise_the_same_on_every_backend(dask_scheduler):
     """In-process, the default engine's threads, a LocalCluster of 2 workers, 1 process and an external scheduler:
     the same arrays, and run i is the run of SeedSequence(seed).spawn(runs)[i]."""
     runs = 7
@@ -57,8 +44,8 @@ def test_ensemble_is_bitwise_the_same_on_every_backend(external_scheduler):
     assert ref.metadata["backend"] == "in-process"
     local = run_ensemble("granular_paper", SMALL, runs, seed=5, workers=2)
     assert local.metadata["backend"] == "local" and local.metadata["workers"] == 2
-    remote = run_ensemble("granular_paper", SMALL, runs, seed=5, scheduler=external_scheduler)
-    assert remote.metadata["backend"] == external_scheduler
+    remote = run_ensemble("granular_paper", SMALL, runs, seed=5, scheduler=dask_scheduler)
+    assert remote.metadata["backend"] == dask_scheduler
     one = run_ensemble("granular_paper", SMALL, runs, seed=5, workers=1)
     default = run_ensemble("granular_paper", SMALL, runs, seed=5)  # a small job: this process and its threads
     assert default.metadata["backend"] == "threads" and default.metadata["workers"] == min(2, engine_module.usable_cores())

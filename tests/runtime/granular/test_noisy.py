@@ -58,9 +58,9 @@ def test_same_seed_same_run_other_seed_other_run():
     assert not np.array_equal(a["rho"], c["rho"])
 
 
-def test_ensemble_does_not_depend_on_the_number_of_workers(tmp_path):
-    one = run_ensemble("granular_paper", SHORT, 5, seed=11, workers=1)
-    two = run_ensemble("granular_paper", SHORT, 5, seed=11, workers=2)
+def test_ensemble_does_not_depend_on_the_number_of_workers(tmp_path, dask_scheduler):
+    one = run_ensemble("granular_paper", SHORT, 5, seed=11, workers=0)
+    two = run_ensemble("granular_paper", SHORT, 5, seed=11, scheduler=dask_scheduler)  # two worker processes
     assert all(np.array_equal(one[k], two[k]) for k in one)
     # run i is the run of SeedSequence(seed).spawn(runs)[i], whatever the split
     alone = run_noisy("granular_paper", SHORT, np.random.SeedSequence(11).spawn(5)[3])

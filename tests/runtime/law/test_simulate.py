@@ -7,6 +7,7 @@ growth_rate, not hard-coded. A collision stops the run naming the car and the ti
 
 from __future__ import annotations
 
+import json
 from types import ModuleType
 
 import numpy as np
@@ -249,3 +250,43 @@ def test_refuses_a_bad_state(ring, state, match):
 def test_refuses_a_model_of_another_family():
     with pytest.raises(UsageError, match="a traffic model, not a law"):
         simulate("gov_paper", 10, h=2.0)
+
+
+@pytest.mark.parametrize(("values", "match"), [({"a": -1.0}, r"parameter a = -1 must be positive"),
+                                               ({"T": 0.0}, r"parameter T = 0 must be positive")])
+def test_a_value_against_the_declared_sign_is_refused(values, match):
+    """The IDM's symbols are declared positive (models/idm.py): bind and the command line's --set refuse a value
+    against the sign in one line naming the model and the parameter, before anything is computed."""
+    mod = idm()
+    assert mod.PARAMETER_SIGNS == dict.fromkeys(mod.PARAMETERS, "positive")
+    with pytest.raises(UsageError, match=match) as info:
+        bind(mod, values)
+    assert str(info.value).startswith("idm: ") and "\n" not in str(info.value)
+    (name, _), = values.items()
+    assert bind(mod, {name: 1.0}).MODEL["parameters"][name] == 1.0  # the same parameter at a positive value runs
+
+
+def test_the_command_line_refuses_a_value_against_the_declared_sign(tmp_path):
+    from tests.cli.commands import main_in_process
+
+    out = tmp_path / "never.npz"
+    run = main_in_process(["-m", "runtime", "simulate", str(idm().__file__), "--h", "25", "--set", "a=-1",
+                           "--N", "20", "--out", str(out)], tmp_path)
+    err = run.stderr.strip()
+    assert run.returncode == 2 and len(err.splitlines()) == 1 and "idm: parameter a = -1 must be positive" in err, err
+    assert not out.exists()
+
+
+def test_the_issues_command_line_runs_with_its_defaults(tmp_path):
+    """`python -m runtime simulate MODEL --h 25 --set a=0.73 --init perturbed` as issue 19 writes it: 100 cars,
+    t = 1000, the result in MODEL.npz in the working folder, the same run as the Python call with those values."""
+    from tests.cli.commands import main_in_process
+
+    run = main_in_process(["-m", "runtime", "simulate", str(idm().__file__), "--h", "25", "--set", "a=0.73",
+                           "--init", "perturbed"], tmp_path)
+    assert run.returncode == 0, run.stderr
+    with np.load(tmp_path / "idm.npz", allow_pickle=False) as data:
+        h_max, meta = data["h_max"], json.loads(str(data["metadata"]))
+    assert meta["parameters"]["N"] == 100 and meta["parameters"]["t_max"] == 1000.0 and meta["model_parameters"]["a"] == 0.73
+    ref = simulate(bind(idm(), {"a": 0.73}), 100, h=25.0, t_max=1000.0, init="perturbed", seed=meta["seed"])
+    assert np.array_equal(ref.h_max, h_max)

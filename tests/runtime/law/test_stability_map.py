@@ -193,6 +193,8 @@ BAD_SETS = [
     (["a=1:0.5:3"], "LOW must be below HIGH"),
     (["a=0.5:1:1"], "COUNT 1 needs LOW == HIGH"),
     (["a=0.5:1:2", "T=1:2:2", "b=1:2:2"], "a map spans one or two parameters"),
+    (["a=-1:2:4"], r"a = -1 must be positive \(the model declares"),
+    (["T=0:2:3"], r"T = 0 must be positive"),
 ]
 
 

@@ -31,17 +31,18 @@ def _without_run_details(record: dict) -> dict:
     return {"points": record["points"], "metadata": meta}
 
 
-def test_sweep_on_a_local_cluster_equals_the_sweep_in_process(tmp_path):
-    """Two parameter values and a value with no physical critical point: that point carries its error, the others
-    the constants (from constants(f0=...)) and the lattice travelling wave; a LocalCluster of 2 workers writes
+def test_sweep_on_a_cluster_equals_the_sweep_in_process(tmp_path, dask_scheduler):
+    """Two parameter values and one against the sign the model declares: that point carries its error, the others
+    the constants (from constants(f0=...)) and the lattice travelling wave; a cluster of 2 worker processes writes
     the same JSON as the in-process engine."""
     settings = ["f0=0.3,0.6,-0.1"]
     one = json.loads(run_sweep(FAMILY, settings, eps_values=[0.25], workers=0, out=tmp_path / "a").read_text())
-    two = json.loads(run_sweep(FAMILY, settings, eps_values=[0.25], workers=2, out=tmp_path / "b").read_text())
-    assert one["metadata"]["backend"] == "in-process" and two["metadata"]["backend"] == "local"
+    two = json.loads(run_sweep(FAMILY, settings, eps_values=[0.25], scheduler=dask_scheduler, out=tmp_path / "b")
+                     .read_text())
+    assert one["metadata"]["backend"] == "in-process" and two["metadata"]["backend"] == dask_scheduler
     assert _without_run_details(one) == _without_run_details(two)
     good, bad = one["points"][:2], one["points"][2]
-    assert "not physical" in bad["error"] and "f0 = -0.1" in bad["error"]
+    assert "f0 = -0.1 must be positive" in bad["error"]  # the sign models/gov_family.py declares for f0
     fam = load_generated("gov_family")
     for p in good:
         c = fam.constants(f0=p["parameters"]["f0"])
