@@ -4,7 +4,8 @@ Run from the checkout: ``python docs/law/make_idm_jams.py`` (a few seconds, plus
 It prints Markdown: the one-jam travelling wave of runtime.law.jams.jam_branch on N = 100 cars at h = 25 m and at
 h = H_C, at the control values below, then the long RK4 runs of the same ring (runtime.simulate(bind(mod,
 {"a": a}), 100, h=25, init="perturbed", seed=1)) against the wave: their final headway extremes and the number
-of jams they end with (pairs of crossings of the mean headway).
+of jams they end with (pairs of crossings of the mean headway); and RK4 runs started on the wave itself (its
+headways and speeds at the cars, headways perturbed by 1e-3 m normal noise, seed 1): does the one-jam wave persist?
 """
 
 from __future__ import annotations
@@ -53,6 +54,19 @@ def main() -> None:
         (rec,) = jam_branch(mod, N_CARS, 25.0, [a]).records
         print(f"| {a:.2f} | {t_max:.0e} | {float(run.h_max[-1]):.4f}, {float(run.h_min[-1]):.4f} "
               f"| {jams(np.asarray(run.headway), 25.0)} | {rec.h_max:.4f}, {rec.h_min:.4f} |")
+    print(f"\nRK4 started on the one-jam wave (headways + 1e-3 m noise, seed 1), N = {N_CARS}, h = 25 m, t_max = 1e5 s:\n")
+    print("| a (m/s^2) | wave h_max, h_min (m) | RK4 final h_max, h_min (m) | jams | RK4 final min speed (m/s) |")
+    print("|---|---|---|---|---|")
+    for a in (1.1, 0.73):
+        (rec,) = jam_branch(mod, N_CARS, 25.0, [a]).records
+        w = rec.wave
+        headways, speeds = w.h + np.asarray(w.f)[:: w.p], w.speeds()[:: w.p]
+        headways = headways + 1e-3 * np.random.default_rng(1).standard_normal(N_CARS)
+        headways += 25.0 - headways.mean()
+        run = runtime.simulate(bind(mod, {"a": a}), N_CARS, h=25.0, t_max=1.0e5, init="state",
+                               state=(headways, speeds), sample_interval=1.0e4)
+        print(f"| {a:.2f} | {rec.h_max:.4f}, {rec.h_min:.4f} | {float(run.h_max[-1]):.4f}, {float(run.h_min[-1]):.4f} "
+              f"| {jams(np.asarray(run.headway), 25.0)} | {float(np.min(run.v)):.3f} |")
 
 
 if __name__ == "__main__":
