@@ -166,9 +166,24 @@ def binodal(model, a_values=None, tol: float = TOL, m_max: int = 8192, min_rings
         a = items[::-1][exc.index]["a"]
         # e.g. a law whose jam on the branch's ring has no flat plateaus yet (the IDM's long acceleration ramps):
         # the longer ring's guess, cars inserted at the plateaus' midpoints, is then too far for Newton's method
-        raise UsageError(f"{name}: the jam at a = {a:.6g} ({a / a_c:.4g} a_c) could not be carried to longer rings "
-                         f"(converge_in_n: {exc.exception}); its plateaus on the branch's {BRANCH_N} cars may not be flat yet") from None
+        wave = branch.at.get(a)
+        flat = f"; {_flatness(wave)}" if wave is not None else f"; its plateaus on the branch's {BRANCH_N} cars may not be flat yet"
+        done = ("; its exact jams on one fixed ring, without ring doubling: runtime.law.jams.jam_branch"
+                if getattr(mod, "REDUCTION", None) == "KdV" else "")
+        raise UsageError(f"{name}: no binodal: the branch on {BRANCH_N} cars ran from a = {a_start:.6g} ({branch.stopped_by}), "
+                         f"but its jam at a = {a:.6g} ({a / a_c:.4g} a_c) could not be carried to longer rings (converge_in_n: "
+                         f"{exc.exception}){flat}{done}") from None
     return Binodal(points, branch, collision, time.perf_counter() - t0)
+
+
+def _flatness(wave: RingWave) -> str:
+    """How much of the ring the jam's plateaus fill: the fractions of grid points within 1 % of the peak-to-peak
+    headway of the lowest (jam) and highest (free) headway (two flat plateaus of a kink pair fill most of it)."""
+    f = np.asarray(wave.f)
+    spread = float(f.max() - f.min())
+    jam, free = (100 * float(np.mean(np.abs(f - x) <= 0.01 * spread)) for x in (f.min(), f.max()))
+    return (f"on the branch's {wave.n_cars} cars its headway is within 1 % of the jam's (free flow's) extreme on only "
+            f"{jam:.0f} % ({free:.0f} %) of the ring: no flat plateaus to lengthen")
 
 
 def _collision(branch: Branch) -> dict | None:

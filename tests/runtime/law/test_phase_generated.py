@@ -65,8 +65,31 @@ def test_a_jam_that_cannot_be_carried_to_longer_rings_is_refused_in_one_line(mon
         raise RuntimeError("Newton's method did not converge in 12 iterations (residual 1e+06)")
 
     monkeypatch.setattr(B, "converge_in_n", failing)
-    with pytest.raises(UsageError, match=r"gov_paper: the jam at a = .* could not be carried to longer rings.*residual"):
+    with pytest.raises(UsageError, match=r"gov_paper: no binodal: .*its jam at a = .* could not be carried to longer rings.*"
+                                         r"residual.*within 1 % of the jam's \(free flow's\) extreme on only"):
         B.binodal(GOV, [0.95 * GOV.A_C], a_stop=0.94 * GOV.A_C)
+
+
+def test_the_idms_binodal_is_refused_in_one_line_naming_what_was_achieved():
+    """The IDM (KdV at its critical point): the branch on 64 cars runs, but its jam at 0.7 a_c has no flat plateaus
+    there, so converge_in_n's longer rings fail; the refusal says so, with the fraction of the ring near each extreme
+    measured on the wave, and names the fixed-ring jams that do work (runtime.law.jams, tests/runtime/law/test_jams.py)."""
+    import re
+
+    from runtime.core.errors import UsageError
+    from runtime.traffic import binodal as B
+
+    mod = generated("idm")
+    assert mod.REDUCTION == "KdV"
+    with pytest.raises(UsageError) as info:
+        B.binodal(mod, [0.7 * mod.CONTROL_C])
+    message = str(info.value)
+    assert "\n" not in message
+    assert re.match(r"idm: no binodal: the branch on 64 cars ran from a = .*, but its jam at a = 0\.93161 \(0\.7 a_c\) "
+                    r"could not be carried to longer rings", message), message
+    jam, free = (float(x) for x in re.search(r"extreme on only (\d+) % \((\d+) %\)", message).groups())
+    assert jam < 25 and free < 25  # a kink pair's plateaus would fill most of the ring
+    assert message.endswith("runtime.law.jams.jam_branch")
 
 
 @pytest.mark.parametrize("name", first_in_default(["fvdm", "ovrv"]))
