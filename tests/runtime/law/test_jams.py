@@ -5,6 +5,9 @@
 * the ring's linear theory: as a -> a_H the jam's peak-to-peak amplitude vanishes like sqrt(a_H - a) (a Hopf
   bifurcation on the ring: amplitude^2 linear in a) and its speed tends to the mode's phase speed Im lambda / theta,
   lambda from the generated ``linear_coefficients`` (independent of the lattice);
+* the KdV soliton: at the critical headway on N = 40 / eps cars the branch, started from ring mode 1's sinusoid
+  at a_H, reaches at a = a_c (1 - eps^2) the wave Newton finds from the KdV soliton of derive's reduction
+  (tests/runtime/law/test_kdv_lattice.py: that wave's dip / eps^2 tends to the soliton's amplitude as eps -> 0);
 * the law stepper: a long RK4 run of the IDM (runtime.simulate, init="perturbed", seed=1) on the same ring at a
   control value where only ring mode 1 is unstable (between the Hopf points of modes 2 and 1) ends on the jam:
   its headway extremes meet the wave's (measured 5e-4 m at a = 1.30, N = 100, h = 25 m, after 4e5 s).
@@ -64,6 +67,26 @@ def test_jam_branch_meets_the_rings_hopf_bifurcation():
     assert branch.records[0].v != pytest.approx(phase_speed, rel=1e-4)
 
 
+def test_rk4_started_on_the_wave_keeps_it():
+    """The stepper (its own RK4 kernel, not the lattice's equations) started on the wave's headways and speeds at the
+    cars, headways perturbed by 1e-3 m, keeps the wave's extremes to 1e-2 m over 5000 s (the jam passes the ring's
+    100 cars about 30 times); the same run from the wave with its speeds set to the uniform V_e(h) leaves them."""
+    mod = idm()
+    a = 1.1
+    (rec,) = jam_branch(mod, N_CARS, H, [a]).records
+    w = rec.wave
+    headways, speeds = H + np.asarray(w.f)[:: w.p], w.speeds()[:: w.p]
+    headways = headways + 1e-3 * np.random.default_rng(1).standard_normal(N_CARS)
+    headways += H - headways.mean()
+    assert 5000.0 * rec.v > 25 * N_CARS
+    for wrong, state in ((False, (headways, speeds)), (True, (headways, np.full(N_CARS, rec.u)))):
+        run = runtime.simulate(bind(mod, {"a": a}), N_CARS, h=H, t_max=5000.0, init="state", state=state,
+                               sample_interval=500.0)
+        gap = max(abs(float(run.h_max[-1]) - rec.h_max), abs(float(run.h_min[-1]) - rec.h_min))
+        assert (gap > 0.1) if wrong else (gap < 1e-2), (wrong, gap)
+
+
+@pytest.mark.full
 def test_jam_branch_meets_a_long_rk4_run_of_the_ring():
     mod = idm()
     a = 1.30
@@ -74,6 +97,24 @@ def test_jam_branch_meets_a_long_rk4_run_of_the_ring():
     h_max, h_min = np.asarray(run.h_max), np.asarray(run.h_min)
     assert h_max[0] - h_min[0] < 0.01 * rec.amplitude  # it started near the uniform flow
     assert abs(h_max[-1] - rec.h_max) < 0.01 and abs(h_min[-1] - rec.h_min) < 0.01  # the cars sample the profile
+
+
+def test_jam_branch_reaches_the_wave_started_from_the_kdv_soliton():
+    """Two starts, one wave: the branch from the ring's Hopf point at h_c (N = 400) and Newton from the KdV soliton
+    (p = 1 there, 2 here) give the same speed to 1e-9 and dip to 1e-3 (grid extremes); the dip is the soliton's."""
+    from tests.runtime.law.test_kdv_lattice import RING, soliton, theory
+
+    eps = 0.1
+    k = theory()
+    n_cars = round(RING / eps)
+    branch = jam_branch(idm(), n_cars, k["h_c"], [k["a_c"] * (1 - eps**2)])
+    (rec,) = branch.records
+    ref = soliton(eps)
+    assert rec.residual < 1e-10 and branch.hopf < k["a_c"]
+    assert rec.v == pytest.approx(ref.v, rel=1e-9)
+    assert rec.h_min - rec.h_max == pytest.approx(float(ref.f.min() - ref.f.max()), rel=1e-3)
+    # a dip of the soliton's sign and order (eps^2 amplitude, to O(eps^2) relative: 19 % measured at eps = 0.1)
+    assert 0.5 < (rec.h_min - rec.h_max) / (eps**2 * k["amplitude"]) < 1
 
 
 def test_no_jam_above_the_rings_hopf_point_is_refused():
