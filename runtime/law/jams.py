@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..core.loader import load_generated
-from ..traffic.continuation import _resample
+from ..traffic.continuation import _resample, is_law
 from ..traffic.travelling import TravellingWaveError
 from .lattice import headway_to_positions, law_values
 from .travelling import LawWave, solve
@@ -42,6 +42,12 @@ START_AMPLITUDES = (0.02, 0.05, 0.1, 0.2, 0.4)
 #: the largest step in the control between two solved waves, relative to a_H; halvings before giving up
 MAX_STEP = 0.02
 HALVINGS = 8
+#: the finest grid the refinement may reach (points per car)
+P_MAX = 64
+
+
+class UnresolvedJam(TravellingWaveError):
+    """The jam needs a finer grid than P_MAX points per car."""
 
 
 @dataclass(frozen=True)
@@ -136,6 +142,10 @@ def _resolved(wave: LawWave) -> LawWave:
     """The wave re-solved on finer grids (x 3/2 points per car) until its headway spectrum is resolved."""
     while _tail(np.asarray(wave.f)) > SPECTRAL_TAIL:
         p = math.ceil(1.5 * wave.p)
+        if p > P_MAX:
+            raise UnresolvedJam(f"{wave.mod.MODEL.get('name')}: the jam at {wave.mod.CONTROL} = {wave.control:g} is not "
+                                      f"resolved on {wave.p} points per car (spectral tail {_tail(np.asarray(wave.f)):.2g} > "
+                                      f"{SPECTRAL_TAIL:g}) and P_MAX = {P_MAX}")
         X = _resample(np.asarray(wave.X), wave.n_cars * p)
         wave = solve(wave.mod, wave.n_cars, p, wave.h, wave.values, X, wave.v, wave.u)
     return wave
@@ -191,10 +201,14 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
     -------
     JamBranch
         ``records`` (one :class:`JamRecord` per value reached, descending) and ``stopped_by``: "reached ..." or why
-        the branch stopped early (Newton failing at the smallest step, a headway at or below H_MIN).
+        the branch stopped early (Newton failing at the smallest step, a headway at or below H_MIN, a jam not
+        resolved on P_MAX points per car).
     """
     mod = load_generated(model)
     plain = getattr(mod, "__plain_module__", mod)
+    if not is_law(mod):
+        raise ValueError(f"{plain.MODEL.get('name')}: jam_branch needs a law module (family 'law', x_n'' = F(h, dv, v, "
+                         f"h_back)), got family {plain.MODEL.get('family')!r}")
     name, control = plain.MODEL.get("name"), plain.CONTROL
     if isinstance(n_cars, bool) or not isinstance(n_cars, int) or n_cars < 8:
         raise ValueError(f"{name}: jam_branch needs n_cars an integer >= 8, got {n_cars!r}")
@@ -221,6 +235,8 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
                 try:
                     new = _step(prev, last, max(target, last.control - step))
                     break
+                except UnresolvedJam as exc:
+                    return JamBranch(n_cars, float(h), a_h, records, str(exc))
                 except TravellingWaveError:
                     step *= 0.5
             else:

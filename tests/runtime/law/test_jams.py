@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 
 import numpy as np
 import pytest
@@ -135,3 +136,23 @@ def test_bad_arguments_are_refused_naming_model_and_parameter(kwargs, match):
     args = {"n_cars": N_CARS, "h": H, "a_values": [1.0], **kwargs}
     with pytest.raises(ValueError, match=f"idm: jam_branch needs {match}"):
         jam_branch(idm(), **args)
+
+
+def test_a_module_of_another_family_is_refused():
+    from runtime.core.loader import load_generated
+
+    with pytest.raises(ValueError, match=r"gov_paper: jam_branch needs a law module .*got family 'traffic'"):
+        jam_branch(load_generated("gov_paper"), N_CARS, H, [1.0])
+
+
+
+def test_a_jam_the_grid_cannot_resolve_stops_the_branch_saying_why(monkeypatch):
+    """At a = 0.73 the jam needs 3 points per car (docs/law/idm.md); with the grid capped at 2 the branch stops there,
+    saying why, and keeps the points before."""
+    import runtime.law.jams as J
+
+    monkeypatch.setattr(J, "P_MAX", 2)
+    branch = jam_branch(idm(), N_CARS, H, [1.0, 0.73])
+    assert [r.a for r in branch.records] == [1.0] and branch.records[0].p == 2
+    assert re.match(r"idm: the jam at a = .* is not resolved on 2 points per car .* P_MAX = 2", branch.stopped_by), \
+        branch.stopped_by
