@@ -34,6 +34,9 @@ def _private_caches(tmp_path_factory):
     """Each test session starts with empty caches, so the cold paths are what is tested."""
     os.environ["DERIVE_CACHE"] = str(tmp_path_factory.mktemp("derive-cache"))
     os.environ["HN_RUNTIME_CACHE"] = str(tmp_path_factory.mktemp("runtime-cache"))
+    from tests.support import laws
+
+    laws.SEALED_DIR = tmp_path_factory.mktemp("sealed-fixtures")  # the law fixtures the command line accepts
 
 
 @pytest.fixture(scope="session")

@@ -2,8 +2,8 @@
 
 ``idm()`` is generated/idm.py (the IDM with Wilson & Ward's 2011 values). ``gov_law()`` is the paper's model written as a law,
 F = a (U(h) V(h_back) - v), calling generated/gov_paper.py's own U and V (tests/data/law_gov_fixture.py).
-A fixture is imported under the canonical name the loader would give it (the rendered stepper imports
-its kernels by that name).
+The fixture runs from a sealed copy (derive's header and a valid content hash, written once per session),
+so the API and the command line load the same module and compile its stepper once.
 """
 
 from __future__ import annotations
@@ -11,20 +11,12 @@ from __future__ import annotations
 from pathlib import Path
 from types import ModuleType
 
-from runtime.core.loader import HEADER_PREFIX, content_sha256, import_file, load_generated, module_name
+from runtime.core.loader import HEADER_PREFIX, content_sha256, load_generated
 from tests.conftest import ROOT
 
 DATA = ROOT / "tests" / "data"
 #: The IDM of Wilson & Ward 2011 (Table 1), SI units: the expected parameters of the IDM module.
 WILSON_WARD = {"a": 0.73, "b": 1.67, "v0": 33.3, "T": 1.6, "s0": 2.0, "l": 5.0}
-
-
-def fixture(stem: str) -> ModuleType:
-    """A hand-written law fixture of tests/data, imported once under its canonical module name."""
-    path = (DATA / f"{stem}.py").resolve()
-    import sys
-
-    return sys.modules.get(module_name(path)) or import_file(path, module_name(path))
 
 
 def sealed(stem: str, folder: Path) -> Path:
@@ -48,9 +40,22 @@ def idm() -> ModuleType:
     return load_generated(ROOT / "generated" / "idm.py")
 
 
+#: Where this session's sealed fixtures are written (set by tests/conftest.py to a session folder of pytest's).
+SEALED_DIR: Path | None = None
+
+
+def sealed_gov_law() -> Path:
+    """The session's sealed copy of tests/data/law_gov_fixture.py (written once), which the API and the command
+    line both run: one module, one compiled law stepper per session."""
+    if SEALED_DIR is None:
+        raise RuntimeError("tests.support.laws.SEALED_DIR is not set (tests/conftest.py sets it per session)")
+    path = SEALED_DIR / "law_gov_fixture.py"
+    return path if path.is_file() else sealed("law_gov_fixture", SEALED_DIR)
+
+
 def gov_law() -> ModuleType:
-    """The paper's model as a law (a fixture calling gov_paper's U and V)."""
-    return fixture("law_gov_fixture")
+    """The paper's model as a law (a fixture calling gov_paper's U and V), from the session's sealed copy."""
+    return load_generated(sealed_gov_law())
 
 
 def idm_acceleration(h, dv, v, a, b, v0, T, s0, length):

@@ -58,6 +58,7 @@ def test_ensemble_is_bitwise_the_same_on_every_backend(dask_scheduler):
     assert not np.array_equal(other_seed["rho"][0], ref["rho"][0])
 
 
+@pytest.mark.full  # a cluster of its own; the default tier holds the engine on clusters by the ensemble test
 def test_an_engine_serves_several_jobs_on_one_cluster():
     with Engine(workers=2) as engine:
         a = run_ensemble("granular_paper", SMALL, 3, seed=1, engine=engine)
@@ -77,7 +78,7 @@ def test_a_failing_task_is_named(workers):
     assert err.value.index == 3 and isinstance(err.value.__cause__, ValueError)
 
 
-@pytest.mark.parametrize("workers", [0, 2, None])
+@pytest.mark.parametrize("workers", [0, pytest.param(2, marks=pytest.mark.full), None])
 def test_on_error_return_keeps_going(workers):
     out = run_tasks(engine_tasks.fail_on_three, list(range(8)), workers=workers, on_error="return")
     assert isinstance(out[3], ValueError) and "unlucky" in str(out[3])
@@ -173,6 +174,7 @@ def test_a_bad_cost_is_refused(bad):
 
 
 @needs_two_cores
+@pytest.mark.full  # the command line's --workers on a cluster of its own
 def test_spectrum_on_the_default_engine_and_on_two_workers_saves_the_same_ensemble(tmp_path):
     """The command line (in this process): a tiny spectrum runs on this process's threads by default, on a 2-worker
     LocalCluster with --workers 2, and saves the same arrays; the record names the backend."""

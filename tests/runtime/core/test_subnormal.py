@@ -20,7 +20,6 @@ from runtime.granular.stepper import new_workspace as noisy_workspace
 from runtime.granular.stepper import stepper_for as noisy_stepper_for
 from runtime.traffic.stepper import new_workspace, stepper_for
 from tests.conftest import load_generated
-from tests.tiers import first_in_default
 
 SMALLEST_NORMAL = np.finfo(float).tiny
 
@@ -82,7 +81,8 @@ def _steps_arguments(family: str, n: int) -> tuple:
     return stepper.compiled, (x, np.zeros(n), aux, base, coef, 2.0**-4, 16, 0, 16, *rows, m, stepper.params, forcing, obs)
 
 
-@pytest.mark.parametrize("family", first_in_default(["traffic", "granular"]))
+@pytest.mark.full  # a property of the compiled code (a fresh compile of the loop to read its IR), not of behaviour
+@pytest.mark.parametrize("family", ["traffic", "granular"])
 def test_the_flush_in_the_update_pass_is_vectorised(family):
     """The flush is a compare and a blend on SIMD vectors, not a branch that would de-vectorise the update."""
     compiled, args = _steps_arguments(family, 64)

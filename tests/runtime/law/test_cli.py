@@ -23,7 +23,7 @@ from runtime import bind
 from runtime.core.loader import load_generated
 from tests.cli.commands import main_in_process
 from tests.conftest import ROOT
-from tests.support.laws import sealed
+from tests.support.laws import sealed_gov_law
 
 pytestmark = pytest.mark.slow  # main(argv) in the default tier, real processes in the second
 
@@ -31,9 +31,8 @@ GENERATED_IDM = ROOT / "generated" / "idm.py"
 
 
 @pytest.fixture(scope="module")
-def models(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("laws")
-    return {"idm": GENERATED_IDM, "gov": sealed("law_gov_fixture", folder)}
+def models():
+    return {"idm": GENERATED_IDM, "gov": sealed_gov_law()}
 
 
 @pytest.fixture
