@@ -144,8 +144,9 @@ PARAMETRIC = {"gov_family": ("f0", "0.6", "gov_family_f0_0p6"), "granular_family
 
 
 class _Parametric(Mapping):
-    """{name: {"module", "fixed", "values"}} of the parametric models of tests/data, each derived (with its
-    fixed-value module) the first time a test asks for it, once per session."""
+    """{name: {"module", "fixed", "values"}} of the parametric models, each the first time a test asks for it, once
+    per session: the shipped module where models/ has the family (gov_family), else derived from tests/data; the
+    fixed-value module derived (``--set``) in the session."""
 
     def __init__(self, folder: Path) -> None:
         self._folder, self._done = folder, {}
@@ -157,13 +158,17 @@ class _Parametric(Mapping):
             from derive.cli import main as derive_main
 
             parameter, value, fixed = PARAMETRIC[name]
-            (self._folder / "models").mkdir(exist_ok=True)
-            model = shutil.copy(ROOT / "tests" / "data" / f"{name}.py", self._folder / "models" / f"{name}.py")
             generated = self._folder / "generated"
-            for extra in ([], ["--set", f"{parameter}={value}"]):
-                assert derive_main([str(model), "--out", str(generated), *extra]) == 0
-            self._done[name] = {"module": generated / f"{name}.py", "fixed": generated / f"{fixed}.py",
-                                "values": {parameter: float(value)}}
+            shipped = ROOT / "generated" / f"{name}.py"
+            if shipped.is_file():  # a shipped family (the drift tests hold its module to a fresh derivation)
+                model, module = ROOT / "models" / f"{name}.py", shipped
+            else:
+                (self._folder / "models").mkdir(exist_ok=True)
+                model = shutil.copy(ROOT / "tests" / "data" / f"{name}.py", self._folder / "models" / f"{name}.py")
+                module = generated / f"{name}.py"
+                assert derive_main([str(model), "--out", str(generated)]) == 0
+            assert derive_main([str(model), "--out", str(generated), "--set", f"{parameter}={value}"]) == 0
+            self._done[name] = {"module": module, "fixed": generated / f"{fixed}.py", "values": {parameter: float(value)}}
         return self._done[name]
 
     def __iter__(self):
@@ -175,7 +180,7 @@ class _Parametric(Mapping):
 
 @pytest.fixture(scope="session")
 def parametric(tmp_path_factory) -> Mapping:
-    """The parametric models of tests/data (gov_family: the paper's traffic model with f0 free, default 1/2;
+    """The parametric models (gov_family: the paper's traffic model with f0 free, default 1/2, shipped;
     granular_family: the section-4 model with phi scaled by s, default 1), each derived when first asked for:
     {name: {"module": its generated module, "fixed": the fixed-value module, "values": {parameter: value}}}."""
     return _Parametric(tmp_path_factory.mktemp("parametric"))

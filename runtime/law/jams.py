@@ -220,7 +220,9 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
     if not (math.isfinite(h) and h > float(getattr(plain, "H_MIN", 0.0))):
         raise ValueError(f"{name}: jam_branch needs a mean headway h > H_MIN = {getattr(plain, 'H_MIN', 0.0)}, got {h!r}")
     a_h = hopf_control(mod, n_cars, float(h), targets[-1])
-    if targets[0] >= a_h * (1 - START):
+    # a_H is brentq's root to 1e-14 relative: a first value at a_H (1 - START) computed from another estimate of it
+    # may lie above this one by rounding, and is the start itself
+    if targets[0] > a_h * (1 - START) * (1 + 1e-12):
         raise TravellingWaveError(f"{name}: {control} = {targets[0]:g} is not below the ring's Hopf point a_H = {a_h:.6g} "
                                   f"(N = {n_cars}, h = {h:g}) by {START:g} a_H: the uniform flow is stable to the ring's "
                                   "modes there, no jam")
