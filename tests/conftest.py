@@ -139,7 +139,8 @@ def load_generated(name: str):
     return load(ROOT / "generated" / f"{name}.py")
 
 
-#: Parametric models of tests/data, each with a value at which a fixed-value module is derived too.
+#: The parametric models (gov_family shipped in models/, granular_family in tests/data), each with a value at which a
+#: fixed-value module is derived too.
 PARAMETRIC = {"gov_family": ("f0", "0.6", "gov_family_f0_0p6"), "granular_family": ("s", "1.5", "granular_family_s_1p5")}
 
 
