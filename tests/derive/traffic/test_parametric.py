@@ -112,3 +112,11 @@ def test_simulate_with_set_runs_the_fixed_value_model(parametric, tmp_path):
     assert ran.metadata["model_parameters"] == {"f0": 0.6}
     default = simulate(load_generated_path(paths["module"]), 32, eps=0.5, t_max=100.0)
     assert np.max(np.abs(default.r - fixed.r)) > 1e-3
+
+
+def test_set_against_the_declared_sign_is_refused_before_deriving(tmp_path, capsys):
+    """models/gov_family.py declares f0 positive: `derive --set f0=-0.1` says so in one line, writes nothing."""
+    assert derive_main([str(FAMILY), "--set", "f0=-0.1", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "f0 = -1/10 must be positive" in err and "gov_family.py" in err, err
+    assert not (tmp_path / "out").exists()
