@@ -154,6 +154,28 @@ def critical_point(mod, eps: float) -> tuple[tuple[float, ...], float]:
     return law_values(mod, **{mod.CONTROL: control_c * (1 - eps * eps)}), h_c
 
 
+def theory_module(mod):
+    """The module whose reduction constants (the mKdV kinks, KDV) describe ``mod`` at its critical point: ``mod``
+    itself, or for a law bound at another value of its control only, its plain module (eps sets the control, so
+    its bound value does not change the critical point; a bound module has those constants nan). A law bound at
+    other values of its other parameters is refused: derive computed the constants at the model's defaults only,
+    and ``constants(**values)`` does not recompute them."""
+    plain = getattr(mod, "__plain_module__", None)
+    if plain is None or getattr(mod, "REDUCTION", None) not in ("mKdV", "KdV"):
+        return mod
+    bound = mod.MODEL.get("bound_parameters", {})
+    off = {k: v for k, v in bound.items() if k != plain.CONTROL and float(v) != float(plain.PARAMETERS[k])}
+    if off:
+        name = plain.MODEL.get("name")
+        given = ", ".join(f"{k} = {v:g}" for k, v in off.items())
+        defaults = ", ".join(f"{k} = {float(plain.PARAMETERS[k]):g}" for k in off)
+        sets = " ".join(f"--set {k}={v:g}" for k, v in off.items())
+        raise TravellingWaveError(f"{name}: the {mod.REDUCTION} constants a travelling wave starts from are derived at the "
+                                  f"model's defaults ({defaults}), not at {given}: derive the law there (python -m derive "
+                                  f"MODEL.py {sets}) and run that module")
+    return plain
+
+
 def theory_guess(mod, eps: float, n_cars: int, p: int, h: float, values: tuple) -> tuple[np.ndarray, float, float]:
     """(X, v, u) of the weakly nonlinear theory at eps: the mKdV kink pair or the KdV soliton."""
     name = mod.MODEL.get("name")
@@ -202,8 +224,9 @@ def travelling_wave(model, eps: float, n_cars: int, p: int | None = None, tol: f
         raise TravellingWaveError(f"{name}: travelling waves need 0 < eps < 1 and an integer N >= 8, got eps = {eps!r}, "
                                   f"N = {n_cars!r}")
     values, h = critical_point(mod, float(eps))
-    p = p or points_per_car(mod, eps)
-    X0, v0, u0 = theory_guess(mod, float(eps), n_cars, p, h, values)
+    theory = theory_module(mod)
+    p = p or points_per_car(theory, eps)
+    X0, v0, u0 = theory_guess(theory, float(eps), n_cars, p, h, values)
     return solve(mod, n_cars, p, h, values, X0, v0, u0, tol, eps=float(eps))
 
 

@@ -155,3 +155,32 @@ def test_newton_landing_on_the_uniform_flow_is_refused(paper_law):
     mod = _copy(paper_law, CONTROL_C=paper_law.CONTROL_C * 1.6)
     with pytest.raises(TravellingWaveError, match=r"fell onto the uniform flow|did not converge"):
         travelling_wave(mod, 0.25, 64)
+
+
+def test_a_law_bound_at_another_control_value_keeps_its_theory_and_its_wave():
+    """eps sets the control (CONTROL_C (1 - eps^2)), so a law bound at another value of its control has the same
+    critical point, kink constants and exact jam as the plain module (the FVDM: mKdV at its inflection)."""
+    from runtime import bind
+
+    plain = load_generated("generated/fvdm.py")
+    bound = bind(plain, {plain.CONTROL: 0.5})
+    for name in ("H_C", "CONTROL_C", "GAMMA_STAR", "AMPLITUDE", "THETA_PLUS", "THETA_MINUS"):
+        assert getattr(bound, name) == getattr(plain, name), name
+    assert bound.coexistence_curve(0.7) == plain.coexistence_curve(0.7)
+    ours, theirs = travelling_wave(bound, 0.25, 64), travelling_wave(plain, 0.25, 64)
+    assert ours.v == theirs.v and np.array_equal(ours.f, theirs.f)
+
+
+def test_a_law_bound_at_other_values_of_its_other_parameters_is_refused():
+    """Derive computed the kink constants at the defaults only: travelling_wave names the values and the command that
+    derives the law there, instead of starting Newton from constants that are nan (or belong to other values)."""
+    from runtime import bind
+
+    plain = load_generated("generated/fvdm.py")
+    assert math.isnan(plain.constants(**{"lambda": 0.6})["GAMMA_STAR"])
+    with pytest.raises(TravellingWaveError, match=r"fvdm: the mKdV constants .* derived at the model's defaults "
+                                                  r"\(lambda = 0.5\), not at lambda = 0.6: .*--set lambda=0.6"):
+        travelling_wave(bind(plain, {"lambda": 0.6}), 0.25, 64)
+    idm = load_generated("generated/idm.py")
+    with pytest.raises(TravellingWaveError, match=r"idm: the KdV constants .* not at b = 2"):
+        travelling_wave(bind(idm, {"b": 2.0}), 0.25, 64)
