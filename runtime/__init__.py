@@ -154,9 +154,10 @@ def validate(model, quick: bool = False, out=None, progress: bool = False, force
         The report (report.md in the record's folder).
     """
     from .core.loader import load_generated
-    from .families import family_of, validate_options
+    from .families import family_of, require, validate_options
 
     mod = load_generated(model)
+    require(mod, "validate")  # a family without a validator (a law) is refused naming the commands that run it
     given = validate_options(mod, options)
     return family_of(mod).validate(mod, quick=quick, out=out, progress=progress, force=force, **given)
 

@@ -23,6 +23,8 @@ T, G = str(ROOT / "generated" / "gov_paper.py"), str(ROOT / "generated" / "granu
     (["phase-diagram", G, "--out", "phase"], "not a traffic or law model"),  # both families have phase diagrams
     (["validate", T, "--runs", "3", "--out", "v"], "takes no --runs"),
     (["validate", T, "--workers", "2", "--out", "v"], "takes no --workers"),
+    # a law has no validator (its lattice analysis is stability-map and phase-diagram): it said AttributeError
+    (["validate", str(ROOT / "generated" / "idm.py"), "--quick", "--out", "v"], "not a traffic or granular model"),
 ])
 def test_a_command_refuses_a_model_or_option_of_another_family(argv, expected, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
