@@ -132,6 +132,7 @@ def test_a_control_that_moves_the_equilibrium(tmp_path):
         assert mod.neutral_curve(mod.H_C + dx, *p) < mod.CONTROL_C
 
 
+@pytest.mark.full  # a full law derivation; the default tier derives laws in test_bad_laws.py and test_theory.py
 def test_set_derives_a_law_at_other_values(tmp_path, capsys):
     """python -m derive models/idm.py --set b=2.0: a verified module at b = 2, whose constants equal the shipped
     module's compiled constants(b=2.0)."""
@@ -147,6 +148,11 @@ def test_set_derives_a_law_at_other_values(tmp_path, capsys):
     for name in ("H_C", "CONTROL_C", "V_C", "C0", "F_H", "F_DV", "F_V"):
         assert getattr(fixed, name) == pytest.approx(there[name], rel=1e-9), name
     assert fixed.REDUCTION == "KdV" and fixed.CONTROL_C != shipped.CONTROL_C
+
+
+def test_set_against_the_declared_sign_is_refused_before_deriving(tmp_path, capsys):
+    from derive.cli import main
+
     for setting, message in (("a=-1", "a = -1 must be positive"), ("T=0", "T = 0 must be positive")):
         # the IDM's symbols are declared positive: a value against the sign is refused before anything is derived
         assert main([str(ROOT / "models" / "idm.py"), "--set", setting, "--out", str(tmp_path / "bad")]) == 2

@@ -100,6 +100,7 @@ def test_jam_branch_meets_a_long_rk4_run_of_the_ring():
     assert abs(h_max[-1] - rec.h_max) < 0.01 and abs(h_min[-1] - rec.h_min) < 0.01  # the cars sample the profile
 
 
+@pytest.mark.full  # 400 cars; the default tier starts the IDM from its KdV soliton in test_kdv_lattice.py
 def test_jam_branch_reaches_the_wave_started_from_the_kdv_soliton():
     """Two starts, one wave: the branch from the ring's Hopf point at h_c (N = 400) and Newton from the KdV soliton
     (p = 1 there, 2 here) give the same speed to 1e-9 and dip to 1e-3 (grid extremes); the dip is the soliton's."""
