@@ -34,31 +34,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import psutil
-
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ROOT / "tests" / "runtime" / "core" / "engine_tasks.py"
+sys.path.insert(0, str(ROOT))
+from tests.support.processes import descendants, session_processes  # noqa: E402  (the tests' own count of a job's processes)
+
 SPECTRUM = ["-m", "runtime", "spectrum", "granular_paper", "--N", "256", "--runs", "16", "--t-max", "16384"]
 SIMULATE = ["-m", "runtime", "simulate", "gov_paper", "--N", "20000", "--eps", "0.5", "--t-max", "20000"]
 CASES = ("threads", "cluster", "cluster-start", "cli-spectrum", "cli-spectrum-workers", "cli-simulate")
-
-
-def _session(sid: int) -> list[int]:
-    out = []
-    for proc in psutil.process_iter(["status"]):
-        try:
-            if os.getsid(proc.pid) == sid and proc.info["status"] != psutil.STATUS_ZOMBIE:
-                out.append(proc.pid)
-        except (ProcessLookupError, PermissionError):
-            pass
-    return out
-
-
-def _descendants(pid: int) -> list[psutil.Process]:
-    try:
-        return psutil.Process(pid).children(recursive=True)
-    except psutil.NoSuchProcess:
-        return []
 
 
 def _wait(ready, child: subprocess.Popen, timeout: float = 120.0) -> bool:
@@ -85,7 +68,7 @@ def one(case: str, delay: float, tmp: Path, parent_only: bool) -> tuple[float | 
         if case in ("threads", "cluster"):
             ok = _wait(lambda: len([p for p in markers.iterdir() if p.name != "out.npz"]) >= 2, child)
         elif case in ("cluster-start", "cli-spectrum-workers"):
-            ok = _wait(lambda: bool(_descendants(child.pid)), child)
+            ok = _wait(lambda: bool(descendants(child.pid)), child)
         else:  # the command lines: well into the run (imports and compiled loops loaded)
             time.sleep(4.0)
             ok = child.poll() is None
@@ -101,11 +84,11 @@ def one(case: str, delay: float, tmp: Path, parent_only: bool) -> tuple[float | 
         child.wait(timeout=60)
         seconds = time.perf_counter() - start
         time.sleep(1.0)
-        return seconds, child.returncode, len(_session(child.pid))
+        return seconds, child.returncode, len(session_processes(child.pid))
     finally:
         if child.poll() is None:
             child.kill()
-        for pid in _session(child.pid):
+        for pid in session_processes(child.pid):
             try:
                 os.kill(pid, signal.SIGKILL)
             except OSError:

@@ -23,6 +23,7 @@ from runtime.core.engine import Engine, TaskError, plan_workers, run_tasks
 from runtime.granular.ensemble import SERIES, run_ensemble
 from runtime.granular.run import NoisySetup, run_noisy
 from tests.runtime.core import engine_tasks
+from tests.support.processes import descendants, session_processes
 
 ROOT = Path(__file__).resolve().parents[3]
 SMALL = replace(NoisySetup(), N=64, t_max=32.0)  # the paper's setup, shorter and smaller: ~10 ms a run
@@ -255,13 +256,6 @@ def test_bad_arguments_are_refused(monkeypatch):
         run_tasks(engine_tasks.pid, [0, 1], scheduler="tcp://127.0.0.1:9")
 
 
-def _descendants(pid: int) -> list[psutil.Process]:
-    try:
-        return psutil.Process(pid).children(recursive=True)
-    except psutil.NoSuchProcess:
-        return []
-
-
 def _alive(procs: list[psutil.Process]) -> list[int]:
     out = []
     for p in procs:
@@ -273,24 +267,12 @@ def _alive(procs: list[psutil.Process]) -> list[int]:
     return out
 
 
-def _session(sid: int) -> list[int]:
-    """Live (not zombie) processes of session ``sid``: a child started in its own session and all it forked."""
-    out = []
-    for proc in psutil.process_iter(["status"]):
-        try:
-            if os.getsid(proc.pid) == sid and proc.info["status"] != psutil.STATUS_ZOMBIE:
-                out.append(proc.pid)
-        except (ProcessLookupError, PermissionError):
-            pass
-    return out
-
-
 def _wait_for_empty_session(sid: int) -> list[int]:
     for _ in range(200):  # 10 s: the pytest-timeout of the test catches a hang in the exit itself
-        if not _session(sid):
+        if not session_processes(sid):
             return []
         time.sleep(0.05)
-    return _session(sid)
+    return session_processes(sid)
 
 
 @pytest.mark.skipif(not hasattr(signal, "pthread_kill"), reason="POSIX signal masks")
@@ -336,14 +318,14 @@ def test_interrupt_cancels_the_job_and_stops_the_workers(tmp_path, sig, where):
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         if where.startswith("starting"):  # the forkserver, the cluster's first process, exists
-            while not _descendants(child.pid) and child.poll() is None:
+            while not descendants(child.pid) and child.poll() is None:
                 time.sleep(0.005)
         else:
             while len(list(markers.iterdir())) < 2 and child.poll() is None:
                 time.sleep(0.05)
             assert len(list(markers.iterdir())) == 2, child.stderr.read()
         if where == "cluster":
-            assert {int(p.name) for p in markers.iterdir()} <= {p.pid for p in _descendants(child.pid)}
+            assert {int(p.name) for p in markers.iterdir()} <= {p.pid for p in descendants(child.pid)}
         assert child.poll() is None, child.stderr.read()
         if where == "starting, Ctrl-C":  # the whole group, the forkserver too (a signal it ignored was once lost)
             os.killpg(child.pid, sig)

@@ -106,6 +106,17 @@ def test_idm_reduction_is_kdv_with_a_soliton_on_the_unstable_side():
     assert k["h_c"] - 5 - 2 > 0.05**2 * abs(k["amplitude"])  # the dip at eps = 0.05 keeps the gap above s0
 
 
+def _assert_tends_to_the_soliton(eps: np.ndarray, rows: list[dict], k: dict, tol: float) -> None:
+    """The lattice's amplitude, speed_shift and width extrapolated to eps = 0 (c0 + c2 eps^2 + c4 eps^4) equal the
+    reduction's to tol, and the approach is O(eps^2): the error at the smallest eps is about (eps_min/eps_max)^2 of
+    the largest's, so below half of it."""
+    for key in ("amplitude", "speed_shift", "width"):
+        limit, _ = extrapolate(eps, np.array([r[key] for r in rows]))
+        assert abs(limit / k[key] - 1) < tol, (key, limit, k[key])
+        errors = [abs(r[key] / k[key] - 1) for r in rows]
+        assert errors[-1] < 0.5 * errors[0], (key, errors)
+
+
 @pytest.mark.slow
 def test_lattice_soliton_meets_the_kdv_amplitude_speed_and_width(runslow):
     """As eps -> 0 the lattice's dip / eps^2, speed shift / eps^2 and width * eps tend to the reduction's amplitude,
@@ -114,13 +125,7 @@ def test_lattice_soliton_meets_the_kdv_amplitude_speed_and_width(runslow):
     eps = np.array(EPS_FULL if runslow else EPS_SHORT)
     rows = [measured(float(e)) for e in eps]
     k = theory()
-    tol = 1e-4 if runslow else 1e-2
-    for key in ("amplitude", "speed_shift", "width"):
-        limit, _ = extrapolate(eps, np.array([r[key] for r in rows]))
-        assert abs(limit / k[key] - 1) < tol, (key, limit, k[key])
-        # the approach is O(eps^2): the error at the smallest eps is about (eps_min/eps_max)^2 of the largest's
-        errors = [abs(r[key] / k[key] - 1) for r in rows]
-        assert errors[-1] < 0.5 * errors[0]
+    _assert_tends_to_the_soliton(eps, rows, k, 1e-4 if runslow else 1e-2)
     if not runslow:
         assert abs(rows[0]["amplitude"] / k["amplitude"] - 1) > 0.1
 
@@ -202,9 +207,4 @@ def test_paper_law_off_its_inflection_meets_the_kdv_soliton(runslow):
     assert k["control_side"] == -1 and k["amplitude"] < 0
     eps = np.array(PAPER_EPS_FULL if runslow else PAPER_EPS_SHORT)
     rows = [paper_measured(float(e)) for e in eps]
-    tol = 1e-5 if runslow else 1e-3
-    for key in ("amplitude", "speed_shift", "width"):
-        limit, _ = extrapolate(eps, np.array([r[key] for r in rows]))
-        assert abs(limit / k[key] - 1) < tol, (key, limit, k[key])
-        errors = [abs(r[key] / k[key] - 1) for r in rows]
-        assert errors[-1] < 0.5 * errors[0]
+    _assert_tends_to_the_soliton(eps, rows, k, 1e-5 if runslow else 1e-3)

@@ -22,6 +22,7 @@ from runtime.core.loader import load_generated
 from runtime.law.continuation import LawEquations
 from runtime.traffic import continuation as C
 from runtime.traffic import phase as P
+from tests.support.numerics import central_differences
 
 GOV = load_generated("generated/gov_paper.py")
 A_TABLE = 0.95 * GOV.A_C  # just below the branch's start at (1 - 0.2^2) a_c: a short branch
@@ -55,13 +56,7 @@ def test_law_equations_jacobian_is_exact(paper_law):
         eq = LawEquations(wave, closure)
         y = eq.state(wave) + 1e-3 * rng.standard_normal(eq.size)
         jac, d_a = eq.jacobian(y, wave.a)
-        step = 1e-6
-        numeric = np.empty_like(jac)
-        for j in range(len(y)):
-            dy = np.zeros(len(y))
-            dy[j] = step
-            numeric[:, j] = (eq.value(y + dy, wave.a) - eq.value(y - dy, wave.a)) / (2 * step)
-        numeric_a = (eq.value(y, wave.a + step) - eq.value(y, wave.a - step)) / (2 * step)
+        numeric, numeric_a = central_differences(eq.value, y, wave.a)
         assert np.max(np.abs(jac - numeric)) < 1e-7
         assert np.max(np.abs(d_a - numeric_a)) < 1e-7
 

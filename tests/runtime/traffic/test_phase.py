@@ -17,6 +17,7 @@ from runtime.traffic import phase as P
 from runtime.traffic.arclength import follow
 from runtime.traffic.simulate import simulate
 from tests.conftest import load_generated
+from tests.support.numerics import central_differences
 
 PAPER = load_generated("gov_paper")
 
@@ -33,13 +34,7 @@ def test_jacobian_is_exact():
     eq = C.Equations(C.RingSystem(PAPER, 16, wave.p), np.array(wave.f), C.Closure.half_of(wave))
     y = np.concatenate([wave.f, [wave.v, wave.h]]) + 1e-3 * np.random.default_rng(0).standard_normal(wave.m + 2)
     jac, d_a = eq.jacobian(y, wave.a)
-    step = 1e-6
-    numeric = np.empty_like(jac)
-    for j in range(len(y)):
-        dy = np.zeros(len(y))
-        dy[j] = step
-        numeric[:, j] = (eq.value(y + dy, wave.a) - eq.value(y - dy, wave.a)) / (2 * step)
-    numeric_a = (eq.value(y, wave.a + step) - eq.value(y, wave.a - step)) / (2 * step)
+    numeric, numeric_a = central_differences(eq.value, y, wave.a)
     assert np.max(np.abs(jac - numeric)) < 1e-7
     assert np.max(np.abs(d_a - numeric_a)) < 1e-7
 
