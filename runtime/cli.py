@@ -222,7 +222,8 @@ def _phase_parser(sub) -> argparse.ArgumentParser:
     ph = sub.add_parser("phase-diagram", help="binodal, spinodal and fundamental diagram of a traffic model or a law (JSON, figures)",
                         description="Follow the jammed travelling waves in a (a law: in its control parameter; "
                                     "pseudo-arclength), converge their plateaus in N, and write DIR/phase_diagram.json "
-                                    "with the phase and fundamental diagrams.")
+                                    "with the phase and fundamental diagrams. A law whose reduction is KdV (the IDM) has no "
+                                    "binodal: its record holds the exact one-jam waves of the sweeps' ring instead.")
     ph.add_argument("model", help="generated module path or model name (e.g. gov_paper, fvdm)")
     ph.add_argument("--a", type=_floats, default=None,
                     help=f"drags (a law: control values) of the binodal table, comma-separated (default "
@@ -263,6 +264,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         return _fail(args, f"runtime: error: {exc}", EXIT_USAGE)
     except Exception as exc:
+        task_error = getattr(exc, "exception", None)  # an engine TaskError: a task's own refusal keeps its label and status
+        if isinstance(task_error, HNError):
+            return _fail(args, f"runtime: {task_error.label}: {exc}", task_error.exit_status)
         return _fail(args, f"runtime: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
                      EXIT_INTERNAL)
 
@@ -369,6 +373,14 @@ def _phase_diagram(args) -> int:
                          checks=not args.quick, workers=args.workers, scheduler=args.scheduler, force=args.force)
     data = json.loads(path.read_text(encoding="utf-8"))
     rows, meta = data["binodal"], data["metadata"]
+    if not rows:  # a KdV law (runtime.law.jam_diagram): the jams of the sweeps' ring, no binodal
+        from .law.jam_diagram import branch_end
+
+        jams = data["ring_jams"]
+        print(f"{path}: {meta['model']}, no binodal (reduction KdV); {len(jams['rows'])} one-jam waves on "
+              f"{jams['n_cars']} cars at h = {jams['h']:.6g}, the branch {branch_end(jams)}; fundamental diagram at "
+              f"{jams['control']} = {data['fundamental']['a']:.4g} ({meta['seconds']['total']:.0f} s, {meta['engine']['backend']})")
+        return EXIT_OK
     print(f"{path}: {meta['model']}, {len(rows)} binodal points, a = {rows[-1]['a']:.4g} .. {rows[0]['a']:.4g}; "
           f"branch: {data['branch']['stopped_by']} ({meta['seconds']['total']:.0f} s, {meta['engine']['backend']})")
     return EXIT_OK

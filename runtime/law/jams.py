@@ -158,7 +158,7 @@ def _first(mod, n_cars: int, h: float, a_h: float, p: int) -> LawWave:
     theta = 2 * math.pi / n_cars
     v0 = abs(ring_mode(mod, n_cars, h, a_h).imag) / theta
     values = law_values(mod, **{mod.CONTROL: a})
-    u0 = float(mod.equilibrium_speed(h, *values))
+    u0 = float(getattr(mod, "__plain_module__", mod).equilibrium_speed(h, *values))  # values: every parameter
     x = np.arange(n_cars * p) / p
     for amp in START_AMPLITUDES:
         X0 = headway_to_positions(0.5 * amp * h * np.cos(theta * x), p)

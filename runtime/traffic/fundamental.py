@@ -23,7 +23,7 @@ from .binodal import BinodalPoint, flow_speed
 from .continuation import is_law
 from .phase_defaults import SWEEP_N_CARS, SWEEP_SEED, SWEEP_T_RUN
 from .phase_tasks import bound_module, load_ref, model_ref, run_tasks
-from .phase_theory import headway_floor
+from .phase_theory import equilibrium_floor
 from .simulate import simulate
 from .spinodal import spinodal_headways
 
@@ -189,7 +189,8 @@ def fundamental_diagram(model, a: float, point: BinodalPoint, n_cars: int = SWEE
     if is_law(mod):  # margin and dh in units of the plateaus' distance; nothing below the law's minimum headway
         width = point.h_free - point.h_jam
         margin, dh = margin * width, dh * width
-        h_lo, h_hi = max(headway_floor(mod) + 0.05 * width, point.h_jam - margin), point.h_free + margin
+        floor = equilibrium_floor(mod, a, point.h_free)  # no uniform flow to sweep below it
+        h_lo, h_hi = max(floor + 0.05 * width, point.h_jam - margin), point.h_free + margin
     else:
         h_lo, h_hi = max(0.05, point.h_jam - margin), point.h_free + margin
     s_lo, s_hi = spinodal_headways(mod, a)

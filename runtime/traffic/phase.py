@@ -139,6 +139,13 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     engine = Engine(workers=workers, scheduler=scheduler) if own else engine
     jobs_before = len(engine.history)  # an open engine may have served other jobs
     try:
+        if is_law(mod) and getattr(mod, "REDUCTION", None) == "KdV":  # no kink pair to converge: runtime.law.jam_diagram
+            from ..law.jam_diagram import kdv_phase_diagram
+
+            meta = _metadata(mod, ref, {"a_values": a_list, "a_fundamental": a_fd, "sweep": sweep, "checks": checks,
+                                        "ring": "the sweeps' cars at h = H_C"}, sweep)
+            return kdv_phase_diagram(mod, folder, a_list, a_fd, sweep, engine, meta, lambda: {
+                "backend": engine.backend, "workers": engine.n_workers, "jobs": engine.history[jobs_before:]}, t0)
         bn = binodal(mod, a_list, tol=tol, m_max=m_max, a_stop=a_stop, progress=progress, engine=engine)
         fd_point = next((p for p in bn.points if p.a == a_fd), None)
         if fd_point is None:
@@ -172,20 +179,24 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
         "mean_headway_independence": independence,
         "near_critical": nc,
         "quick": not checks,
-        "metadata": {"model": name, "sha256": mod.MODEL["sha256"], "generated_sha256": generated_sha256(mod),
-                     "bound_parameters": ref[1],
-                     "parameters": {"a_values": a_list, "a_fundamental": a_fd, "tol": tol, "m_max": m_max, "a_stop": a_stop,
-                                    "branch_eps": BRANCH_EPS, "branch_N": BRANCH_N, "sweep": sweep,
-                                    "checks": checks, "near_critical_eps": list(near_critical_eps)},
-                     "seeds": {"sweep_up": sweep["seed"], "sweep_down": sweep["seed"] + 1},
+        "metadata": {**_metadata(mod, ref, {"a_values": a_list, "a_fundamental": a_fd, "tol": tol, "m_max": m_max,
+                                            "a_stop": a_stop, "branch_eps": BRANCH_EPS, "branch_N": BRANCH_N,
+                                            "sweep": sweep, "checks": checks,
+                                            "near_critical_eps": list(near_critical_eps)}, sweep),
                      "engine": backend,
-                     "constants": {"a_c": a_c, "h_c": mod.H_C,
-                                   "A": float(mod.AMPLITUDE) if has_kink_theory(mod) else math.nan,
-                                   "control": control_name(mod), "family": mod.MODEL.get("family", "traffic"),
-                                   "flow": "V_e" if is_law(mod) else "U V",
-                                   "reduction": getattr(mod, "REDUCTION", "mKdV")},
-                     "code_version": code_version(phase=PHASE_VERSION),
                      "seconds": {"binodal": bn.seconds, "sweeps": fd["sweep"]["seconds"], "checks": t2 - t1,
                                  "total": time.perf_counter() - t0}},
     }
     return write_record(folder, data)
+
+
+def _metadata(mod, ref: tuple, parameters: dict, sweep: dict) -> dict:
+    """The record's metadata: the model, its parameters and constants, the seeds and the code version."""
+    return {"model": mod.MODEL["name"], "sha256": mod.MODEL["sha256"], "generated_sha256": generated_sha256(mod),
+            "bound_parameters": ref[1], "parameters": parameters,
+            "seeds": {"sweep_up": sweep["seed"], "sweep_down": sweep["seed"] + 1},
+            "constants": {"a_c": critical_drag(mod), "h_c": mod.H_C,
+                          "A": float(mod.AMPLITUDE) if has_kink_theory(mod) else math.nan,
+                          "control": control_name(mod), "family": mod.MODEL.get("family", "traffic"),
+                          "flow": "V_e" if is_law(mod) else "U V", "reduction": getattr(mod, "REDUCTION", "mKdV")},
+            "code_version": code_version(phase=PHASE_VERSION)}

@@ -79,6 +79,9 @@ def plot_fundamental(data: dict, path: Path) -> Path:
     fd = data["fundamental"]
     meta = data["metadata"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    ring = data.get("ring_jams")  # a KdV law's record (runtime.law.jam_diagram): the jam of one ring, no binodal
+    jam_label, free_name = ((f"jam line (one-jam wave, N = {ring['n_cars']})", "the ring's jam h_max") if ring
+                            else ("jam line (binodal)", "binodal"))
     styles = {"stable": ("k", "-"), "metastable": ("tab:orange", "-"), "unstable": ("tab:red", ":")}
     uni = fd["uniform"]
     up, down = fd["sweep"]["up"], fd["sweep"]["down"]
@@ -86,7 +89,7 @@ def plot_fundamental(data: dict, path: Path) -> Path:
         for phase, (color, ls) in styles.items():
             rho = np.array([u["rho"] if u["phase"] == phase else np.nan for u in uni])
             ax.plot(rho, [u["q"] for u in uni], color=color, ls=ls, lw=1.5, label=f"uniform flow, {phase}")
-        ax.plot(fd["jam_line"]["rho"], fd["jam_line"]["q"], "b-", lw=1.2, label="jam line (binodal)")
+        ax.plot(fd["jam_line"]["rho"], fd["jam_line"]["q"], "b-", lw=1.2, label=jam_label)
         ax.plot([r["rho"] for r in up], [r["q"] for r in up], "^-", color="tab:green", ms=4, mfc="none", lw=0.5,
                 label="sweep, density up")
         ax.plot([r["rho"] for r in down], [r["q"] for r in down], "v-", color="tab:purple", ms=4, mfc="none", lw=0.5,
@@ -95,7 +98,9 @@ def plot_fundamental(data: dict, path: Path) -> Path:
         ax.set_ylabel(r"flux $q = \rho\, V_e(h)$" if meta["constants"].get("flow") == "V_e"
                       else r"flux $q = \rho\, U(h) V(h)$")
     h_free, s_hi = fd["binodal"]["h_free"], fd["spinodal"]["h_hi"]
-    lo, hi = 1 / (h_free + 0.6 * (h_free - s_hi)), 1 / (s_hi - 0.6 * (h_free - s_hi))
+    # the binodal's h_free lies beyond the spinodal's h_hi; a KdV law's ring jam may reach less far than it
+    h_in, h_out, span = min(h_free, s_hi), max(h_free, s_hi), abs(h_free - s_hi)
+    lo, hi = 1 / (h_out + 0.6 * span), 1 / max(h_in - 0.6 * span, 0.5 * h_in)
     near = [u["q"] for u in uni if lo <= u["rho"] <= hi] + [r["q"] for r in up + down if lo <= r["rho"] <= hi]
     axes[1].set_xlim(lo, hi)
     if near:
@@ -103,7 +108,7 @@ def plot_fundamental(data: dict, path: Path) -> Path:
         axes[1].set_ylim(min(near) - pad, max(near) + pad)
     axes[1].axvline(1 / h_free, color="b", ls="--", lw=0.8)
     axes[1].axvline(1 / s_hi, color="tab:red", ls="--", lw=0.8)
-    axes[1].set_title(r"free side: binodal $1/h_{free}$ (blue), spinodal (red)", fontsize=9)
+    axes[1].set_title(f"free side: {free_name} " + r"$1/h_{free}$ (blue), spinodal (red)", fontsize=9)
     c = meta["constants"].get("control", "a")  # a law's control parameter
     axes[0].set_title(f"{meta['model']}, {c} = {fd['a']:.4g} ({fd['a'] / meta['constants']['a_c']:.3g} ${c}_c$), "
                       f"N = {fd['sweep']['n_cars']}", fontsize=9)

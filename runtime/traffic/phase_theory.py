@@ -84,6 +84,25 @@ def headway_floor(mod) -> float:
     return float(getattr(mod, "H_MIN", 0.0) or 0.0) if is_law(mod) else 0.0
 
 
+def equilibrium_floor(mod, a: float, h_hi: float) -> float:
+    """The smallest headway (to 1e-12 h_hi) in (headway_floor, h_hi] where the uniform flow at drag (control) a
+    has a finite speed: a law's H_MIN is where F is singular, and its equilibrium may start above it (the IDM's
+    V_e exists for h >= l + s0, not down to l). h_hi itself must have a finite speed."""
+    if not is_law(mod):
+        return headway_floor(mod)
+
+    def finite(h: float) -> bool:
+        return math.isfinite(float(flow_speed(mod, h, a)))
+
+    lo, hi = headway_floor(mod), float(h_hi)
+    if finite(lo + 1e-12 * hi):
+        return lo
+    while hi - lo > 1e-12 * h_hi:  # bisection on finiteness (the boundary is not a sign change)
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if finite(mid) else (mid, hi)
+    return hi
+
+
 def headway_scale(mod) -> float:
     """The model's unit of headway for margins and grids: 1 for a traffic model (scaled variables), H_C for a law."""
     return float(mod.H_C) if is_law(mod) else 1.0
