@@ -31,6 +31,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..traffic.continuation import Closure, RingWave
+from ..traffic.travelling import TravellingWaveError
 from .lattice import LawRing, law_values
 
 
@@ -118,10 +119,25 @@ class LawEquations:
 
 def start_wave(mod, eps: float, n_cars: int, p: int | None = None) -> RingWave:
     """The law's exact jam at control = CONTROL_C (1 - eps^2), h = H_C (:func:`runtime.law.travelling.travelling_wave`)
-    as a :class:`RingWave` of the continuation."""
+    as a :class:`RingWave` of the continuation. A law without a weakly nonlinear reduction there (REDUCTION "none":
+    F not smooth at the uniform flow) has no theory wave to start Newton's method from; its jam is then followed
+    from the ring's Hopf point down to that control value (:func:`runtime.law.jams.jam_branch`)."""
     from .travelling import travelling_wave
 
-    wave = travelling_wave(mod, eps, n_cars, p=p)
+    if getattr(mod, "REDUCTION", None) not in ("mKdV", "KdV"):
+        from .jams import jam_branch
+        from .travelling import critical_point
+
+        values, h_c = critical_point(mod, eps)  # refuses a law without a critical point
+        control = values[list(getattr(mod, "__plain_module__", mod).PARAMETERS).index(mod.CONTROL)]
+        branch = jam_branch(mod, n_cars, h_c, [control], p=p or 2)
+        if not branch.records:
+            raise TravellingWaveError(f"{mod.MODEL.get('name')}: no jam at {mod.CONTROL} = {control:.6g} on {n_cars} cars "
+                                      f"at h = H_C = {h_c:.6g} to start from (REDUCTION {mod.REDUCTION!r}: no theory wave; "
+                                      f"the ring's jam branch from its Hopf point {branch.hopf:.6g}: {branch.stopped_by})")
+        wave = branch.records[0].wave
+    else:
+        wave = travelling_wave(mod, eps, n_cars, p=p)
     return RingWave(mod, n_cars, wave.p, np.array(wave.f), wave.v, wave.h, wave.control, wave.residual,
                     X=np.array(wave.X), u=wave.u)
 

@@ -10,6 +10,10 @@ run on (N = the sweeps' cars, mean headway H_C):
 * the one-jam travelling wave at each control value, from the ring's Hopf point downwards
   (:func:`runtime.law.jams.jam_branch`): its jam and free-flow headways (the extremes of the wave), speed and
   residual. These depend on N (they are not the N -> infinity binodal) and are labelled so;
+* that ring's jam at the fundamental diagram's control value carried to rings of 2, 4, 8 times as many cars at
+  the same mean headway (:func:`runtime.law.longer_rings.jam_ladder`): what it becomes as N -> infinity, two
+  lengthening plateaus (excess cars (h_max - h) N doubling with N) or a solitary jam (tending to a constant;
+  the IDM's, measured);
 * the spinodal (the neutral curve, :func:`runtime.traffic.spinodal.spinodal_curve`);
 * the fundamental diagram at one control value with the density sweeps up and down
   (:func:`runtime.traffic.fundamental.fundamental_diagram`), its jam line and "metastable" band taken from
@@ -21,7 +25,6 @@ phase_diagram.md and the two figures, written through a staging folder like the 
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable
@@ -31,14 +34,19 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import UsageError
-from ..core.outputs import record_files, staged_folder
 from ..traffic.travelling import TravellingWaveError
-from .jams import jam_branch
+from .jams import JamBranch, hopf_control, jam_branch
+from .longer_rings import jam_ladder
 
 #: why the record has no binodal (it is stored in the record and printed in its summary)
 BINODAL_REASON = ("the law's reduction at its critical point is KdV: its jams on the rings the continuation reaches "
                   "are one ramp-shaped wave without plateaus, so there is no kink-antikink pair to carry to N -> infinity; "
-                  "the jams below are the exact one-jam waves of the sweeps' ring")
+                  "the jams below are the exact one-jam waves of the sweeps' ring, and one of them carried to longer "
+                  "rings at its mean headway")
+
+
+#: the fundamental diagram's jam is carried to rings of these multiples of the sweeps' N (at its mean headway)
+RING_LADDER = (2, 4, 8)
 
 
 @dataclass(frozen=True)
@@ -50,13 +58,12 @@ class RingJamBand:
     h_free: float
 
 
-def ring_jams(mod, a_values, n_cars: int, h: float) -> dict:
-    """The one-jam waves of :func:`runtime.law.jams.jam_branch` on n_cars cars at mean headway h, as plain data.
+def ring_jams(mod, a_values, n_cars: int, h: float) -> tuple[dict, JamBranch]:
+    """The one-jam waves of :func:`runtime.law.jams.jam_branch` on n_cars cars at mean headway h: as plain data,
+    and the branch itself (its waves).
 
     Values at or above the ring's Hopf point (no jam on this ring) are left out and listed under ``"above_hopf"``."""
     name, control = mod.MODEL.get("name"), getattr(mod, "__plain_module__", mod).CONTROL
-    from .jams import hopf_control
-
     a_sorted = sorted((float(a) for a in a_values), reverse=True)
     try:
         a_h = hopf_control(mod, n_cars, h, a_sorted[-1])
@@ -65,7 +72,16 @@ def ring_jams(mod, a_values, n_cars: int, h: float) -> dict:
     below = [a for a in a_sorted if a <= a_h * (1 - 1e-3)]
     branch = jam_branch(mod, n_cars, h, below)
     return {"n_cars": n_cars, "h": h, "control": control, "hopf": branch.hopf, "stopped_by": branch.stopped_by,
-            "above_hopf": [a for a in a_sorted if a not in below], "rows": [r.row() for r in branch.records]}
+            "above_hopf": [a for a in a_sorted if a not in below], "rows": [r.row() for r in branch.records]}, branch
+
+
+def ring_ladder(wave, factors: tuple[int, ...] = RING_LADDER) -> dict:
+    """The wave carried to rings of factors x N cars at its mean headway (:func:`runtime.law.longer_rings.jam_ladder`),
+    as plain data, with the verdict: the ratio of (h_max - h) N between the last two rings (2 for a kink pair whose
+    plateaus lengthen, -> 1 for a solitary jam)."""
+    rungs, why = jam_ladder(wave, [f * wave.n_cars for f in factors])
+    ratio = rungs[-1].excess / rungs[-2].excess if len(rungs) > 1 else math.nan
+    return {"h": wave.h, "a": wave.control, "stopped_by": why, "excess_ratio": ratio, "rows": [r.row() for r in rungs]}
 
 
 def kdv_phase_diagram(mod, folder: Path, a_list: list[float], a_fd: float, sweep: dict, engine, metadata: dict,
@@ -77,14 +93,16 @@ def kdv_phase_diagram(mod, folder: Path, a_list: list[float], a_fd: float, sweep
 
     t0 = time.perf_counter()
     name = mod.MODEL["name"]
-    jams = ring_jams(mod, a_list, int(sweep["n_cars"]), float(mod.H_C))
-    at_fd = next((r for r in jams["rows"] if r["a"] == a_fd), None)
+    jams, branch = ring_jams(mod, a_list, int(sweep["n_cars"]), float(mod.H_C))
+    at_fd = next((r for r in branch.records if r.a == a_fd), None)
     if at_fd is None:
         raise UsageError(f"{name}: phase-diagram: no jam at {jams['control']} = {a_fd:.6g} on the sweeps' ring of "
                          f"{jams['n_cars']} cars at h = {jams['h']:.6g} (its Hopf point {jams['hopf']:.6g}; "
                          f"{jams['stopped_by']}): choose --a-fundamental below it")
+    t_jams = time.perf_counter()
+    ladder = ring_ladder(at_fd.wave)
     t1 = time.perf_counter()
-    fd = fundamental_diagram(mod, a_fd, RingJamBand(at_fd["h_min"], at_fd["h_max"]), **sweep, engine=engine)
+    fd = fundamental_diagram(mod, a_fd, RingJamBand(at_fd.h_min, at_fd.h_max), **sweep, engine=engine)
     t2 = time.perf_counter()
     scale = float(mod.H_C)
     floor = float(getattr(mod, "H_MIN", 0.0) or 0.0)
@@ -92,31 +110,21 @@ def kdv_phase_diagram(mod, folder: Path, a_list: list[float], a_fd: float, sweep
     highs = [r["h_max"] for r in jams["rows"]] or [mod.H_C]
     h_grid = np.linspace(max(0.02 * scale, floor + 1e-6 * scale, min(lows) - 0.3 * scale), max(highs) + 0.5 * scale, 300)
     metadata["engine"] = backend()
-    metadata["seconds"] = {"ring_jams": t1 - t0, "sweeps": t2 - t1, "total": time.perf_counter() - t_start}
-    data = {"binodal": [], "binodal_reason": BINODAL_REASON, "ring_jams": jams,
+    metadata["seconds"] = {"ring_jams": t_jams - t0, "ring_ladder": t1 - t_jams, "sweeps": t2 - t1,
+                           "total": time.perf_counter() - t_start}
+    metadata["parameters"]["ring_ladder"] = list(RING_LADDER)
+    data = {"binodal": [], "binodal_reason": BINODAL_REASON, "ring_jams": jams, "ring_ladder": ladder,
             "spinodal": spinodal_curve(mod, h_grid), "fundamental": fd, "branch": None, "spinodal_crossings": [],
             "mean_headway_independence": None, "near_critical": None, "quick": metadata["parameters"]["checks"] is False,
             "metadata": metadata}
-    return write_jam_record(folder, data)
+    from ..traffic.phase_record import write_record
 
-
-def write_jam_record(folder: Path, data: dict) -> Path:
-    """phase_diagram.json, phase_diagram.md and the two figures, all or nothing (a staging folder)."""
-    from ..traffic.phase_plots import plot_fundamental
-    from ..traffic.phase_record import RECORD
-
-    with staged_folder(folder, record=RECORD) as staging:
-        (staging / "phase_diagram.md").write_text(summary_markdown(data), encoding="utf-8")
-        plot_ring_jams(data, staging / "phase_diagram.png")
-        plot_fundamental(data, staging / "fundamental_diagram.png")
-        data["metadata"]["files"] = record_files(staging, RECORD)
-        (staging / RECORD).write_text(json.dumps(data, indent=1, allow_nan=True), encoding="utf-8")
-    return folder / RECORD
+    return write_record(folder, data, summary=summary_markdown, plot_phase=plot_ring_jams)
 
 
 def summary_markdown(data: dict) -> str:
     """The Markdown summary of a KdV law's record: why no binodal, the ring's jams, the hysteresis."""
-    from ..traffic.phase_record import _span
+    from ..traffic.phase_record import fundamental_section
 
     meta, jams, fd = data["metadata"], data["ring_jams"], data["fundamental"]
     a_c, c = meta["constants"]["a_c"], jams["control"]
@@ -134,13 +142,19 @@ def summary_markdown(data: dict) -> str:
     for r in jams["rows"]:
         lines.append(f"| {r['a'] / a_c:.3f} | {r['a']:.6g} | {r['h_min']:.8f} | {r['h_max']:.8f} | {r['v']:.8f} | "
                      f"{r['c']:.6f} | {r['speed_min']:.4f} .. {r['speed_max']:.4f} | {r['residual']:.1e} | {r['p']} |")
-    hy, sw = fd["hysteresis"], fd["sweep"]
-    lines += ["", f"## Fundamental diagram at {c} = {fd['a'] / a_c:.3f} {c}_c", "",
-              f"The ring's jam h_min, h_max = {fd['binodal']['h_jam']:.6f}, {fd['binodal']['h_free']:.6f}; spinodal "
-              f"h_lo, h_hi = {fd['spinodal']['h_lo']:.6f}, {fd['spinodal']['h_hi']:.6f}. Sweeps: {sw['n_cars']} cars, "
-              f"{sw['t_run']:g} time units per density, dh = {sw['dh']:.6g}, noise {sw['noise']:g} ({sw['seconds']:.0f} s). "
-              f"Density up: jammed for h in {_span(hy['up_jammed_h'])}; density down: jammed for h in "
-              f"{_span(hy['down_jammed_h'])}."]
+    lad = data["ring_ladder"]
+    verdict = ("both plateaus lengthen (a kink pair)" if lad["excess_ratio"] > 1.5 else
+               "the excess cars of the jam stay nearly fixed while the rest of the ring tends to h: a solitary jam, "
+               "no coexisting plateaus") if math.isfinite(lad["excess_ratio"]) else "one ring only"
+    lines += ["", f"## The jam at {c} = {lad['a']:.6g} on longer rings at h = {lad['h']:.6g}", "",
+              f"runtime.law.longer_rings.jam_ladder: {lad['stopped_by']}; (h_max - h) N grew by x {lad['excess_ratio']:.4f} "
+              f"between the last two rings (x 2 for a kink pair): {verdict}.", "",
+              "| N | h_min | h_max | jam midpoint | free midpoint | v (cars/time) | (h_max - h) N | p |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in lad["rows"]:
+        lines.append(f"| {r['N']} | {r['h_min']:.6f} | {r['h_max']:.6f} | {r['h_jam_mid']:.6f} | {r['h_free_mid']:.6f} | "
+                     f"{r['v']:.9f} | {r['excess']:.2f} | {r['p']} |")
+    lines += fundamental_section(fd, c, a_c, "The ring's jam h_min, h_max")
     return "\n".join(lines) + "\n"
 
 

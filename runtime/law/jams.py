@@ -138,7 +138,7 @@ def _tail(f: np.ndarray) -> float:
     return float(spec[2 * len(spec) // 3:].max() / spec.max())
 
 
-def _resolved(wave: LawWave) -> LawWave:
+def resolved(wave: LawWave) -> LawWave:
     """The wave re-solved on finer grids (x 3/2 points per car) until its headway spectrum is resolved."""
     while _tail(np.asarray(wave.f)) > SPECTRAL_TAIL:
         p = math.ceil(1.5 * wave.p)
@@ -163,7 +163,7 @@ def _first(mod, n_cars: int, h: float, a_h: float, p: int) -> LawWave:
     for amp in START_AMPLITUDES:
         X0 = headway_to_positions(0.5 * amp * h * np.cos(theta * x), p)
         try:
-            return _resolved(solve(mod, n_cars, p, h, values, X0, v0, u0))
+            return resolved(solve(mod, n_cars, p, h, values, X0, v0, u0))
         except TravellingWaveError:
             continue
     raise TravellingWaveError(f"{name}: no jam found at {mod.CONTROL} = {a:g} just below the ring's Hopf point a_H = "
@@ -177,7 +177,7 @@ def _step(prev: LawWave, last: LawWave, a: float) -> LawWave:
     if prev is not None and prev.p == last.p and prev.control != last.control:
         t = (a - last.control) / (last.control - prev.control)
         X, v, u = X + t * (X - np.asarray(prev.X)), v + t * (v - prev.v), u + t * (u - prev.u)
-    return _resolved(solve(last.mod, last.n_cars, last.p, last.h, values, X, v, u))
+    return resolved(solve(last.mod, last.n_cars, last.p, last.h, values, X, v, u))
 
 
 def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:

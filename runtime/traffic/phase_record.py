@@ -17,14 +17,18 @@ from ..core.outputs import record_files, staged_folder
 RECORD = "phase_diagram.json"
 
 
-def write_record(folder: Path, data: dict) -> Path:
-    """Write data as folder/RECORD beside phase_diagram.md and the figures (all or nothing); returns the record's path."""
-    from .phase_plots import plot_fundamental, plot_phase
+def write_record(folder: Path, data: dict, summary=None, plot_phase=None) -> Path:
+    """Write data as folder/RECORD beside phase_diagram.md and the figures (all or nothing); returns the record's path.
 
+    summary, plot_phase: the Markdown summary and the phase figure of the record's kind (default the binodal's,
+    :func:`summary_markdown` and :func:`runtime.traffic.phase_plots.plot_phase`; a KdV law's: runtime.law.jam_diagram)."""
+    from . import phase_plots
+
+    summary, plot_phase = summary or summary_markdown, plot_phase or phase_plots.plot_phase
     with staged_folder(folder, record=RECORD) as staging:
-        (staging / "phase_diagram.md").write_text(summary_markdown(data), encoding="utf-8")
+        (staging / "phase_diagram.md").write_text(summary(data), encoding="utf-8")
         plot_phase(data, staging / "phase_diagram.png")
-        plot_fundamental(data, staging / "fundamental_diagram.png")
+        phase_plots.plot_fundamental(data, staging / "fundamental_diagram.png")
         data["metadata"]["files"] = record_files(staging, RECORD)
         (staging / RECORD).write_text(json.dumps(data, indent=1, allow_nan=True), encoding="utf-8")
     return folder / RECORD
@@ -76,15 +80,19 @@ def summary_markdown(data: dict) -> str:
             power = "vanishes" if f["power"] is None else f"power {f['power']:.3f} (smallest pair {f['power_smallest']:.3f})"
             lines.append(f"- {key}: {power}; fit c2 eps^2 + c3 eps^3 + c4 eps^4: c2 = {f['c2']:.5g}, "
                          f"c3 = {f.get('c3', math.nan):.5g}")
-    fd = data["fundamental"]
-    hy, sw = fd["hysteresis"], fd["sweep"]
-    lines += ["", f"## Fundamental diagram at {c} = {fd['a'] / a_c:.3f} {c}_c", "",
-              f"Binodal h_jam, h_free = {fd['binodal']['h_jam']:.6f}, {fd['binodal']['h_free']:.6f}; spinodal "
-              f"h_lo, h_hi = {fd['spinodal']['h_lo']:.6f}, {fd['spinodal']['h_hi']:.6f}. Sweeps: {sw['n_cars']} cars, "
-              f"{sw['t_run']:g} time units per density, dh = {sw['dh']}, noise {sw['noise']:g} ({sw['seconds']:.0f} s). "
-              f"Density up: jammed for h in {_span(hy['up_jammed_h'])}; density down: jammed for h in "
-              f"{_span(hy['down_jammed_h'])}."]
+    lines += fundamental_section(data["fundamental"], c, a_c, "Binodal h_jam, h_free")
     return "\n".join(lines) + "\n"
+
+
+def fundamental_section(fd: dict, c: str, a_c: float, band: str) -> list[str]:
+    """The summary's lines on the fundamental diagram: its jam band (``band`` names it), the spinodal, the sweeps."""
+    hy, sw = fd["hysteresis"], fd["sweep"]
+    return ["", f"## Fundamental diagram at {c} = {fd['a'] / a_c:.3f} {c}_c", "",
+            f"{band} = {fd['binodal']['h_jam']:.6f}, {fd['binodal']['h_free']:.6f}; spinodal "
+            f"h_lo, h_hi = {fd['spinodal']['h_lo']:.6f}, {fd['spinodal']['h_hi']:.6f}. Sweeps: {sw['n_cars']} cars, "
+            f"{sw['t_run']:g} time units per density, dh = {sw['dh']:.6g}, noise {sw['noise']:g} ({sw['seconds']:.0f} s). "
+            f"Density up: jammed for h in {_span(hy['up_jammed_h'])}; density down: jammed for h in "
+            f"{_span(hy['down_jammed_h'])}."]
 
 
 def _span(pair) -> str:

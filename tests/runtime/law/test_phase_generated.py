@@ -106,3 +106,49 @@ def test_mkdv_law_slow_eigenvalue_meets_its_relaxation_rate(name):
         assert mode.imag == 0 and max(abs(z) for z in mode.neutral) < 1e-12 and mode.residual < 1e-10
         gaps.append(abs(mode.rate / mod.relaxation_rate(eps, n_cars) - 1))
     assert gaps[1] < 0.02 and gaps[0] / gaps[1] > 2.5
+
+
+def test_a_law_without_a_reduction_starts_its_binodal_from_the_rings_jam(monkeypatch):
+    """REDUCTION "none" (F not smooth at the uniform flow) gives no theory wave to start from; the branch then starts
+    from the ring's jam of runtime.law.jams.jam_branch. The binodal is the lattice's, whatever the start: the paper's
+    model as a law, told it has no reduction, still gives gov_paper's binodal (the traffic path)."""
+    law = generated("gov_paper_law")
+    monkeypatch.setattr(law, "REDUCTION", "none")
+    a = 0.95 * GOV.A_C
+    pl, pt = (P.binodal(m, [a], tol=1e-11, a_stop=0.94 * GOV.A_C).points[0] for m in (law, GOV))
+    for key in ("h_jam", "h_free", "v"):
+        assert getattr(pl, key) == pytest.approx(getattr(pt, key), abs=1e-10), key
+    assert math.isnan(pl.theory_h_jam)  # no eq. (coex) without the kink theory
+
+
+def test_a_law_without_a_reduction_and_no_jam_to_start_from_is_refused(monkeypatch):
+    from runtime.law import jams
+    from runtime.law.continuation import start_wave
+    from runtime.traffic.travelling import TravellingWaveError
+
+    law = generated("gov_paper_law")
+    monkeypatch.setattr(law, "REDUCTION", "none")
+    monkeypatch.setattr(jams, "jam_branch", lambda mod, n, h, a, p=2: jams.JamBranch(n, h, 1.99, [], "collision: stub"))
+    with pytest.raises(TravellingWaveError, match=r"gov_paper_law: no jam at a = .* on 64 cars at h = H_C = .* to start from "
+                                                  r"\(REDUCTION 'none': no theory wave; .*Hopf point 1\.99: collision: stub\)"):
+        start_wave(law, 0.2, 64)
+
+
+@pytest.mark.full
+def test_a_non_smooth_law_has_a_binodal(tmp_path):
+    """An OV law with a non-smooth relative-velocity term, F = a (tanh(h - 2) + tanh 2 - v) + lam dv |dv|: derive
+    says REDUCTION "none" (Abs), and the binodal runs from the ring's jam: measured chord residuals ~1e-15, plateaus
+    converged in N to < 1e-14 at 0.8 a_c."""
+    from derive.cli import main as derive
+
+    model = tmp_path / "ov_absdv.py"
+    model.write_text('from sympy import Abs, symbols, tanh\n\nh, dv, v = symbols("h dv v", real=True)\n'
+                     'a, lam = symbols("a lam", positive=True)\nF = a * (tanh(h - 2) + tanh(2) - v) + lam * dv * Abs(dv)\n'
+                     'parameters = {a: 1.5, lam: 0.2}\ncontrol = a\n', encoding="utf-8")
+    assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
+    mod = load_generated(tmp_path / "gen" / "ov_absdv.py")
+    assert mod.REDUCTION == "none" and mod.CONTROL_C == pytest.approx(2.0, abs=1e-12) and mod.H_C == pytest.approx(2.0, abs=1e-12)
+    (point,) = P.binodal(mod, [1.6], tol=1e-11, a_stop=1.55).points
+    assert point.error < 1e-10 and abs(point.chord_residual) < 1e-10 and point.h_jam < 2.0 < point.h_free
+    lo, hi = P.spinodal_headways(mod, point.a)
+    assert point.h_jam < lo < hi < point.h_free

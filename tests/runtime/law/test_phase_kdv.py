@@ -22,8 +22,8 @@ from runtime.traffic.phase_theory import equilibrium_floor
 from tests.conftest import ROOT
 
 IDM = load_generated(ROOT / "generated" / "idm.py")
-N_CARS = 60
-A_OVER_AC = (0.97, 0.8)
+N_CARS = 40
+A_OVER_AC = (0.999, 0.9, 0.8)  # the first above the 40-car ring's Hopf point (0.9458 a_c)
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,8 @@ def test_the_rings_jams_start_at_its_hopf_point_and_are_exact(record):
     assert abs(ring_mode(IDM, N_CARS, IDM.H_C, jams["hopf"]).real) < 1e-10
     assert jams["hopf"] < IDM.CONTROL_C  # the longest ring mode is stabler than the infinite lattice's
     rows = jams["rows"]
-    assert [r["a"] for r in rows] == pytest.approx([x * IDM.CONTROL_C for x in A_OVER_AC], rel=1e-15)
+    assert jams["above_hopf"] == pytest.approx([A_OVER_AC[0] * IDM.CONTROL_C], rel=1e-15)
+    assert [r["a"] for r in rows] == pytest.approx([x * IDM.CONTROL_C for x in A_OVER_AC[1:]], rel=1e-15)
     for r in rows:
         assert r["residual"] < 1e-10 and r["h_min"] < IDM.H_C < r["h_max"] and r["v"] > 0
     assert rows[1]["amplitude"] > rows[0]["amplitude"]  # deeper below the Hopf point, a larger jam
@@ -71,7 +72,9 @@ def test_the_fundamental_diagram_sweeps_only_where_the_uniform_flow_exists(recor
     lo, hi = fd["spinodal"]["h_lo"], fd["spinodal"]["h_hi"]
     assert lo < IDM.H_C < hi
     jammed_up = [r["h"] for r in fd["sweep"]["up"] if r["jams"] > 0]
-    assert jammed_up and all(lo - 1e-9 < h for h in jammed_up)  # jams form where the uniform flow is unstable
+    # coming from the free side, the uniform flow (perturbed by 1e-4) first jams where it is linearly unstable;
+    # the jams then persist to denser flows below h_lo (measured: down to the sweep's densest point)
+    assert jammed_up and lo < max(jammed_up) < hi
 
 
 def test_the_equilibrium_floor_of_the_idm_is_l_plus_s0():
@@ -123,3 +126,15 @@ def test_a_tasks_refusal_reaches_the_command_line_as_its_own_error(tmp_path, cap
     assert status == 2 and err.startswith("runtime: error: idm density sweeps: task 0: UsageError: idm: no equilibrium")
     assert "internal" not in err and err.count("\n") == 1
     assert not (tmp_path / "pd" / "phase_diagram.json").exists()
+
+
+def test_the_record_carries_the_jam_to_longer_rings_and_finds_it_solitary(record):
+    """(h_max - h) N, the jam's excess cars, grows far less than the x 2 of a kink pair whose plateaus lengthen
+    (tests/runtime/law/test_longer_rings.py holds both behaviours against independent references)."""
+    _, data = record
+    lad = data["ring_ladder"]
+    assert [r["N"] for r in lad["rows"]] == [N_CARS * k for k in (1, 2, 4, 8)] and lad["stopped_by"].startswith("reached")
+    assert lad["h"] == pytest.approx(IDM.H_C, rel=1e-15) and lad["a"] == pytest.approx(0.8 * IDM.CONTROL_C, rel=1e-15)
+    assert all(r["residual"] < 1e-10 for r in lad["rows"])
+    assert 1.0 < lad["excess_ratio"] < 1.3
+    assert "a solitary jam" in (record[0].parent / "phase_diagram.md").read_text(encoding="utf-8")
