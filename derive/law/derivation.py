@@ -262,6 +262,13 @@ def _with_reduction(der: LawDerivation) -> LawDerivation:
         red = reduce_law(der.F, der.critical_params, der.critical.h, der.critical.v, dps=WORKING_DPS, control=der.control)
     except ValueError as exc:
         return replace(der, reduction_kind="none", reduction_reason=f"no weakly nonlinear reduction: {exc}")
+    if red.kind == "mKdV" and not der.critical.unstable_below:
+        c = der.model.control
+        return replace(der, reduction_kind="none", reduction_reason=(
+            f"no kink-antikink chain: V_e has its inflection at h_c (mKdV point), but the uniform flow there is string "
+            f"unstable for {c} above the neutral curve (it destabilises as {c} grows), and the chain is derived, and run, on "
+            f"the side {c} = CONTROL_C (1 - eps^2); write the law in a control whose decrease destabilises (e.g. 1/{c}) for "
+            "the kinks (the linear theory and the exact lattice still apply)"))
     return replace(der, reduction=red, reduction_kind=red.kind, reduction_reason=red.reason)
 
 

@@ -33,6 +33,12 @@ def check_model(mod) -> None:
         why = getattr(mod, "CRITICAL_REASON", None) or "CONTROL_C is missing or nan"
         raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram follows the jams from the law's critical point, and "
                          f"the law has none ({why}); its stability map (python -m runtime stability-map) still runs")
+    c, c_c, theta = mod.CONTROL, float(mod.CONTROL_C), 1e-2
+    if not growth_at(mod, c_c * 0.99, mod.H_C, theta) > 0 and growth_at(mod, c_c * 1.01, mod.H_C, theta) > 0:
+        raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram follows the jams on the side {c} < {c}_c = {c_c:.6g}, "
+                         f"and this law's uniform flow near h_c is unstable for {c} above {c}_c (it destabilises as {c} "
+                         f"grows): write the law in a control whose decrease destabilises (e.g. 1/{c}); simulate and "
+                         "stability-map run as it is")
 
 
 def critical_drag(mod) -> float:

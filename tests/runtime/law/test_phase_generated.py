@@ -152,3 +152,26 @@ def test_a_non_smooth_law_has_a_binodal(tmp_path):
     assert point.error < 1e-10 and abs(point.chord_residual) < 1e-10 and point.h_jam < 2.0 < point.h_free
     lo, hi = P.spinodal_headways(mod, point.a)
     assert point.h_jam < lo < hi < point.h_free
+
+
+def test_a_law_destabilised_by_a_larger_control_is_derived_without_kinks_and_refused_by_the_phase_diagram(tmp_path):
+    """Bando's OV written with a relaxation time, F = (V(h) - v) / tau: string unstable for tau > tau_n(h) =
+    1 / (2 V'(h)), so tau_c = 1/2 at h_c = 2 (V' = 1 there), on the side above the neutral curve. derive said
+    'internal error: TypeError ... mpc' (the kink chain, derived for control = CONTROL_C (1 - eps^2), gave an
+    imaginary amplitude); now REDUCTION is "none" with the reason, the linear theory stands, and phase-diagram
+    refuses in one line naming the way out (a control whose decrease destabilises)."""
+    from derive.cli import main as derive
+    from runtime.core.errors import UsageError
+
+    model = tmp_path / "ov_tau.py"
+    model.write_text('from sympy import symbols, tanh\n\nh, v = symbols("h v", real=True)\ntau = symbols("tau", positive=True)\n'
+                     'F = (tanh(h - 2) + tanh(2) - v) / tau\nparameters = {tau: 0.4}\ncontrol = tau\n', encoding="utf-8")
+    assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
+    mod = load_generated(tmp_path / "gen" / "ov_tau.py")
+    assert mod.CONTROL_C == pytest.approx(0.5, abs=1e-12) and mod.H_C == pytest.approx(2.0, abs=1e-12)
+    assert mod.REDUCTION == "none" and "unstable for tau above the neutral curve" in mod.REDUCTION_REASON
+    assert not hasattr(mod, "AMPLITUDE") or not math.isfinite(float(getattr(mod, "AMPLITUDE", math.nan)))
+    with pytest.raises(UsageError, match=r"ov_tau: phase-diagram follows the jams on the side tau < tau_c = 0\.5, .*"
+                                         r"unstable for tau above tau_c.*e\.g\. 1/tau"):
+        P.phase_diagram(mod, out=tmp_path / "pd", checks=False, workers=0)
+    assert not (tmp_path / "pd").exists()
