@@ -60,11 +60,18 @@ def unsupported(expr: sp.Expr) -> str | None:
     return None
 
 
+#: larger expressions keep their Piecewise parts where they are: folding them into one Piecewise multiplies the
+#: branches (measured: IDM+'s neutral-curve extremum, 706 operations with two Min, took a minute to fold)
+FOLD_MAX_OPS = 200
+
+
 def piecewise_form(expr: sp.Expr) -> sp.Expr:
-    """expr with Max, Min, Abs, Heaviside and sign written as one (folded) Piecewise; smooth expressions unchanged."""
+    """expr with Max, Min, Abs, Heaviside and sign written as Piecewise (folded into one where the expression is
+    small, FOLD_MAX_OPS); smooth expressions unchanged. Either form prints as nested conditional expressions."""
     if not is_non_smooth(expr):
         return expr
-    return sp.piecewise_fold(expr.rewrite(sp.Piecewise))
+    pieces = expr.rewrite(sp.Piecewise)
+    return sp.piecewise_fold(pieces) if sp.count_ops(expr) <= FOLD_MAX_OPS else pieces
 
 
 def _boundary_functions(expr: sp.Expr) -> list[sp.Expr]:

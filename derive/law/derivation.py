@@ -33,7 +33,7 @@ from .equilibrium import Equilibrium, find_equilibrium
 from .load import symbols_of
 from .neutral import closed_neutral, full_slopes, index_expression, slopes
 from .reduction import Reduction, reduce_law
-from .variables import dv, h, h_back, v
+from .variables import derivative, dv, h, h_back, v
 
 P_DECADES = 6  # the neutral value is sought within 10^+-6 of the control's default
 P_POINTS = 241
@@ -102,7 +102,7 @@ class Numeric:
         self.S_np = sp.lambdify((h, v, p), der_parts["S"].xreplace(others), "numpy")
         S = der_parts["S"].xreplace(others)
         ve1 = eq.derivatives[0].xreplace(others)
-        self.extremum = sp.lambdify((h, v, p), sp.diff(S, h) + sp.diff(S, v) * ve1, "mpmath", cse=True)
+        self.extremum = sp.lambdify((h, v, p), derivative(S, h) + derivative(S, v) * ve1, "mpmath", cse=True)
         self._others = others
         self._ve: dict[int, object] = {}
         closed = der_parts["neutral_closed"]
@@ -275,9 +275,12 @@ def _with_reduction(der: LawDerivation) -> LawDerivation:
 def singular_headway(F: sp.Expr, params: dict, low: float) -> sp.Expr:
     """H_MIN: the largest real headway at which F (in uniform flow) is singular below the branch, else 0."""
     G = F.subs({dv: 0}).subs({h_back: h})
-    den = sp.denom(sp.together(G))
+    # the denominators inside Min, Max, Abs ... too (together does not reach into them: IDM+'s (s*/s)^2 in a Min)
+    dens = [sp.denom(sp.together(G))] + [node.base for node in sp.preorder_traversal(G)
+                                         if isinstance(node, sp.Pow) and node.exp.is_negative]
     best, best_value = sp.Integer(0), 0.0
-    for factor in sp.Mul.make_args(sp.factor_terms(den)):
+    factors = {f for den in dens for f in sp.Mul.make_args(sp.factor_terms(den))}
+    for factor in sorted(factors, key=sp.default_sort_key):
         base = factor.base if isinstance(factor, sp.Pow) else factor
         if not base.has(h):
             continue
@@ -317,7 +320,14 @@ def find_critical(model: Model, num: Numeric) -> Critical:
     with np.errstate(all="ignore"):
         ve2 = np.asarray(ve2_np(xs, speeds), dtype=float) * np.ones(len(xs))
     ve2[~np.isfinite(p_n)] = np.nan
-    brackets = _sign_changes(xs, ve2)
+    # V_e'' at rounding level is no sign: a V_e linear in pieces (IDM+: min(v0, (h - l - s0)/T)) has no inflection
+    ve1_np = sp.lambdify((h, v), eq.derivatives[0].xreplace(eq.values), "numpy", cse=True)
+    with np.errstate(all="ignore"):
+        ve1 = np.abs(np.asarray(ve1_np(xs, speeds), dtype=float) * np.ones(len(xs)))
+    tiny = 1e-8 * np.nanmax(ve1) / np.abs(xs) if np.isfinite(ve1).any() else np.zeros(len(xs))  # V_e'' ~ V_e' / h
+    ve2[np.abs(ve2) <= tiny] = np.nan
+    kept = np.isfinite(ve2)
+    brackets = _sign_changes(xs[kept], ve2[kept])
     if brackets:
         candidates = []
         for lo, hi in brackets:
@@ -334,9 +344,19 @@ def find_critical(model: Model, num: Numeric) -> Critical:
     x0 = xs[i_max]
     unstable_below = num.index_slope(mpmath.mpf(x0), mpmath.mpf(p_n[i_max])) < 0
     i = i_max if unstable_below else i_min
+    values = p_n[finite]
+    if np.ptp(values) <= 1e-9 * np.max(np.abs(values)):
+        reason = (f"the neutral curve is flat: {num.control}_n = {values[0]:.6g} at every headway of the branch "
+                  f"[{eq.domain[0]:.4g}, {eq.domain[1]:.4g}] where it exists (the string stability does not depend on "
+                  "h): no critical point")
+        return Critical("none", nan, nan, nan, bool(unstable_below), reason)
     if i == 0 or i == len(xs) - 1 or not (finite[i - 1] and finite[i + 1]):
+        edge = ("an end of the branch" if i in (0, len(xs) - 1) else "an end of the headways where it exists "
+                "(the flow is string stable for every control value beyond)")
         reason = (f"the neutral curve {num.control}_n(h) has no interior extremum on the branch "
-                  f"[{eq.domain[0]:.4g}, {eq.domain[1]:.4g}] and V_e no inflection: no critical point")
+                  f"[{eq.domain[0]:.4g}, {eq.domain[1]:.4g}] and V_e no inflection: no critical point (its "
+                  f"{'largest' if unstable_below else 'smallest'} value on the scan, {num.control}_n = {p_n[i]:.6g}, is at "
+                  f"h = {xs[i]:.6g}, {edge})")
         return Critical("none", nan, nan, nan, bool(unstable_below), reason)
 
     def slope(y):

@@ -24,7 +24,7 @@ from ..codegen.printer import NJIT, kernel
 from ..core.pieces import piecewise_form
 from . import linear
 from .derivation import P_DECADES, P_POINTS, LawDerivation
-from .variables import dv, h, h_back, v
+from .variables import derivative, dv, h, h_back, v
 
 #: Constants exported by a law's module, in this order (helper_common.md's contract).
 LAW_CONSTANTS = ("H_C", "CONTROL_C", "V_C", "H_MIN", "H_LINEAR", "C0", "VE2", "F_H", "F_DV", "F_V", "F_HB")
@@ -119,14 +119,14 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
                "F: the acceleration of a car at headway h, speed difference dv, speed v, headway behind h_back.", NJIT),
         kernel("acceleration_slopes", [h, dv, v, h_back, *P], [pw(e) for e in der.full_slopes],
                "(F_h, F_dv, F_v, F_hb) at any state (a step in dv: its one-sided slope away from dv = 0).", NJIT),
-        kernel("_uniform", [h, v, *P], [pw(G), pw(sp.diff(G, v))],
+        kernel("_uniform", [h, v, *P], [pw(G), pw(derivative(G, v))],
                "G(h, v) = F(h, 0, v, h) without its factors free of h and v, and dG/dv (Newton on V_e).", NJIT),
         kernel("_uniform_slopes", [h, v, *P], [pw(der.slopes[s]) for s in (linear.Fh, linear.Fdv, linear.Fv, linear.Fhb)],
                "(F_h, F_dv, F_v, F_hb) at the uniform flow (h, v) (dv = 0, h_back = h).", NJIT),
         kernel("_index", [h, v, *P], [pw(S)], "The string index S: unstable iff S > 0 (derive.law.linear).", NJIT),
         kernel("_ve_derivatives", [h, v, *P], [pw(ve1), pw(ve2)],
                "V_e' and V_e'' at (h, v = V_e(h)) by implicit differentiation of G(h, V_e(h)) = 0.", NJIT),
-        kernel("_extremum", [h, v, *P], [pw(sp.diff(S, h) + sp.diff(S, v) * ve1)],
+        kernel("_extremum", [h, v, *P], [pw(derivative(S, h) + derivative(S, v) * ve1)],
                "S_h + S_v V_e': zero where the neutral curve has its extremum.", NJIT),
         kernel("_h_min", P, [der.h_min.xreplace(pargs) if der.h_min != 0 else sp.Float(0.0)],
                "H_MIN: the law's singular headway (0 where it has none).", NJIT),

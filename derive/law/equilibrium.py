@@ -27,7 +27,7 @@ import sympy as sp
 from ..core.scan import scan_grid
 from ..errors import ModelError
 from ..model import H
-from .variables import dv, h, h_back, v
+from .variables import derivative, dv, h, h_back, v
 
 _V_GRID = np.geomspace(1e-8, 1e8, 1601)
 _ORDER = 3  # the derivatives of V_e the theory uses (V_e''' at h_c; the reduction takes its own from F)
@@ -99,11 +99,11 @@ def reduced(G: sp.Expr) -> sp.Expr:
 
 def implicit_derivatives(G: sp.Expr, order: int = _ORDER) -> tuple[sp.Expr, ...]:
     """V_e', ..., V_e^(order) as expressions of h and v by implicit differentiation of G(h, V_e(h)) = 0."""
-    first = -sp.diff(G, h) / sp.diff(G, v)
+    first = -derivative(G, h) / derivative(G, v)
     out = [first]
     for _ in range(order - 1):
         prev = out[-1]
-        out.append(sp.diff(prev, h) + sp.diff(prev, v) * first)
+        out.append(derivative(prev, h) + derivative(prev, v) * first)
     return tuple(out)
 
 

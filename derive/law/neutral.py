@@ -13,7 +13,7 @@ from __future__ import annotations
 import sympy as sp
 
 from . import linear
-from .variables import dv, h, h_back, v
+from .variables import derivative, dv, h, h_back, v
 
 P_DECADES = 6  # the neutral value is sought within 10^+-6 of the control's default
 _P_POINTS = 241
@@ -26,14 +26,14 @@ def slopes(F: sp.Expr) -> dict[sp.Symbol, sp.Expr]:
     DiracDelta of its derivative only multiplies dv and vanishes there."""
     out = {}
     for sym, var in ((linear.Fh, h), (linear.Fdv, dv), (linear.Fv, v), (linear.Fhb, h_back)):
-        d = sp.diff(F, var).replace(sp.DiracDelta, lambda *args: sp.Integer(0))
+        d = derivative(F, var)
         out[sym] = d.subs({dv: 0}).subs({h_back: h})
     return out
 
 
 def full_slopes(F: sp.Expr) -> list[sp.Expr]:
     """F_h, F_dv, F_v, F_hb at any state (h, dv, v, h_back): the acceleration_slopes kernel."""
-    return [sp.diff(F, var).replace(sp.DiracDelta, lambda *args: sp.Integer(0)) for var in (h, dv, v, h_back)]
+    return [derivative(F, var) for var in (h, dv, v, h_back)]
 
 
 def index_expression(F: sp.Expr) -> sp.Expr:

@@ -1,0 +1,84 @@
+"""Laws from the literature that the shipped models do not cover, each against a closed-form reference.
+
+Helly's linear model (1959), F = a (h - d - T v) + b dv: V_e = (h - d) / T is linear, and the Wilson & Ward
+criterion F_h > F_v^2 / 2 - F_dv F_v does not depend on h: the neutral curve is flat, a_n = 2 (1 - b T) / T^2.
+
+IDM+ (Schakel, Knoop & van Arem 2012), F = a min(1 - (v/v0)^4, 1 - (s*/s)^2): V_e = min(v0, (s - s0) / T) has a
+kink at s = s0 + v0 T, the free branch is stable, and on the congested branch the criterion gives
+a_n = x^2 with (T^2 / s) x^2 + (v T / (s sqrt(b))) x - 1 = 0. It said "internal error: NameError: DiracDelta"
+(differentiating its Min twice), then took 90 s folding Piecewise forms, then put a spurious inflection at
+rounding-level V_e'' and H_MIN = 0 (its (s*/s)^2 hides in the Min).
+"""
+
+from __future__ import annotations
+
+import mpmath
+import pytest
+import sympy as sp
+
+from derive.cli import main as derive
+from derive.law.variables import derivative, h, v
+from runtime.core.loader import load_generated
+
+HELLY = '''from sympy import symbols
+h, dv, v = symbols("h dv v", real=True)
+a, b, d, T = symbols("a b d T", positive=True)
+F = a * (h - d - T * v) + b * dv
+parameters = {a: 0.5, b: 0.3, d: 5.0, T: 1.2}
+control = a
+'''
+
+IDM_PLUS = '''from sympy import Min, sqrt, symbols
+h, dv, v = symbols("h dv v", real=True)
+a, b, v0, T, s0, l = symbols("a b v0 T s0 l", positive=True)
+s = h - l
+s_star = s0 + v * T - v * dv / (2 * sqrt(a * b))
+F = a * Min(1 - (v / v0) ** 4, 1 - (s_star / s) ** 2)
+parameters = {a: 1.0, b: 1.5, v0: 33.3, T: 1.2, s0: 2.0, l: 5.0}
+control = a
+'''
+
+
+def _derived(tmp_path, name: str, text: str):
+    model = tmp_path / f"{name}.py"
+    model.write_text(text, encoding="utf-8")
+    assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
+    return load_generated(tmp_path / "gen" / f"{name}.py")
+
+
+def test_a_step_differentiated_twice_leaves_no_dirac_delta():
+    second = derivative(derivative(sp.Min(h, v**2), v), v)
+    assert not second.has(sp.DiracDelta)
+    assert sp.lambdify((h, v), second, "numpy")(3.0, 1.0) == 2.0  # the v^2 piece, away from the switch
+
+
+def test_hellys_neutral_curve_is_flat_and_named_so(tmp_path):
+    mod = _derived(tmp_path, "helly", HELLY)
+    p = mod.PARAMETERS
+    a_n = 2 * (1 - p["b"] * p["T"]) / p["T"] ** 2
+    for x in (6.0, 20.0, 300.0):
+        assert float(mod.neutral_curve(x, *p.values())) == pytest.approx(a_n, rel=1e-12)
+    assert mod.CRITICAL_KIND == "none" and f"the neutral curve is flat: a_n = {a_n:.6g}" in mod.CRITICAL_REASON
+    assert mod.REDUCTION == "none"
+
+
+@pytest.mark.full
+def test_idm_plus_is_derived_with_its_singular_headway_and_no_spurious_critical_point(tmp_path):
+    import re
+
+    mod = _derived(tmp_path, "idm_plus", IDM_PLUS)
+    p = mod.PARAMETERS
+    assert mod.H_MIN == pytest.approx(p["l"], abs=1e-12)
+    assert mod.REDUCTION == "none" and "Min" in mod.REDUCTION_REASON
+    # no critical point: the neutral curve grows up to the kink of V_e, where the (stable) free branch begins
+    assert mod.CRITICAL_KIND == "none"
+    h_top = float(re.search(r"is at h = ([0-9.]+)", mod.CRITICAL_REASON).group(1))
+    assert h_top == pytest.approx(p["l"] + p["s0"] + p["v0"] * p["T"], abs=0.5)
+    for x in (12.0, 20.0, 40.0):
+        s = mpmath.mpf(x) - p["l"]
+        speed = (s - p["s0"]) / p["T"]
+        assert float(mod.equilibrium_speed(x, *p.values())) == pytest.approx(float(speed), rel=1e-12)
+        lin, quad = speed * p["T"] / (s * mpmath.sqrt(p["b"])), p["T"] ** 2 / s
+        root = (-lin + mpmath.sqrt(lin**2 + 4 * quad)) / (2 * quad)
+        assert float(mod.neutral_curve(x, *p.values())) == pytest.approx(float(root**2), rel=1e-10)
+    assert float(mod.equilibrium_speed(60.0, *p.values())) == pytest.approx(p["v0"], rel=1e-12)
