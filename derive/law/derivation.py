@@ -389,7 +389,11 @@ def _constants(F, params, control, num: Numeric, critical: Critical, eq: Equilib
         slope = sp.lambdify((h, v), eq.derivatives[0].xreplace(eq.values), "numpy")
         with np.errstate(all="ignore"):
             steep = np.nan_to_num(np.asarray(slope(eq.grid, eq.speeds), dtype=float) * np.ones(len(eq.grid)), nan=-np.inf)
-        x = mpmath.mpf(float(eq.grid[int(np.argmax(steep))]))
+        top = float(np.max(steep))
+        # the first headway within rounding of the steepest: a V_e linear in h (Helly, CTH, a Gipps-type safe speed)
+        # has its "steepest" point anywhere, and at 1e8 m F_h and F_v vanish and the dispersion series with them
+        i = int(np.argmax(steep >= top - 1e-6 * abs(top)))
+        x = mpmath.mpf(float(eq.grid[i]))
         p = num.default
     else:
         x, p = critical.h, critical.p

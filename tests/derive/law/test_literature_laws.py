@@ -3,6 +3,8 @@
 Helly's linear model (1959), F = a (h - d - T v) + b dv: V_e = (h - d) / T is linear, and the Wilson & Ward
 criterion F_h > F_v^2 / 2 - F_dv F_v does not depend on h: the neutral curve is flat, a_n = 2 (1 - b T) / T^2.
 
+A relaxation to Gipps' (1981) safe speed, F = (V_safe(h, v, v + dv) - v) / tau: V_e linear again.
+
 IDM+ (Schakel, Knoop & van Arem 2012), F = a min(1 - (v/v0)^4, 1 - (s*/s)^2): V_e = min(v0, (s - s0) / T) has a
 kink at s = s0 + v0 T, the free branch is stable, and on the congested branch the criterion gives
 a_n = x^2 with (T^2 / s) x^2 + (v T / (s sqrt(b))) x - 1 = 0. It said "internal error: NameError: DiracDelta"
@@ -36,6 +38,17 @@ s_star = s0 + v * T - v * dv / (2 * sqrt(a * b))
 F = a * Min(1 - (v / v0) ** 4, 1 - (s_star / s) ** 2)
 parameters = {a: 1.0, b: 1.5, v0: 33.3, T: 1.2, s0: 2.0, l: 5.0}
 control = a
+'''
+
+
+GIPPS = '''from sympy import sqrt, symbols
+h, dv, v = symbols("h dv v", real=True)
+tau, b, l, t_r, b_hat = symbols("tau b l t_r b_hat", positive=True)
+v_lead = v + dv
+V_safe = -b * t_r + sqrt(b**2 * t_r**2 + b * (2 * (h - l) - v * t_r + v_lead**2 / b_hat))
+F = (V_safe - v) / tau
+parameters = {tau: 0.8, b: 3.0, l: 6.5, t_r: 0.67, b_hat: 3.0}
+control = tau
 '''
 
 
@@ -82,3 +95,15 @@ def test_idm_plus_is_derived_with_its_singular_headway_and_no_spurious_critical_
         root = (-lin + mpmath.sqrt(lin**2 + 4 * quad)) / (2 * quad)
         assert float(mod.neutral_curve(x, *p.values())) == pytest.approx(float(root**2), rel=1e-10)
     assert float(mod.equilibrium_speed(60.0, *p.values())) == pytest.approx(p["v0"], rel=1e-12)
+
+
+def test_a_relaxation_to_gipps_safe_speed_has_its_linear_constants_on_the_branch(tmp_path):
+    """F = (V_safe(h, v, v + dv) - v) / tau with b_hat = b: V_e = 2 (h - l) / (3 t_r), linear, so every headway is
+    "the steepest"; derive took h = 8.9e7 m, where F_h and F_v vanish, and its own dispersion check failed
+    (residual 2.9e16). Now the linear constants hold at the first headway of the branch."""
+    mod = _derived(tmp_path, "gipps", GIPPS)
+    p = mod.PARAMETERS
+    for x in (8.0, 30.0, 90.0):
+        assert float(mod.equilibrium_speed(x, *p.values())) == pytest.approx(2 * (x - p["l"]) / (3 * p["t_r"]), rel=1e-12)
+    assert mod.C0 == pytest.approx(2 / (3 * p["t_r"]), rel=1e-12)
+    assert mod.H_LINEAR < 10.0 and mod.CRITICAL_KIND == "none"
