@@ -373,7 +373,7 @@ def _phase_diagram(args) -> int:
                          checks=not args.quick, workers=args.workers, scheduler=args.scheduler, force=args.force)
     data = json.loads(path.read_text(encoding="utf-8"))
     rows, meta = data["binodal"], data["metadata"]
-    if not rows:  # a KdV law (runtime.law.jam_diagram): the jams of the sweeps' ring, no binodal
+    if "ring_jams" in data:  # a KdV law (runtime.law.jam_diagram): the jams of the sweeps' ring, no binodal
         from .law.jam_diagram import branch_end
 
         jams = data["ring_jams"]

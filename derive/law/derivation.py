@@ -345,7 +345,7 @@ def find_critical(model: Model, num: Numeric) -> Critical:
     unstable_below = num.index_slope(mpmath.mpf(x0), mpmath.mpf(p_n[i_max])) < 0
     i = i_max if unstable_below else i_min
     values = p_n[finite]
-    if np.ptp(values) <= 1e-9 * np.max(np.abs(values)):
+    if len(values) >= 3 and np.ptp(values) <= 1e-9 * np.max(np.abs(values)):
         reason = (f"the neutral curve is flat: {num.control}_n = {values[0]:.6g} at every headway of the branch "
                   f"[{eq.domain[0]:.4g}, {eq.domain[1]:.4g}] where it exists (the string stability does not depend on "
                   "h): no critical point")
