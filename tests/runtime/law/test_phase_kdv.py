@@ -88,6 +88,7 @@ def test_jam_branch_takes_a_bound_module():
     assert other.h_max == pytest.approx(plain.h_max, abs=1e-10) and other.v == pytest.approx(plain.v, abs=1e-12)
 
 
+@pytest.mark.full
 def test_the_command_line_reports_the_kdv_record(tmp_path, capsys):
     from runtime.cli import main
 
