@@ -130,7 +130,14 @@ def start_wave(mod, eps: float, n_cars: int, p: int | None = None) -> RingWave:
 
         values, h_c = critical_point(mod, eps)  # refuses a law without a critical point
         control = values[list(getattr(mod, "__plain_module__", mod).PARAMETERS).index(mod.CONTROL)]
-        branch = jam_branch(mod, n_cars, h_c, [control], p=p or 2)
+        try:
+            branch = jam_branch(mod, n_cars, h_c, [control], p=p or 2)
+        except TravellingWaveError as exc:
+            if "not smooth" not in getattr(mod, "REDUCTION_REASON", ""):
+                raise
+            raise TravellingWaveError(f"{exc}; F is not smooth at the uniform flow, whose linearisation averages the "
+                                      "one-sided slopes: the ring's Hopf point computed from it need not be where small "
+                                      "jams appear") from None
         if not branch.records:
             raise TravellingWaveError(f"{mod.MODEL.get('name')}: no jam at {mod.CONTROL} = {control:.6g} on {n_cars} cars "
                                       f"at h = H_C = {h_c:.6g} to start from (REDUCTION {mod.REDUCTION!r}: no theory wave; "

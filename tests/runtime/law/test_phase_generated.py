@@ -175,3 +175,27 @@ def test_a_law_destabilised_by_a_larger_control_is_derived_without_kinks_and_ref
                                          r"unstable for tau above tau_c.*e\.g\. 1/tau"):
         P.phase_diagram(mod, out=tmp_path / "pd", checks=False, workers=0)
     assert not (tmp_path / "pd").exists()
+
+
+@pytest.mark.full
+def test_a_law_with_a_step_in_dv_that_has_no_small_jam_is_refused_naming_why(tmp_path):
+    """The asymmetric FVDM (the relative-speed term only while closing in, lam Heaviside(-dv) dv): its linearisation
+    at the uniform flow averages the one-sided slopes (F_dv = lam/2, so Wilson & Ward's criterion gives
+    kappa_c = 2 V'(h_c) - 2 F_dv = 1.5566), and no small jam
+    appears just below the ring's Hopf point computed from it; the refusal says so in one line."""
+    from derive.cli import main as derive
+    from runtime.core.errors import UsageError
+
+    model = tmp_path / "afvdm.py"
+    model.write_text('from sympy import Heaviside, symbols, tanh\nh, dv, v = symbols("h dv v", real=True)\n'
+                     'kappa, lam, V1, V2, C1, C2, lc = symbols("kappa lam V1 V2 C1 C2 lc", positive=True)\n'
+                     'F = kappa * (V1 + V2 * tanh(C1 * (h - lc) - C2) - v) + lam * Heaviside(-dv) * dv\n'
+                     'parameters = {kappa: 0.41, lam: 0.5, V1: 6.75, V2: 7.91, C1: 0.13, C2: 1.57, lc: 5.0}\n'
+                     'control = kappa\n', encoding="utf-8")
+    assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
+    mod = load_generated(tmp_path / "gen" / "afvdm.py")
+    assert mod.REDUCTION == "none" and mod.CONTROL_C == pytest.approx(2 * mod.C0 - 2 * (0.5 / 2), rel=1e-10)
+    with pytest.raises(UsageError, match=r"afvdm: no jam found at kappa = .* just below the ring's Hopf point .*; F is not "
+                                         r"smooth at the uniform flow, whose linearisation averages the one-sided slopes"):
+        P.phase_diagram(mod, out=tmp_path / "pd", checks=False, workers=0)
+    assert not (tmp_path / "pd").exists()
