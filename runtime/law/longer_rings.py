@@ -86,6 +86,7 @@ def grow(wave: LawWave, n_new: int) -> LawWave:
 
 
 def rung(wave: LawWave) -> LadderRung:
+    """The :class:`LadderRung` of a solved wave."""
     pl = plateaus(np.asarray(wave.f), wave.p, wave.h)
     jam = record(wave)
     return LadderRung(wave.n_cars, jam, pl.h_jam, pl.h_free, (jam.h_max - wave.h) * wave.n_cars)
@@ -98,10 +99,11 @@ def jam_ladder(wave: LawWave, rings, m_max: int = M_MAX) -> tuple[list[LadderRun
     failure: Newton failing at a step of one car, or the grid exceeding m_max points)."""
     targets = sorted(int(n) for n in rings)
     if not targets or targets[0] <= wave.n_cars:
-        raise ValueError(f"jam_ladder needs ring sizes above the wave's N = {wave.n_cars}, got {list(rings)!r}")
+        raise ValueError(f"{wave.mod.MODEL.get('name')}: jam_ladder needs ring sizes above the wave's N = {wave.n_cars}, "
+                         f"got {list(rings)!r}")
     rungs, fraction = [rung(wave)], FIRST_FRACTION
     for target in targets:
-        if target * wave.p > m_max:
+        if target * wave.p > m_max:  # checked on the current grid (resolved() may refine it on the way)
             return rungs, f"N = {target} needs {target * wave.p} grid points > m_max = {m_max}"
         while wave.n_cars < target:
             n_new = min(target, wave.n_cars + max(1, int(fraction * wave.n_cars)))

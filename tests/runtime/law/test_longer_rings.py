@@ -51,7 +51,7 @@ def test_the_idms_grown_jam_is_the_longer_rings_own_and_stays_solitary():
 
 def test_the_ladder_refuses_rings_not_longer_and_stops_at_its_grid_limit():
     (start,) = jam_branch(IDM, 40, 25.0, [1.0]).records
-    with pytest.raises(ValueError, match=r"jam_ladder needs ring sizes above the wave's N = 40, got \[40\]"):
+    with pytest.raises(ValueError, match=r"idm: jam_ladder needs ring sizes above the wave's N = 40, got \[40\]"):
         jam_ladder(start.wave, [40])
     rungs, why = jam_ladder(start.wave, [60, 5000], m_max=4096)
     assert [r.n_cars for r in rungs] == [40, 60] and why == f"N = 5000 needs {5000 * rungs[-1].jam.p} grid points > m_max = 4096"
