@@ -12,4 +12,5 @@ def derivative(expr: sympy.Expr, var: sympy.Symbol) -> sympy.Expr:
     """d expr / d var of a law's expression, non-smooth ones (Min, Max, Abs, Heaviside) taken piece by piece: the
     DiracDelta that differentiating a step leaves is dropped (it lives on the switching set only, where the
     derivative is not defined; lambdify cannot print it either)."""
-    return sympy.diff(expr, var).replace(sympy.DiracDelta, lambda *args: sympy.Integer(0))
+    out = sympy.diff(expr, var)
+    return out.replace(sympy.DiracDelta, lambda *args: sympy.Integer(0)) if out.has(sympy.DiracDelta) else out

@@ -154,6 +154,7 @@ def test_a_non_smooth_law_has_a_binodal(tmp_path):
     assert point.h_jam < lo < hi < point.h_free
 
 
+@pytest.mark.full
 def test_a_law_destabilised_by_a_larger_control_is_derived_without_kinks_and_refused_by_the_phase_diagram(tmp_path):
     """Bando's OV written with a relaxation time, F = (V(h) - v) / tau: string unstable for tau > tau_n(h) =
     1 / (2 V'(h)), so tau_c = 1/2 at h_c = 2 (V' = 1 there), on the side above the neutral curve. derive said
