@@ -20,6 +20,7 @@ from tests.conftest import ROOT
 IDM = load_generated(ROOT / "generated" / "idm.py")
 
 
+@pytest.mark.full
 def test_a_kink_pair_grows_plateaus_at_the_binodal():
     law, gov = (load_generated(ROOT / "generated" / f"{n}.py") for n in ("gov_paper_law", "gov_paper"))
     a = 0.8 * gov.A_C

@@ -4,7 +4,8 @@ There is no kink pair to converge in N (the binodal refuses, tests/runtime/law/t
 record holds the exact one-jam waves of the sweeps' ring, the spinodal and the fundamental diagram with its
 density sweeps. The checks are independent of the record's code: the ring's Hopf point against the ring
 dispersion relation, every wave against its own residual and the mean headway, the IDM's equilibrium floor
-against its closed form (V_e exists for s = h - l >= s0 only), the sweeps' jams against the spinodal.
+against its closed form (V_e exists for s = h - l >= s0 only), the sweeps' jams against the spinodal. The tests of
+the written record run in the second tier (one phase diagram, about 6 s); its refusals and parts in the default.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ def record(tmp_path_factory):
     return path, json.loads(path.read_text(encoding="utf-8"))
 
 
+@pytest.mark.full
 def test_a_kdv_laws_phase_diagram_has_no_binodal_and_says_why(record):
     path, data = record
     assert data["binodal"] == [] and "KdV" in data["binodal_reason"]
@@ -46,6 +48,7 @@ def test_a_kdv_laws_phase_diagram_has_no_binodal_and_says_why(record):
     assert "No binodal" in summary and f"One-jam waves on N = {N_CARS} cars" in summary
 
 
+@pytest.mark.full
 def test_the_rings_jams_start_at_its_hopf_point_and_are_exact(record):
     _, data = record
     jams = data["ring_jams"]
@@ -61,6 +64,7 @@ def test_the_rings_jams_start_at_its_hopf_point_and_are_exact(record):
     assert rows[1]["amplitude"] > rows[0]["amplitude"]  # deeper below the Hopf point, a larger jam
 
 
+@pytest.mark.full
 def test_the_fundamental_diagram_sweeps_only_where_the_uniform_flow_exists(record):
     """The IDM's V_e exists for h >= l + s0 = 7 m (s*(0) = s0), not down to H_MIN = l = 5 m, where F is singular:
     the sweeps stay above it (they ran into 'no equilibrium speed at h = 6.44' before)."""
@@ -129,6 +133,7 @@ def test_a_tasks_refusal_reaches_the_command_line_as_its_own_error(tmp_path, cap
     assert not (tmp_path / "pd" / "phase_diagram.json").exists()
 
 
+@pytest.mark.full
 def test_the_record_carries_the_jam_to_longer_rings_and_finds_it_solitary(record):
     """(h_max - h) N, the jam's excess cars, grows far less than the x 2 of a kink pair whose plateaus lengthen
     (tests/runtime/law/test_longer_rings.py holds both behaviours against independent references)."""
