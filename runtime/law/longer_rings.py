@@ -13,7 +13,7 @@ succeeds. At each requested ring it records the wave's extremes, its plateau rea
 midpoints, its speed and (h_max - h) N.
 
 The positions X are spliced directly, as ramps of slope f per car: rebuilding X from a spliced headway profile
-divides its spectrum by e^(i k) - 1, which amplifies the splice's leakage near k = 2 pi j (Newton then diverges).
+divides its spectrum by e^(i k) - 1, which can amplify the splice's leakage near k = 2 pi j.
 """
 
 from __future__ import annotations
