@@ -321,9 +321,7 @@ def find_critical(model: Model, num: Numeric) -> Critical:
         ve2 = np.asarray(ve2_np(xs, speeds), dtype=float) * np.ones(len(xs))
     ve2[~np.isfinite(p_n)] = np.nan
     # V_e'' at rounding level is no sign: a V_e linear in pieces (IDM+: min(v0, (h - l - s0)/T)) has no inflection
-    ve1_np = sp.lambdify((h, v), eq.derivatives[0].xreplace(eq.values), "numpy", cse=True)
-    with np.errstate(all="ignore"):
-        ve1 = np.abs(np.asarray(ve1_np(xs, speeds), dtype=float) * np.ones(len(xs)))
+    ve1 = np.abs(eq.slopes[take])
     tiny = 1e-8 * np.nanmax(ve1) / np.abs(xs) if np.isfinite(ve1).any() else np.zeros(len(xs))  # V_e'' ~ V_e' / h
     ve2[np.abs(ve2) <= tiny] = np.nan
     kept = np.isfinite(ve2)
@@ -386,9 +384,7 @@ def _constants(F, params, control, num: Numeric, critical: Critical, eq: Equilib
     out = {"H_C": critical.h, "CONTROL_C": critical.p, "V_C": critical.v}
     if critical.kind == "none":
         # the linear constants at a representative point: the steepest V_e of the branch, default control
-        slope = sp.lambdify((h, v), eq.derivatives[0].xreplace(eq.values), "numpy")
-        with np.errstate(all="ignore"):
-            steep = np.nan_to_num(np.asarray(slope(eq.grid, eq.speeds), dtype=float) * np.ones(len(eq.grid)), nan=-np.inf)
+        steep = np.nan_to_num(eq.slopes, nan=-np.inf)
         top = float(np.max(steep))
         # the first headway within rounding of the steepest: a V_e linear in h (Helly, CTH, a Gipps-type safe speed)
         # has its "steepest" point anywhere, and at 1e8 m F_h and F_v vanish and the dispersion series with them

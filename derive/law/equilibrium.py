@@ -44,6 +44,7 @@ class Equilibrium:
     grid: np.ndarray  # headways of the branch (the scan grid's points in it)
     speeds: np.ndarray  # V_e on those headways (double, from the brackets)
     values: dict  # {parameter symbol: value}
+    slopes: np.ndarray  # V_e' on those headways (double; nan where it is not finite)
 
     @cached_property
     def _numeric(self):
@@ -158,7 +159,8 @@ def find_equilibrium(model, F: sp.Expr, values: dict) -> Equilibrium:
         i = falling[0]
         raise ModelError(src, "F", f"V_e is not increasing: V_e'(h) = -(F_h + F_hb)/F_v = {slopes[i]:.4g} < 0 at "
                                    f"h = {grid[idx][i]:.6g} (v = {ve[i]:.4g}); a car-following law needs V_e' >= 0")
-    return Equilibrium(G, closed, derivs, (float(grid[idx[0]]), float(grid[idx[-1]])), grid[idx], ve, dict(values))
+    return Equilibrium(G, closed, derivs, (float(grid[idx[0]]), float(grid[idx[-1]])), grid[idx], ve, dict(values),
+                       np.where(finite, slopes, np.nan))
 
 
 def _bisect(g, hs: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
