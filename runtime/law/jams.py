@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..core.loader import load_generated
-from ..traffic.continuation import _resample, is_law
+from ..traffic.continuation import is_law, resample
 from ..traffic.travelling import TravellingWaveError
 from .lattice import headway_to_positions, law_values
 from .travelling import LawWave, solve
@@ -146,7 +146,7 @@ def resolved(wave: LawWave) -> LawWave:
             raise UnresolvedJam(f"{wave.mod.MODEL.get('name')}: the jam at {wave.mod.CONTROL} = {wave.control:g} is not "
                                       f"resolved on {wave.p} points per car (spectral tail {_tail(np.asarray(wave.f)):.2g} > "
                                       f"{SPECTRAL_TAIL:g}) and P_MAX = {P_MAX}")
-        X = _resample(np.asarray(wave.X), wave.n_cars * p)
+        X = resample(np.asarray(wave.X), wave.n_cars * p)
         wave = solve(wave.mod, wave.n_cars, p, wave.h, wave.values, X, wave.v, wave.u)
     return wave
 

@@ -386,7 +386,7 @@ def start(mod, eps: float, n_cars: int, p: int | None = None) -> RingWave:
     return adequate_p(solve(guess))
 
 
-def _resample(f: np.ndarray, m_new: int) -> np.ndarray:
+def resample(f: np.ndarray, m_new: int) -> np.ndarray:
     """A periodic profile on m_new points (spectral interpolation)."""
     m = len(f)
     spec = np.fft.rfft(f)
@@ -401,9 +401,9 @@ def _resample(f: np.ndarray, m_new: int) -> np.ndarray:
 def refine(wave: RingWave, p_new: int) -> RingWave:
     """The same wave on p_new points per car (spectral interpolation), re-solved."""
     m_new = wave.n_cars * p_new
-    guess = replace(wave, p=int(p_new), f=_resample(wave.f, m_new))
+    guess = replace(wave, p=int(p_new), f=resample(wave.f, m_new))
     if wave.X is not None:
-        guess = replace(guess, X=_resample(wave.X, m_new))
+        guess = replace(guess, X=resample(wave.X, m_new))
     return solve(guess)
 
 
