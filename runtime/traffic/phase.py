@@ -21,6 +21,7 @@ The names of the parts are importable from here as before.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from functools import partial
 from pathlib import Path
@@ -89,10 +90,15 @@ __all__ = [
 PHASE_VERSION = "phase 0.2"
 
 
-def _check_inputs(name: str, workers, scheduler, seed) -> None:
-    """One-line errors for the engine's and the sweeps' arguments, before anything is computed."""
+def _check_inputs(name: str, workers, scheduler, seed, control: str, a_values, a_fundamental) -> None:
+    """One-line errors for the engine's and the sweeps' arguments and the control values, before anything is computed."""
     check_backend(workers, scheduler, name)
     seed_value(name, seed, allow_none=False)
+    given = [*(a_values or []), *([] if a_fundamental is None else [a_fundamental])]
+    bad = [a for a in given if isinstance(a, bool) or not (isinstance(a, numbers.Real) and math.isfinite(a) and a > 0)]
+    if bad:  # a drag, or a law's control: the jams are followed down to it from the critical point
+        raise UsageError(f"{name}: phase-diagram needs positive finite values of {control} (--a, --a-fundamental), "
+                         f"got {', '.join(repr(a) for a in bad)}")
 
 
 def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental: float | None = None,
@@ -125,7 +131,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     require(mod, "phase-diagram", "a phase diagram (travelling waves)")
     name = mod.MODEL["name"]
     sweep = {"n_cars": SWEEP_N_CARS, "t_run": SWEEP_T_RUN, "seed": SWEEP_SEED, **(sweep or {})}
-    _check_inputs(name, workers, scheduler, sweep["seed"])
+    _check_inputs(name, workers, scheduler, sweep["seed"], control_name(mod), a_values, a_fundamental)
     folder = check_output_folder(Path(out), name, not checks, force, record=RECORD, kind="phase diagram")
     a_c = critical_drag(mod)
     a_fd = float(a_fundamental if a_fundamental is not None else A_FUNDAMENTAL_OVER_AC * a_c)

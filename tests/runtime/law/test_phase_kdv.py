@@ -144,3 +144,16 @@ def test_the_record_carries_the_jam_to_longer_rings_and_finds_it_solitary(record
     assert all(r["residual"] < 1e-10 for r in lad["rows"])
     assert 1.0 < lad["excess_ratio"] < 1.3
     assert "a solitary jam" in (record[0].parent / "phase_diagram.md").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("a_values, a_fundamental", [([-1.0], None), ([1.0, math.nan], None), (None, 0.0), ([True], None)])
+def test_control_values_that_are_not_positive_are_refused_before_anything_runs(tmp_path, a_values, a_fundamental):
+    """'--a -1' said 'ring mode 1 ... is stable at a = -1 (growth rate nan): no jam below it to follow'."""
+    import numpy as np
+
+    from runtime.core.errors import UsageError
+
+    with pytest.raises(UsageError, match=r"idm: phase-diagram needs positive finite values of a \(--a, --a-fundamental\), got "):
+        P.phase_diagram(IDM, a_values, out=tmp_path / "pd", a_fundamental=a_fundamental, workers=0)
+    assert not (tmp_path / "pd").exists()
+    P._check_inputs("idm", 0, None, 0, "a", [np.int64(1), np.float64(0.9)], None)  # numpy numbers are numbers
