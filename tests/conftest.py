@@ -29,6 +29,18 @@ MODELS = ("gov_paper", "ov_bando", "gov_f0_half", "gov_exp_back")
 GRANULAR_MODELS = ("granular_paper", "granular_atan_exp")
 
 
+#: The most pytest-xdist workers ``-n auto`` starts: each derives and compiles what its files need (nothing is shared
+#: between workers but numba's on-disk cache), so past a few workers the duplicated work outgrows the gain.
+MAX_WORKERS = 4
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_auto_num_workers(config) -> int:
+    """``-n auto``: the cores this process may run on (its CPU affinity, not the machine's count), at most MAX_WORKERS."""
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(usable, MAX_WORKERS))
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _private_caches(tmp_path_factory):
     """Each test session starts with empty caches, so the cold paths are what is tested."""

@@ -50,3 +50,27 @@ def test_second_tier_runs_only_full_and_slow_tests_long(suite, option):
     result = suite.runpytest("-s", "-p", "no:cacheprovider", option)
     result.assert_outcomes(passed=3, deselected=1)
     result.stdout.fnmatch_lines([f"*SLOW long*timeout*{FULL_TIMEOUT}*"])
+
+
+def test_tiers_hold_on_xdist_workers(suite, monkeypatch):
+    """The README's command runs the suite with -n auto: each worker keeps the same tests (xdist reports no
+    deselected count; the two tiers' passed tests are two and three of the four)."""
+    from tests.conftest import ROOT
+
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))  # the workers import tests.tiers
+    result = suite.runpytest_subprocess("-p", "no:cacheprovider", "-n", "2", "-rA")
+    result.assert_outcomes(passed=2)
+    result.stdout.fnmatch_lines(["*PASSED*test_plain*"])
+    result = suite.runpytest_subprocess("-p", "no:cacheprovider", "-n", "2", "--full", "-rA")
+    result.assert_outcomes(passed=3)
+    assert "test_plain" not in result.stdout.str()
+
+
+@pytest.mark.parametrize(("usable", "workers"), [(1, 1), (2, 2), (64, 4)])
+def test_auto_workers_are_the_usable_cores_at_most_four(monkeypatch, usable, workers):
+    import os
+
+    from tests import conftest
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(usable)), raising=False)
+    assert conftest.pytest_xdist_auto_num_workers(None) == workers == min(usable, conftest.MAX_WORKERS)
