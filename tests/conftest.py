@@ -29,7 +29,7 @@ MODELS = ("gov_paper", "ov_bando", "gov_f0_half", "gov_exp_back")
 GRANULAR_MODELS = ("granular_paper", "granular_atan_exp")
 
 
-#: The most pytest-xdist workers ``-n auto`` starts: each derives and compiles what its files need (nothing is shared
+#: The most pytest-xdist workers ``-n auto`` starts: each derives and compiles what its tests need (nothing is shared
 #: between workers but numba's on-disk cache), so past a few workers the duplicated work outgrows the gain.
 MAX_WORKERS = 4
 

@@ -44,6 +44,9 @@ def test_one_compiled_stepper_per_generated_file(parametric):
     assert stepper_for(fixed).params.shape == (0,) and parameter_values(fixed) == ()
 
 
+# second tier: a stepper compile of its own (the fixed-value file); the default tier checks the bound stepper against
+# RK4 on rhs_reference (test_parametric_stepper_is_lint_clean_and_equals_rk4_on_rhs_reference)
+@pytest.mark.full
 def test_a_bound_module_simulates_like_the_fixed_value_module(parametric):
     """The same initial state, drag and headway: the kernels differ only in how sympy wrote them (p_f0 (1 - t)
     against 0.6 - 0.6 t), so the runs agree to rounding, not bitwise."""
