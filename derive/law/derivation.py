@@ -76,6 +76,12 @@ class LawDerivation:
     reduction_reason: str = ""  # REDUCTION_REASON
 
     @property
+    def control_side(self) -> int:
+        """CONTROL_SIDE: +1 where the flow destabilises as the control decreases (eps: control = CONTROL_C (1 - eps^2)),
+        -1 where it destabilises as the control grows (CONTROL_C (1 + eps^2), e.g. a relaxation time)."""
+        return 1 if self.critical.unstable_below else -1
+
+    @property
     def critical_params(self) -> dict[sp.Symbol, sp.Rational]:
         """The parameters with the control at CONTROL_C (the point the reduction is taken at)."""
         return {**self.params, self.control: sp.Rational(mpmath.nstr(self.critical.p, WORKING_DPS + 5))}
@@ -259,16 +265,10 @@ def _with_reduction(der: LawDerivation) -> LawDerivation:
         return replace(der, reduction_kind="none", reduction_reason="no weakly nonlinear reduction: " + "; ".join(why)
                        + " (the linear theory and the exact lattice still apply)")
     try:
-        red = reduce_law(der.F, der.critical_params, der.critical.h, der.critical.v, dps=WORKING_DPS, control=der.control)
+        red = reduce_law(der.F, der.critical_params, der.critical.h, der.critical.v, dps=WORKING_DPS, control=der.control,
+                         side=der.control_side)
     except ValueError as exc:
         return replace(der, reduction_kind="none", reduction_reason=f"no weakly nonlinear reduction: {exc}")
-    if red.kind == "mKdV" and not der.critical.unstable_below:
-        c = der.model.control
-        return replace(der, reduction_kind="none", reduction_reason=(
-            f"no kink-antikink chain: V_e has its inflection at h_c (mKdV point), but the uniform flow there is string "
-            f"unstable for {c} above the neutral curve (it destabilises as {c} grows), and the chain is derived, and run, on "
-            f"the side {c} = CONTROL_C (1 - eps^2); write the law in a control whose decrease destabilises (e.g. 1/{c}) for "
-            "the kinks (the linear theory and the exact lattice still apply)"))
     return replace(der, reduction=red, reduction_kind=red.kind, reduction_reason=red.reason)
 
 

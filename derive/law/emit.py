@@ -97,7 +97,10 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
     lines += model_block(m, "law", {"F": der.F}, False, "a general acceleration law", parameters)
     lines[-2:-2] = [f"    'control': {m.control!r},", f"    'critical_kind': {der.critical.kind!r},"]
     consts = exported_constants(der)
-    lines += [f"{name} = {_double(val)}" for name, val in consts.items()] + [""]
+    lines += [f"{name} = {_double(val)}" for name, val in consts.items()]
+    lines += ["# the unstable side of the control: eps means control = CONTROL_C (1 - CONTROL_SIDE eps^2) (+1: the flow",
+              "# destabilises as the control decreases; -1: as it grows, e.g. a relaxation time)",
+              f"CONTROL_SIDE = {der.control_side}", ""]
     dispersion = der.reduction.dispersion if der.reduction is not None else der.dispersion
     disp = ", ".join(f"complex({as_double(k.real)}, {as_double(k.imag)})" for k in dispersion)
     lines += ["# the slow root lambda = sum_j DISPERSION[j] theta^j of the exact ring relation at (H_LINEAR, CONTROL_C)",

@@ -28,8 +28,14 @@ d_T R = d_z{...} with T = k c0 eps^3 gamma^(3/2) t; hence RELAX_C = 2 c0 ALPHA s
 RELAX_WIDTH = 2 (theta+ - theta-) / (k sqrt(gamma*)) (:mod:`derive.traffic.slow` with sqrt 6 -> k).
 
 gamma is measured from c0 at the actual control (the jam moves at c0(control) (1 - eps^2 gamma*)); C0_SHIFT
-= -control_c dc0/dcontrol gives the speed at control_c: C0 (1 - eps^2 gamma*) + eps^2 C0_SHIFT (0 when V_e does
+= -side control_c dc0/dcontrol gives the speed at control_c: C0 (1 - eps^2 gamma*) + eps^2 C0_SHIFT (0 when V_e does
 not depend on the control, as for every shipped law).
+
+The side. eps measures the distance into the unstable region: control = control_c (1 - side eps^2), side = +1 for a
+law that destabilises as its control decreases (the paper's a, a sensitivity), -1 for one that destabilises as it
+grows (a relaxation time tau, F = (V(h) - v)/tau). Only the control's eps^2 shifts (the Q terms of M, C0_SHIFT) carry
+the side: the paper's model written in tau = 1/a gives every kink constant of the a form (tau = tau_c (1 + eps^2)
+and a = a_c (1 - eps^2) differ at eps^4, beyond the chain).
 """
 
 from __future__ import annotations
@@ -70,6 +76,7 @@ class Reduction:
     c_mn: dict[tuple[int, int], mpmath.mpf] | None
     dispersion: tuple[mpmath.mpc, ...]  # sigma_+ = sum_j dispersion[j] theta^j, theta = q (per car)
     kdv: dict[str, mpmath.mpf] | None  # KdV: coefficients and soliton laws (:func:`kdv_coefficients`)
+    side: int = 1  # the mKdV's unstable side: the constants hold at control = control_c (1 - side eps^2)
 
 
 @dataclass(frozen=True)
@@ -141,10 +148,10 @@ def _point(F, params, h0, v0, control, func: str) -> _Point:
     return point
 
 
-def _shifts(pt: _Point, name: str) -> tuple[mpmath.mpf, mpmath.mpf]:
-    """The eps^2 coefficients of g1 or q20 at control = control_c (1 - eps^2), c = c0(control) (1 - eps^2 gamma):
+def _shifts(pt: _Point, name: str, side: int = 1) -> tuple[mpmath.mpf, mpmath.mpf]:
+    """The eps^2 coefficients of g1 or q20 at control = control_c (1 - side eps^2), c = c0(control) (1 - eps^2 gamma):
     (from the control, per gamma from the speed)."""
-    from_control = -pt.control_value * (pt.d_control[name] + pt.d_c[name] * pt.d_control["c0"])
+    from_control = -side * pt.control_value * (pt.d_control[name] + pt.d_c[name] * pt.d_control["c0"])
     return from_control, -pt.c0 * pt.d_c[name]
 
 
@@ -193,8 +200,9 @@ def _c_mn(pt: _Point) -> dict[tuple[int, int], mpmath.mpf]:
     return c_mn
 
 
-def _mkdv(pt: _Point) -> dict[str, mpmath.mpf]:
-    """The constants of the kink-antikink (names of generated/gov_paper.py) from the coefficients at h_c."""
+def _mkdv(pt: _Point, side: int) -> dict[str, mpmath.mpf]:
+    """The constants of the kink-antikink (names of generated/gov_paper.py) from the coefficients at h_c, at
+    control = control_c (1 - side eps^2) (module docstring)."""
     g, fv, c0 = pt.coeff, pt.partials.values[(0, 0, 1, 0)], pt.c0
     s = -fv * c0  # the size of the linear shift term: > 0
     if not g["g2"] > 0:
@@ -202,11 +210,11 @@ def _mkdv(pt: _Point) -> dict[str, mpmath.mpf]:
                                   "expected a real scale k^2 = -F_v c0/g2 of the kinks")
     if not g["q30"] < 0:
         raise _fail("reduce_law", f"the cubic coefficient V_e''' = {mpmath.nstr(-6 * g['q30'] / fv, 5)} is not < 0 at h_c: "
-                                  "the mKdV has no kink on the unstable side (control_c (1 - eps^2))")
+                                  "the mKdV has no kink on the unstable side")
     k, A = mpmath.sqrt(s / g["g2"]), mpmath.sqrt(-s / g["q30"])
     beta = g["q21"] * A * k / (2 * s)
-    g1_control, g1_gamma = _shifts(pt, "g1")
-    q20_control, q20_gamma = _shifts(pt, "q20")
+    g1_control, g1_gamma = _shifts(pt, "g1", side)
+    q20_control, q20_gamma = _shifts(pt, "q20", side)
     # M / sqrt(gamma) = P + Q/gamma = -(weight-4 terms of G / norm) / (eps sqrt(gamma))
     P = {kink.R1: -k * g1_gamma / s, kink.R3: -g["g3"] * k**3 / s, kink.RR2: -g["q22a"] * A * k**2 / s,
          kink.R1SQ: -g["q22b"] * A * k**2 / s, kink.R2: -q20_gamma * A / s, kink.R2R1: -g["q31"] * A**2 * k / s,
@@ -225,12 +233,12 @@ def _mkdv(pt: _Point) -> dict[str, mpmath.mpf]:
            "AMPLITUDE_FACTOR": A**2, "AMPLITUDE": mpmath.sqrt(gs * A**2),
            "RELAX_C": 2 * c0 * sol.alpha * mpmath.sqrt(gs),
            "RELAX_WIDTH": 2 * (sol.theta_plus - sol.theta_minus) / (k * mpmath.sqrt(gs))}
-    for side, th in (("PLUS", sol.theta_plus), ("MINUS", sol.theta_minus)):
+    for kink_side, th in (("PLUS", sol.theta_plus), ("MINUS", sol.theta_minus)):
         p = 1 / th**2  # I_n = sqrt(pi) Gamma(p/2 + n) / Gamma(p/2 + n + 1/2), eq. (alpha)
         for n in range(3):
-            out[f"I{n}_{side}"] = mpmath.sqrt(mpmath.pi) * mpmath.gamma(p / 2 + n) / mpmath.gamma(p / 2 + n + mpmath.mpf(1) / 2)
+            out[f"I{n}_{kink_side}"] = mpmath.sqrt(mpmath.pi) * mpmath.gamma(p / 2 + n) / mpmath.gamma(p / 2 + n + mpmath.mpf(1) / 2)
     extra = _snap({n: form[n] for n in ("X_DR", "X_RR", "X_RR_GAMMA")}, max(abs(x) for x in (*P.values(), *Q.values())))
-    out.update({"K": k, **extra, **_snap({"C0_SHIFT": -pt.control_value * pt.d_control["c0"]}, c0)})
+    out.update({"K": k, **extra, **_snap({"C0_SHIFT": -side * pt.control_value * pt.d_control["c0"]}, c0)})
     return out
 
 
@@ -305,19 +313,23 @@ def _at(values: dict, dps: int) -> dict:
         return {k: +v for k, v in values.items()}
 
 
-def reduce_law(F: sp.Expr, params: dict, h_c, v_c, *, dps: int = 30, control: sp.Symbol | None = None) -> Reduction:
+def reduce_law(F: sp.Expr, params: dict, h_c, v_c, *, dps: int = 30, control: sp.Symbol | None = None,
+               side: int = 1) -> Reduction:
     """The weakly nonlinear equation of the law F at its critical point (h_c, v_c = V_e(h_c), params' control critical).
 
-    ``control``: the control parameter (default: the first key of params). KdV unless the quadratic coefficient
-    V_e''/2 vanishes (below QUADRATIC_RTOL of its yardstick); then the mKdV and its kink-antikink constants, with
-    the names and meaning of generated/gov_paper.py: C0 = V_e', HIROTA (D_h for the U, V form; c0/(K ETA) in general),
-    UV3 = V_e''', UV4 = V_e'''' (= (UV)''', (UV)''''), BETA, ETA, RHO23, RHO32, RHO41 (eq. M), THETA_PLUS/MINUS,
-    GAMMA_PLUS/MINUS, GAMMA_STAR, ALPHA, AMPLITUDE_FACTOR (A^2), AMPLITUDE, RELAX_C, RELAX_WIDTH, I0..I2_PLUS/MINUS;
-    and for any law K (the kinks' scale, sqrt 6 for U, V), X_DR, X_RR, X_RR_GAMMA (M's terms outside eq. M's form:
-    0 for U, V), C0_SHIFT (module docstring). ValueError (one line) for a point off the uniform flow or off the
-    neutral curve, or an mKdV without kinks.
+    ``control``: the control parameter (default: the first key of params); ``side``: the mKdV's unstable side,
+    control = control_c (1 - side eps^2) (+1: the law destabilises as the control decreases; -1: as it grows).
+    KdV unless the quadratic coefficient V_e''/2 vanishes (below QUADRATIC_RTOL of its yardstick); then the mKdV and
+    its kink-antikink constants, with the names and meaning of generated/gov_paper.py: C0 = V_e', HIROTA (D_h for
+    the U, V form; c0/(K ETA) in general), UV3 = V_e''', UV4 = V_e'''' (= (UV)''', (UV)''''), BETA, ETA, RHO23,
+    RHO32, RHO41 (eq. M), THETA_PLUS/MINUS, GAMMA_PLUS/MINUS, GAMMA_STAR, ALPHA, AMPLITUDE_FACTOR (A^2), AMPLITUDE,
+    RELAX_C, RELAX_WIDTH, I0..I2_PLUS/MINUS; and for any law K (the kinks' scale, sqrt 6 for U, V), X_DR, X_RR,
+    X_RR_GAMMA (M's terms outside eq. M's form: 0 for U, V), C0_SHIFT (module docstring). ValueError (one line) for a
+    point off the uniform flow or off the neutral curve, or an mKdV without kinks.
     """
     control = _control(F, params, control, "reduce_law")
+    if side not in (1, -1):
+        raise _fail("reduce_law", f"side must be +1 or -1 (control = control_c (1 - side eps^2)), got {side!r}")
     with mpmath.workdps(dps + GUARD):
         pt = _point(F, params, mpmath.mpf(h_c), mpmath.mpf(v_c), control, "reduce_law")
         fv = pt.partials.values[(0, 0, 1, 0)]
@@ -327,7 +339,7 @@ def reduce_law(F: sp.Expr, params: dict, h_c, v_c, *, dps: int = 30, control: sp
         c_mn = _snap(c_mn, max(abs(x) for x in c_mn.values()))
         dispersion = tuple(_snap(dict(enumerate(dispersion)), max(abs(x) for x in dispersion)).values())
         if abs(quadratic) <= QUADRATIC_RTOL * _yardstick(pt):
-            constants = _mkdv(pt)
+            constants = _mkdv(pt, side)
             reason = (f"the KdV quadratic coefficient V_e''/2 vanishes at h_c = {mpmath.nstr(h_c, 12)} (|V_e''/2| = "
                       f"{mpmath.nstr(abs(quadratic), 3)}, below {QUADRATIC_RTOL:g} of its yardstick), so the cubic term balances "
                       "the dispersion: mKdV, with the kink-antikink pair and its selected gamma*")
@@ -339,7 +351,7 @@ def reduce_law(F: sp.Expr, params: dict, h_c, v_c, *, dps: int = 30, control: sp
                       "no mKdV kink applies")
     with mpmath.workdps(dps):
         return Reduction(kind, reason, {k: +v for k, v in constants.items()}, {k: +v for k, v in c_mn.items()},
-                         tuple(+x for x in dispersion), None if kdv is None else {k: +v for k, v in kdv.items()})
+                         tuple(+x for x in dispersion), None if kdv is None else {k: +v for k, v in kdv.items()}, side)
 
 
 def verify_reduction(F: sp.Expr, params: dict, h_c, v_c, red: Reduction, *, control: sp.Symbol | None = None,

@@ -110,7 +110,8 @@ def verify_reduction(F: sp.Expr, params: dict, h_c, v_c, red, *, control: sp.Sym
         record(out, "UV4: V_e''''(h_c)", abs(cs["UV4"] - ve[4]) / max(abs(ve[3]), abs(ve[4])), 1e-10, method)
         record(out, "REDUCTION: V_e''(h_c) = 0 (mKdV)", abs(ve[2]) / yardstick, QUADRATIC_RTOL, method,
                backs=("REDUCTION",))
-        out.update(_kink_checks(f, F, params, control, h0, cs, dps))
+        out.update(_side_check(f, F, params, control, h0, red.side, dps))
+        out.update(_kink_checks(f, F, params, control, h0, cs, dps, red.side))
     else:
         k = red.kdv
         record(out, "REDUCTION: V_e''(h_c) != 0 (KdV)", QUADRATIC_RTOL * yardstick / abs(ve[2]), 1, method,
@@ -129,8 +130,27 @@ def _richardson(value_at):
     return 2 * value_at(EPS / 2) - value_at(EPS)
 
 
-def _kink_checks(f, F, params, control, h0, cs, dps) -> dict:
-    """gamma_pm, gamma*, alpha and I_n by quadrature of the exact lattice residual on the kinks."""
+def _side_check(f, F, params, control, h0, side: int, dps) -> dict:
+    """The side the constants hold on is the unstable one: the ring's long waves (Re of the theta^2 coefficient of
+    the exact slow root) grow at control_c (1 - side eps^2) and decay at control_c (1 + side eps^2), eps = 1e-3."""
+    out: dict[str, dict] = {}
+    with mpmath.workdps(dps + EXTRA_DPS):
+        cv_c = mpmath.mpf(params[control])
+        growth = {}
+        for s in (side, -side):
+            cv = cv_c * (1 - s * mpmath.mpf("1e-6"))
+            base = kdv.equilibrium_speed(F, {**params, control: cv}, h0, control=control, dps=mpmath.mp.dps)
+            growth[s] = mpmath.re(_dispersion_taylor(f, h0, base, cv)[2])
+    ok = growth[side] > 0 > growth[-side]
+    record(out, "CONTROL_SIDE: long waves grow at control_c (1 - side eps^2), decay across", 0 if ok else 1, 0,
+           f"Re theta^2 coefficient of the exact ring root at eps = 1e-3: {mpmath.nstr(growth[side], 3)} on the side, "
+           f"{mpmath.nstr(growth[-side], 3)} across")
+    return out
+
+
+def _kink_checks(f, F, params, control, h0, cs, dps, side: int) -> dict:
+    """gamma_pm, gamma*, alpha and I_n by quadrature of the exact lattice residual on the kinks, at control =
+    control_c (1 - side eps^2)."""
     out: dict[str, dict] = {}
     k, amp = cs["K"], mpmath.sqrt(cs["AMPLITUDE_FACTOR"])
     tanh_d = _tanh_derivatives(B_ORDER + 1, "tanh")
@@ -138,7 +158,7 @@ def _kink_checks(f, F, params, control, h0, cs, dps) -> dict:
         cv_c = mpmath.mpf(params[control])
 
         def state(eps):
-            cv = cv_c * (1 - eps**2)
+            cv = cv_c * (1 - side * eps**2)
             at = {**params, control: cv}
             base = kdv.equilibrium_speed(F, at, h0, control=control, dps=mpmath.mp.dps)
             c0, fv = _speed_and_slope(f, h0, base, cv)

@@ -42,6 +42,9 @@ def render_report(der: LawDerivation, verification: dict[str, dict]) -> str:
              f"{der.equilibrium.domain[1]:.6g}].", "",
              f"Neutral curve: {neutral}.", "",
              "## Critical point", "", f"Kind: **{der.critical.kind}**: {der.critical.reason}.", "",
+             f"Unstable side: the uniform flow destabilises as `{m.control}` "
+             f"{'decreases' if der.control_side > 0 else 'grows'} (CONTROL_SIDE = {der.control_side:+d}: eps means "
+             f"{m.control} = CONTROL_C (1 {'-' if der.control_side > 0 else '+'} eps^2)).", "",
              f"Reduction: **{reduction}**: {reason}.", "",
              "| name | value | meaning |", "|---|---|---|"]
     lines += [f"| {n} | {mpmath.nstr(consts[n], 15)} | {_MEANING[n]} |" for n in LAW_CONSTANTS]

@@ -37,6 +37,13 @@ def law_floor(mod) -> float:
     return 0.0 if floor is None else float(floor)
 
 
+def control_at(mod, eps: float) -> float:
+    """The control value eps away from the critical point, into the unstable side: CONTROL_C (1 - CONTROL_SIDE eps^2)
+    (CONTROL_SIDE = +1 for a law that destabilises as its control decreases, -1 as it grows; +1 for a module
+    generated before CONTROL_SIDE existed)."""
+    return float(mod.CONTROL_C) * (1.0 - float(getattr(mod, "CONTROL_SIDE", 1)) * eps * eps)
+
+
 def linear_rate(mod, h: float, u0: float) -> float:
     """max |lambda| over the ring's modes of the uniform flow linearised at (h, u0): xi_n ~ exp(i n theta +
     lambda t) gives lambda^2 = F_h (e^(i theta) - 1) + F_hb (1 - e^(-i theta)) + lambda [F_v + F_dv

@@ -21,10 +21,12 @@ SOLITON_KEYS = ("speed", "quadratic", "amplitude", "width", "speed_shift", "cont
 
 
 def soliton_guess(mod, eps: float, x: np.ndarray, n_cars: int) -> tuple[np.ndarray, float]:
-    """(f on the grid x, backward speed v) of the KdV soliton centred on the ring, at control = CONTROL_C (1 - eps^2).
+    """(f on the grid x, backward speed v) of the KdV soliton centred on the ring, at control = CONTROL_C
+    (1 - CONTROL_SIDE eps^2) (the unstable side, where travelling_wave solves).
 
     Raises TravellingWaveError where the module's KDV lacks the soliton (its selection has no solution) or the
-    soliton lives on the other side of the neutral curve (control_side = -1: at CONTROL_C (1 + eps^2)).
+    soliton lives on the other side of the neutral curve (KDV's control_side, the soliton at CONTROL_C
+    (1 - control_side eps^2), is not CONTROL_SIDE: the linearly stable side).
     """
     name = mod.MODEL.get("name")
     kdv = getattr(mod, "KDV", None) or {}
@@ -33,10 +35,13 @@ def soliton_guess(mod, eps: float, x: np.ndarray, n_cars: int) -> tuple[np.ndarr
         raise TravellingWaveError(f"{name}: KDV has no soliton to start a travelling wave from (missing {', '.join(missing)}: "
                                   "the amplitude selection has no solution at the critical point); solve from a guess "
                                   "with runtime.law.travelling.solve")
-    if float(kdv["control_side"]) != 1:
-        raise TravellingWaveError(f"{name}: the KdV soliton exists at {mod.CONTROL} = CONTROL_C (1 + eps^2) (control_side "
-                                  f"= {float(kdv['control_side']):g}, the linearly stable side), not at CONTROL_C (1 - eps^2) "
-                                  "where travelling_wave solves; solve there with runtime.law.travelling.solve")
+    side, unstable = float(kdv["control_side"]), float(getattr(mod, "CONTROL_SIDE", 1))
+    if side != unstable:
+        def at(s):
+            return f"CONTROL_C (1 {'-' if s > 0 else '+'} eps^2)"
+        raise TravellingWaveError(f"{name}: the KdV soliton exists at {mod.CONTROL} = {at(side)} (control_side = {side:g}, "
+                                  f"the linearly stable side), not at {at(unstable)} where travelling_wave solves; solve "
+                                  "there with runtime.law.travelling.solve")
     amplitude, width = float(kdv["amplitude"]), float(kdv["width"])
     x = np.asarray(x, dtype=float)
     f = eps**2 * amplitude / np.cosh(eps * (x - n_cars / 2) / width) ** 2

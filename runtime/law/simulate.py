@@ -28,7 +28,7 @@ from ..core.results import Result
 from ..core.runs import Run, checkpoint_module, result_metadata, run_meta
 from ..core.runs import advance as advance_run
 from ..traffic.simulate import SimulationError
-from .frame import headways, law_floor, linear_rate, to_frame
+from .frame import control_at, headways, law_floor, linear_rate, to_frame
 from .stepper import WORK_ROWS, check_family, new_workspace, stepper_for
 
 INITS = ("perturbed", "uniform", "state")
@@ -43,7 +43,7 @@ EQUILIBRIUM_TOL = 1e-8
 
 
 def critical_point(mod, eps: float):
-    """The module at the control value CONTROL_C (1 - eps^2) (other parameters as bound) and its H_C."""
+    """The module at the control value CONTROL_C (1 - CONTROL_SIDE eps^2) (other parameters as bound) and its H_C."""
     name = mod.MODEL["name"]
     missing = [k for k in ("CONTROL", "CONTROL_C", "H_C") if not hasattr(mod, k)]
     if missing:
@@ -54,8 +54,8 @@ def critical_point(mod, eps: float):
         raise SimulationError(f"{name}: eps needs the law's critical point, and the law has none ({reason}); give the "
                               "mean headway h instead")
     if not (isinstance(eps, int | float) and 0 <= eps < 1):
-        raise SimulationError(f"{name}: eps must lie in [0, 1) (control = CONTROL_C (1 - eps^2)), got {eps!r}")
-    return bind(mod, {mod.CONTROL: mod.CONTROL_C * (1.0 - eps * eps)}), float(mod.H_C)
+        raise SimulationError(f"{name}: eps must lie in [0, 1) (control = CONTROL_C (1 - CONTROL_SIDE eps^2)), got {eps!r}")
+    return bind(mod, {mod.CONTROL: control_at(mod, eps)}), float(mod.H_C)
 
 
 def check_problem(mod, problem: dict, checkpoint=None, checkpoint_interval: float | None = None,

@@ -23,6 +23,7 @@ import numpy as np
 from ..core.loader import load_generated
 from ..traffic.continuation import _newton
 from ..traffic.travelling import TravellingWaveError
+from .frame import control_at
 from .lattice import LawRing, WaveEquations, headway_to_positions, law_values, residual_norm
 
 
@@ -144,14 +145,15 @@ def points_per_car(mod, eps: float) -> int:
 
 
 def critical_point(mod, eps: float) -> tuple[tuple[float, ...], float]:
-    """(parameter values with control = CONTROL_C (1 - eps^2), H_C), or a TravellingWaveError naming what is missing."""
+    """(parameter values with control = CONTROL_C (1 - CONTROL_SIDE eps^2), H_C), or a TravellingWaveError naming what
+    is missing."""
     name = mod.MODEL.get("name")
     control_c, h_c = float(getattr(mod, "CONTROL_C", math.nan)), float(getattr(mod, "H_C", math.nan))
     if not (math.isfinite(control_c) and math.isfinite(h_c)):
         why = getattr(mod, "CRITICAL_REASON", None) or getattr(mod, "REDUCTION_REASON", "")
         raise TravellingWaveError(f"{name}: travelling_wave(eps) needs the law's critical point (CONTROL_C, H_C), and the "
                                   f"law has none{': ' + why if why else ''}; solve at other values with runtime.law.travelling.solve")
-    return law_values(mod, **{mod.CONTROL: control_c * (1 - eps * eps)}), h_c
+    return law_values(mod, **{mod.CONTROL: control_at(mod, eps)}), h_c
 
 
 def theory_module(mod):

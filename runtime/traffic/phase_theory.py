@@ -37,8 +37,9 @@ def check_model(mod) -> None:
     if not growth_at(mod, c_c * 0.99, mod.H_C, theta) > 0 and growth_at(mod, c_c * 1.01, mod.H_C, theta) > 0:
         raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram follows the jams on the side {c} < {c}_c = {c_c:.6g}, "
                          f"and this law's uniform flow near h_c is unstable for {c} above {c}_c (it destabilises as {c} "
-                         f"grows): write the law in a control whose decrease destabilises (e.g. 1/{c}); simulate and "
-                         "stability-map run as it is")
+                         f"grows, CONTROL_SIDE = -1): write the law in a control whose decrease destabilises (e.g. 1/{c}); "
+                         "its kink constants (at CONTROL_C (1 + eps^2)), travelling_wave(eps), simulate and stability-map "
+                         "run as it is")
 
 
 def critical_drag(mod) -> float:

@@ -192,7 +192,7 @@ def test_refuses_a_negative_dispersion():
         pt = _point(F, params, h_c, v_c, a, "reduce_law")
         bad = dataclasses.replace(pt, coeff={**pt.coeff, "g2": -pt.coeff["g2"]})
         with pytest.raises(ValueError, match=r"dispersive coefficient g2 = .* is not > 0"):
-            _mkdv(bad)
+            _mkdv(bad, 1)
 
 
 def test_kink_solvability_refusals():

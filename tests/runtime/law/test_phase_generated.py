@@ -155,12 +155,13 @@ def test_a_non_smooth_law_has_a_binodal(tmp_path):
 
 
 @pytest.mark.full
-def test_a_law_destabilised_by_a_larger_control_is_derived_without_kinks_and_refused_by_the_phase_diagram(tmp_path):
+def test_a_law_destabilised_by_a_larger_control_has_its_kinks_on_that_side_and_is_refused_by_the_phase_diagram(tmp_path):
     """Bando's OV written with a relaxation time, F = (V(h) - v) / tau: string unstable for tau > tau_n(h) =
     1 / (2 V'(h)), so tau_c = 1/2 at h_c = 2 (V' = 1 there), on the side above the neutral curve. derive said
     'internal error: TypeError ... mpc' (the kink chain, derived for control = CONTROL_C (1 - eps^2), gave an
-    imaginary amplitude); now REDUCTION is "none" with the reason, the linear theory stands, and phase-diagram
-    refuses in one line naming the way out (a control whose decrease destabilises)."""
+    imaginary amplitude); now the chain runs on the side tau = tau_c (1 + eps^2) (CONTROL_SIDE = -1) and gives
+    Bando's OV kinks as in a = 1/tau (ov_bando's constants), and phase-diagram, which follows the control
+    downward, refuses in one line naming the way out (a control whose decrease destabilises)."""
     from derive.cli import main as derive
     from runtime.core.errors import UsageError
 
@@ -170,8 +171,10 @@ def test_a_law_destabilised_by_a_larger_control_is_derived_without_kinks_and_ref
     assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
     mod = load_generated(tmp_path / "gen" / "ov_tau.py")
     assert mod.CONTROL_C == pytest.approx(0.5, abs=1e-12) and mod.H_C == pytest.approx(2.0, abs=1e-12)
-    assert mod.REDUCTION == "none" and "unstable for tau above the neutral curve" in mod.REDUCTION_REASON
-    assert not hasattr(mod, "AMPLITUDE") or not math.isfinite(float(getattr(mod, "AMPLITUDE", math.nan)))
+    assert mod.REDUCTION == "mKdV" and mod.CONTROL_SIDE == -1
+    bando = load_generated("ov_bando")
+    for name in ("THETA_PLUS", "THETA_MINUS", "GAMMA_STAR", "AMPLITUDE", "BETA"):
+        assert getattr(mod, name) == pytest.approx(getattr(bando, name), rel=1e-12, abs=1e-14), name
     with pytest.raises(UsageError, match=r"ov_tau: phase-diagram follows the jams on the side tau < tau_c = 0\.5, .*"
                                          r"unstable for tau above tau_c.*e\.g\. 1/tau"):
         P.phase_diagram(mod, out=tmp_path / "pd", checks=False, workers=0)

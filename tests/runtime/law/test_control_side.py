@@ -1,0 +1,95 @@
+"""A law that destabilises as its control grows (a relaxation time tau): the kink chain on the side tau = TAU_C (1 + eps^2).
+
+The paper's model written with tau = 1/a (tests/data/gov_paper_tau_law.py) is the reference: its lattice is gov_paper's
+at a = 1/tau, so its exact jams are gov_paper's, and tau_c (1 + eps^2) and a_c (1 - eps^2) differ only at eps^4, beyond
+the weakly nonlinear chain, so every kink constant must be gov_paper's. derive said "internal error: TypeError ... mpc"
+for such laws, then refused their kinks (REDUCTION "none")."""
+
+from __future__ import annotations
+
+import math
+
+import mpmath
+import numpy as np
+import pytest
+
+from runtime.core.loader import load_generated
+from runtime.law.travelling import travelling_wave
+from runtime.traffic.travelling import travelling_wave as traffic_wave
+from tests.conftest import ROOT
+
+KINK = ("BETA", "ETA", "RHO23", "RHO32", "RHO41", "THETA_PLUS", "THETA_MINUS", "GAMMA_PLUS", "GAMMA_MINUS", "GAMMA_STAR",
+        "ALPHA", "AMPLITUDE", "RELAX_C", "RELAX_WIDTH", "UV3", "UV4", "I0_PLUS", "I2_MINUS")
+
+
+@pytest.fixture(scope="module")
+def tau_law(tmp_path_factory):
+    from derive.cli import main as derive
+
+    out = tmp_path_factory.mktemp("tau")
+    assert derive([str(ROOT / "tests" / "data" / "gov_paper_tau_law.py"), "--out", str(out)]) == 0
+    return load_generated(out / "gov_paper_tau_law.py")
+
+
+def test_the_tau_law_has_gov_papers_kink_constants_on_its_own_side(tau_law):
+    paper = load_generated("gov_paper")
+    assert tau_law.REDUCTION == "mKdV" and tau_law.CONTROL == "tau" and tau_law.CONTROL_SIDE == -1
+    assert tau_law.CONTROL_C == pytest.approx(1 / paper.A_C, rel=1e-14) and tau_law.H_C == pytest.approx(paper.H_C, rel=1e-14)
+    bad = {n: (getattr(tau_law, n), getattr(paper, n)) for n in KINK
+           if not getattr(tau_law, n) == pytest.approx(getattr(paper, n), rel=1e-12, abs=1e-14)}
+    assert not bad, bad
+    assert tau_law.C0_SHIFT == 0 and tau_law.jam_velocity(0.1) == pytest.approx(paper.jam_velocity(0.1), rel=1e-13)
+    # the record's side check: long waves grow at tau_c (1 + eps^2) and decay at tau_c (1 - eps^2)
+    (side,) = [rec for name, rec in tau_law.VERIFICATION.items() if name.startswith("CONTROL_SIDE")]
+    assert side["residual"] == 0
+    # the coexistence curve on the side tau > tau_c: 1/tau = a_c (1 - x^2) + O(x^4), x = (h - h_c)/A
+    for x in (0.05, 0.1, 0.2):
+        hx = paper.H_C + x * paper.AMPLITUDE
+        assert tau_law.coexistence_curve(hx) == pytest.approx(tau_law.CONTROL_C * (1 + x * x), rel=1e-14)
+        assert abs(1 / tau_law.coexistence_curve(hx) - paper.coexistence_curve(hx)) < 2 * paper.A_C * x**4
+
+
+@pytest.mark.full
+def test_the_wrong_side_is_caught_by_the_record(tau_law):
+    """The kink chain carried out on the stable side (side +1, as before) fails the side check."""
+    import sympy as sp
+
+    from derive.law.reduction import reduce_law, verify_reduction
+    from derive.model import load_model
+
+    model = load_model(ROOT / "tests" / "data" / "gov_paper_tau_law.py")
+    (tau,) = [s for s in model.functions["F"].free_symbols if s.name == "tau"]
+    exact = tau_law.CONSTANTS_30  # the critical point to 30 digits (the reduction checks F = 0 there)
+    at, h_c, v_c = {tau: sp.Rational(exact["CONTROL_C"])}, mpmath.mpf(exact["H_C"]), mpmath.mpf(exact["V_C"])
+    red = reduce_law(model.functions["F"], at, h_c, v_c, control=tau, side=1)
+    record = verify_reduction(model.functions["F"], at, h_c, v_c, red, control=tau)
+    (side,) = [rec for name, rec in record.items() if name.startswith("CONTROL_SIDE")]
+    assert side["residual"] == 1 and side["tolerance"] == 0
+    with pytest.raises(ValueError, match=r"reduce_law: side must be \+1 or -1"):
+        reduce_law(model.functions["F"], at, h_c, v_c, control=tau, side=0)
+
+
+def test_eps_is_measured_into_the_unstable_side():
+    from types import SimpleNamespace
+
+    from runtime.law.frame import control_at
+
+    assert control_at(SimpleNamespace(CONTROL_C=0.5, CONTROL_SIDE=-1), 0.5) == 0.625
+    assert control_at(SimpleNamespace(CONTROL_C=2.0, CONTROL_SIDE=1), 0.5) == 1.5
+    assert control_at(SimpleNamespace(CONTROL_C=2.0), 0.5) == 1.5  # a module generated before CONTROL_SIDE
+
+
+@pytest.mark.full
+@pytest.mark.parametrize(("eps", "n_cars"), [(0.25, 64)])
+def test_eps_puts_the_tau_law_on_its_unstable_side(tau_law, eps, n_cars):
+    """travelling_wave(eps) solves at tau = TAU_C (1 + eps^2): gov_paper's wave at a = 1/tau, i.e. at eps' with
+    1 - eps'^2 = 1/(1 + eps^2); simulate(eps) binds the same tau."""
+    from runtime.law.simulate import simulate
+
+    law = travelling_wave(tau_law, eps, n_cars)
+    paper = load_generated("gov_paper")
+    uv = traffic_wave(paper, math.sqrt(eps**2 / (1 + eps**2)), n_cars, p=law.p)
+    assert law.residual < 1e-10 and law.v == pytest.approx(uv.v, rel=1e-10)
+    assert np.max(np.abs(np.abs(np.fft.rfft(law.f)) - np.abs(np.fft.rfft(uv.f)))) / len(law.f) < 1e-10
+    run = simulate(tau_law, 16, eps=eps, t_max=1.0, seed=1)
+    assert run.metadata["model_parameters"]["tau"] == pytest.approx(tau_law.CONTROL_C * (1 + eps**2), rel=1e-15)
