@@ -91,7 +91,7 @@ def travelling_wave(model, eps: float, n_cars: int, **options):
     """The exact travelling wave (jam) at eps of a generated traffic or law module, by its family.
 
     Traffic: :func:`runtime.traffic.travelling.travelling_wave` at a = a_c (1 - eps^2), h = h_c; a law:
-    :func:`runtime.law.travelling.travelling_wave` at control = CONTROL_C (1 - eps^2), h = H_C. Both give
+    :func:`runtime.law.travelling.travelling_wave` at control = CONTROL_C (1 - CONTROL_SIDE eps^2), h = H_C. Both give
     ``.amplitude`` ((h_max - h_min) / (2 eps)) and ``.v`` (the jam's backward speed, cars per unit time).
     """
     from .core.loader import load_generated

@@ -109,7 +109,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--N", type=int, default=100, help="number of cars on the ring (>= 3; default 100)")
     drag = sim.add_mutually_exclusive_group()
     drag.add_argument("--eps", type=float, help="distance below the critical point: a = a_c (1 - eps^2), 0 <= eps < 1 "
-                                                "(a law: its control parameter at CONTROL_C (1 - eps^2), h = H_C)")
+                                                "(a law: its control parameter at CONTROL_C (1 - CONTROL_SIDE eps^2), h = H_C)")
     drag.add_argument("--a", type=float, help="drag coefficient a > 0 (instead of --eps; traffic models: one of the two; "
                                               "a law's parameters are set with --set)")
     sim.add_argument("--h", type=float, default=None,

@@ -2,7 +2,7 @@
 
 :func:`simulate` takes the problem (a generated law module, plain or bound to parameter values by
 :func:`runtime.core.bound.bind`; N cars; the mean headway h, or eps for the critical-point
-experiments: h = H_C and the control parameter at CONTROL_C (1 - eps^2); the initial condition;
+experiments: h = H_C and the control parameter at CONTROL_C (1 - CONTROL_SIDE eps^2); the initial condition;
 optional noise), integrates x_n'' = F(h_n, dv_n, v_n, h_(n-1)) with fixed-step RK4
 (:mod:`runtime.law.stepper`) in compiled chunks (:func:`runtime.core.runs.advance`: work-bounded
 calls, checkpoints, a clean stop on a signal) and returns a :class:`~runtime.core.results.Result`:
@@ -136,7 +136,7 @@ def simulate(
         Cars on the ring (>= 3); the ring's length is N h.
     eps : float, optional
         The critical-point experiment: h = H_C (unless h is given) and the control parameter at
-        CONTROL_C (1 - eps^2), 0 <= eps < 1.
+        CONTROL_C (1 - CONTROL_SIDE eps^2), 0 <= eps < 1.
     a : None
         The drag of the U, V family; refused for a law (set its parameters with bind or ``--set``).
     h : float, optional

@@ -1,6 +1,6 @@
 """Exact travelling waves of any law on the ring, by Newton's method (:mod:`runtime.law.lattice`).
 
-:func:`travelling_wave` solves the jam at control = CONTROL_C (1 - eps^2), h = H_C on a ring of N cars
+:func:`travelling_wave` solves the jam at control = CONTROL_C (1 - CONTROL_SIDE eps^2), h = H_C on a ring of N cars
 (the law's critical point, as :func:`runtime.traffic.travelling.travelling_wave` for the U, V family),
 starting from the weakly nonlinear theory the generated module carries: in the mKdV case its kink-antikink
 headway profile ``kink_headway`` and speed ``jam_velocity``; in the KdV case the soliton of ``KDV``. From
@@ -34,7 +34,7 @@ class LawWave:
     Parameters
     ----------
     eps : float
-        Distance below the critical point (control = CONTROL_C (1 - eps^2)); nan for a wave solved
+        Distance below the critical point (control = CONTROL_C (1 - CONTROL_SIDE eps^2)); nan for a wave solved
         at other parameter values.
     n_cars, p : int
         Cars on the ring; grid points per car.
@@ -199,7 +199,7 @@ def theory_guess(mod, eps: float, n_cars: int, p: int, h: float, values: tuple) 
 
 
 def travelling_wave(model, eps: float, n_cars: int, p: int | None = None, tol: float = 1e-11) -> LawWave:
-    """The jam of a law at control = CONTROL_C (1 - eps^2), h = H_C on n_cars cars.
+    """The jam of a law at control = CONTROL_C (1 - CONTROL_SIDE eps^2), h = H_C on n_cars cars.
 
     Parameters
     ----------

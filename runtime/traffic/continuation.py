@@ -368,7 +368,7 @@ def solve(guess: RingWave, a: float | None = None, closure: str | float = "half"
 
 def start(mod, eps: float, n_cars: int, p: int | None = None) -> RingWave:
     """The first wave of the branch: runtime.traffic.travelling's solution at a_c (1 - eps^2), h = h_c
-    (a law: runtime.law.travelling's at control = CONTROL_C (1 - eps^2), h = H_C), then cars moved
+    (a law: runtime.law.travelling's at control = CONTROL_C (1 - CONTROL_SIDE eps^2), h = H_C), then cars moved
     between its plateaus to make them about equally long, and re-solved with them equally long, on a
     grid fine enough (:func:`adequate_p`)."""
     if is_law(mod):
