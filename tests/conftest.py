@@ -43,9 +43,17 @@ def pytest_xdist_auto_num_workers(config) -> int:
 
 @pytest.fixture(scope="session", autouse=True)
 def _private_caches(tmp_path_factory):
-    """Each test session starts with empty caches, so the cold paths are what is tested."""
+    """Each test session starts with empty caches, so the cold paths are what is tested. The workers of one xdist run
+    share its runtime cache (the rendered steppers, written atomically, and numba's cache of them beside them unless
+    NUMBA_CACHE_DIR is set), so a stepper one worker compiled is loaded, not compiled again, by the other; the derive
+    cache stays each worker's own (its tests count their own cache hits)."""
     os.environ["DERIVE_CACHE"] = str(tmp_path_factory.mktemp("derive-cache"))
-    os.environ["HN_RUNTIME_CACHE"] = str(tmp_path_factory.mktemp("runtime-cache"))
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # basetemp is <the run's basetemp>/popen-gwN: its parent is this run's
+        shared = tmp_path_factory.getbasetemp().parent / "runtime-cache"
+        shared.mkdir(exist_ok=True)
+        os.environ["HN_RUNTIME_CACHE"] = str(shared)
+    else:
+        os.environ["HN_RUNTIME_CACHE"] = str(tmp_path_factory.mktemp("runtime-cache"))
     from tests.support import laws
 
     laws.SEALED_DIR = tmp_path_factory.mktemp("sealed-fixtures")  # the law fixtures the command line accepts
