@@ -93,3 +93,28 @@ def test_eps_puts_the_tau_law_on_its_unstable_side(tau_law, eps, n_cars):
     assert np.max(np.abs(np.abs(np.fft.rfft(law.f)) - np.abs(np.fft.rfft(uv.f)))) / len(law.f) < 1e-10
     run = simulate(tau_law, 16, eps=eps, t_max=1.0, seed=1)
     assert run.metadata["model_parameters"]["tau"] == pytest.approx(tau_law.CONTROL_C * (1 + eps**2), rel=1e-15)
+
+
+@pytest.mark.full
+def test_a_kdv_law_that_destabilises_upward_has_its_soliton_on_that_side(tmp_path):
+    """The IDM written in q = 1/a (KdV): CONTROL_SIDE = -1 and KDV's control_side = -1 (the soliton on the unstable side
+    q > q_c), so travelling_wave(eps) starts from it at q_c (1 + eps^2), and finds the IDM's own wave at a = 1/q (before,
+    eps put q on the stable side and the soliton guess was refused)."""
+    from derive.cli import main as derive
+
+    model = tmp_path / "idm_q.py"
+    model.write_text("from sympy import sqrt, symbols\n\nh, dv, v = symbols('h dv v', real=True)\n"
+                     "q, b, v0, T, s0, l = symbols('q b v0 T s0 l', positive=True)\na = 1 / q\n"
+                     "s_star = s0 + v * T - v * dv / (2 * sqrt(a * b))\n"
+                     "F = a * (1 - (v / v0) ** 4 - (s_star / (h - l)) ** 2)\n"
+                     "parameters = {q: 1.37, b: 1.67, v0: 33.3, T: 1.6, s0: 2, l: 5}\ncontrol = q\n", encoding="utf-8")
+    assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
+    mod, idm = load_generated(tmp_path / "gen" / "idm_q.py"), load_generated("idm")
+    assert mod.REDUCTION == "KdV" and mod.CONTROL_SIDE == -1 and mod.KDV["control_side"] == -1
+    assert mod.CONTROL_C == pytest.approx(1 / idm.CONTROL_C, rel=1e-13)
+    eps, n_cars = 0.1, 400
+    wave = travelling_wave(mod, eps, n_cars)
+    ref = travelling_wave(idm, math.sqrt(eps**2 / (1 + eps**2)), n_cars, p=wave.p)
+    assert wave.residual < 1e-10 and wave.v == pytest.approx(ref.v, rel=1e-10)
+    # the same profile up to its phase (grid extremes of two phases differ)
+    assert np.max(np.abs(np.abs(np.fft.rfft(wave.f)) - np.abs(np.fft.rfft(ref.f)))) / len(wave.f) < 1e-9
