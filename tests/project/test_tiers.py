@@ -53,14 +53,12 @@ def test_second_tier_runs_only_full_and_slow_tests_long(suite, option):
 
 
 def test_tiers_hold_on_xdist_workers(suite, monkeypatch):
-    """The README's command runs the suite with -n auto: each worker keeps the same tests (xdist reports no
-    deselected count; the two tiers' passed tests are two and three of the four)."""
+    """The README's command runs the suite with -n auto: the workers keep the tier's tests and lengths (xdist
+    reports no deselected count: the second tier passes three of the four, test_full asserting its hang guard; the
+    default tier is this suite's own run)."""
     from tests.conftest import ROOT
 
     monkeypatch.setenv("PYTHONPATH", str(ROOT))  # the workers import tests.tiers
-    result = suite.runpytest_subprocess("-p", "no:cacheprovider", "-n", "2", "-rA")
-    result.assert_outcomes(passed=2)
-    result.stdout.fnmatch_lines(["*PASSED*test_plain*"])
     result = suite.runpytest_subprocess("-p", "no:cacheprovider", "-n", "2", "--full", "-rA")
     result.assert_outcomes(passed=3)
     assert "test_plain" not in result.stdout.str()
