@@ -210,6 +210,10 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
         raise ValueError(f"{plain.MODEL.get('name')}: jam_branch needs a law module (family 'law', x_n'' = F(h, dv, v, "
                          f"h_back)), got family {plain.MODEL.get('family')!r}")
     name, control = plain.MODEL.get("name"), plain.CONTROL
+    if getattr(plain, "CONTROL_SIDE", 1) != 1:
+        raise ValueError(f"{name}: jam_branch follows the jams downward in {control} from the ring's Hopf point, and this "
+                         f"law destabilises as {control} grows (CONTROL_SIDE = {plain.CONTROL_SIDE}): write it in a control "
+                         f"whose decrease destabilises (e.g. 1/{control}), or solve its jams with travelling_wave(mod, eps, N)")
     if isinstance(n_cars, bool) or not isinstance(n_cars, int) or n_cars < 8:
         raise ValueError(f"{name}: jam_branch needs n_cars an integer >= 8, got {n_cars!r}")
     if not (isinstance(p, int) and p >= 1):

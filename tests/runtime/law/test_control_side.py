@@ -49,6 +49,19 @@ def test_the_tau_law_has_gov_papers_kink_constants_on_its_own_side(tau_law):
         assert abs(1 / tau_law.coexistence_curve(hx) - paper.coexistence_curve(hx)) < 2 * paper.A_C * x**4
 
 
+def test_what_follows_the_control_downward_refuses_the_tau_law_in_one_line(tau_law, tmp_path):
+    from runtime.core.errors import UsageError
+    from runtime.law.jams import jam_branch
+    from runtime.traffic import phase as P
+
+    with pytest.raises(ValueError, match=r"gov_paper_tau_law: jam_branch follows the jams downward in tau .*"
+                                         r"CONTROL_SIDE = -1.*1/tau"):
+        jam_branch(tau_law, 64, tau_law.H_C, [0.7])
+    with pytest.raises(UsageError, match=r"gov_paper_tau_law: phase-diagram follows the jams on the side tau < tau_c"):
+        P.phase_diagram(tau_law, out=tmp_path / "pd", checks=False, workers=0)
+    assert not (tmp_path / "pd").exists()
+
+
 @pytest.mark.full
 def test_the_wrong_side_is_caught_by_the_record(tau_law):
     """The kink chain carried out on the stable side (side +1, as before) fails the side check."""
