@@ -29,8 +29,8 @@ MODELS = ("gov_paper", "ov_bando", "gov_f0_half", "gov_exp_back")
 GRANULAR_MODELS = ("granular_paper", "granular_atan_exp")
 
 
-#: The most pytest-xdist workers ``-n auto`` starts: each derives and compiles what its tests need (nothing is shared
-#: between workers but numba's on-disk cache), so past a few workers the duplicated work outgrows the gain.
+#: The most pytest-xdist workers ``-n auto`` starts: each derives what its tests need (the workers share only the run's
+#: runtime cache, below, and numba's on-disk cache), so past a few workers the duplicated work outgrows the gain.
 MAX_WORKERS = 4
 
 
@@ -42,14 +42,17 @@ def pytest_xdist_auto_num_workers(config) -> int:
 
 
 @pytest.fixture(scope="session", autouse=True)
-def _private_caches(tmp_path_factory):
+def _private_caches(tmp_path_factory, pytestconfig):
     """Each test session starts with empty caches, so the cold paths are what is tested. The workers of one xdist run
     share its runtime cache (the rendered steppers, written atomically, and numba's cache of them beside them unless
     NUMBA_CACHE_DIR is set), so a stepper one worker compiled is loaded, not compiled again, by the other; the derive
     cache stays each worker's own (its tests count their own cache hits)."""
     os.environ["DERIVE_CACHE"] = str(tmp_path_factory.mktemp("derive-cache"))
-    if os.environ.get("PYTEST_XDIST_WORKER"):  # basetemp is <the run's basetemp>/popen-gwN: its parent is this run's
-        shared = tmp_path_factory.getbasetemp().parent / "runtime-cache"
+    base = tmp_path_factory.getbasetemp()
+    # an xdist worker of this run (not a pytest a worker's test started, which inherits PYTEST_XDIST_WORKER): its
+    # basetemp is <the run's basetemp>/popen-gwN, whose parent is this run's alone
+    if hasattr(pytestconfig, "workerinput") and base.name.startswith("popen-"):
+        shared = base.parent / "runtime-cache"
         shared.mkdir(exist_ok=True)
         os.environ["HN_RUNTIME_CACHE"] = str(shared)
     else:

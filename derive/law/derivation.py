@@ -334,7 +334,11 @@ def find_critical(model: Model, num: Numeric) -> Critical:
             if p is not None:
                 candidates.append((x, p))
         if candidates:
-            x, p = max(candidates, key=lambda c: c[1])
+            # the first inflection the flow meets as the control moves into the unstable side: the largest neutral
+            # value where the flow destabilises as the control decreases, the smallest where it does as it grows
+            below = [bool(num.index_slope(x, p) < 0) for x, p in candidates]
+            side = 1 if sum(below) * 2 >= len(below) else -1
+            x, p = max(candidates, key=lambda c: side * c[1])
             return _point("inflection", num, x, p, "V_e''(h_c) = 0: the quadratic coefficient of the KdV equation "
                                                    "vanishes (mKdV point)")
     finite = np.isfinite(p_n)

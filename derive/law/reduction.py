@@ -3,7 +3,7 @@
 Frame and scaling (section 3.2 generalised; Kurtze 2012 treats a general A(h, h', v)). The steady wave
 r(xi), xi = n + c t, of x_n'' = F obeys G[r] = 0 (:mod:`derive.law.series`, eq. steady law), with the
 linear operator sum_k g_k d^k and the nonlinear coefficients q_e of the monomials r^e0 r'^e1 ...
-(all at the uniform flow (h0, V_e(h0)), the control at control_n (1 - eps^2) and c near c0 = V_e'(h0)).
+(all at the uniform flow (h0, V_e(h0)), the control at control_n (1 - side eps^2) and c near c0 = V_e'(h0)).
 g0 = F_v (c - c0) exactly, g1 = 0 on the neutral curve (Wilson & Ward's criterion), and the quadratic
 coefficient without derivatives is q20 = -F_v V_e''/2 at c = c0 (from d^2/dh^2 F(h, 0, V_e, h) = 0).
 
@@ -287,7 +287,8 @@ def kdv_coefficients(F: sp.Expr, params: dict, h0, v0, *, dps: int = 30, control
     'fourth' and 'quadratic_dispersive' belong to that steady equation (eliminating the fast mode makes 'fourth'
     differ from the dispersion's theta^4 coefficient); they select the soliton. Where the selection (module docstring) has a
     solution: the soliton r = eps^2 amplitude sech^2(eps (n + c t) / width), c = speed + eps^2 speed_shift, exists at
-    control = control_n (1 - control_side eps^2) (control_side = +1: the linearly unstable side below the curve).
+    control = control_n (1 - control_side eps^2) (control_side = +1: below the curve; the linearly unstable side
+    where it equals the module's CONTROL_SIDE).
     'speed_of_control' = -control_n dc0/dcontrol. On a ring of N cars at mean headway h0 the background under the
     soliton is h0 + delta, delta = -2 eps amplitude width / N, and the speed is measured from V_e'(h0 + delta)
     (tests/runtime/law/test_kdv_lattice.py holds these laws against the exact lattice). ValueError off the uniform flow or

@@ -103,6 +103,7 @@ def verify_reduction(F: sp.Expr, params: dict, h_c, v_c, red, *, control: sp.Sym
     for j in range(1, 5):
         record(out, f"dispersion k{j}: mpmath.taylor of the ring root", abs(red.dispersion[j] - taylor[j]), 1e-15,
                "closed-form root of sigma^2 - b sigma - cc = 0, F's slopes by mpmath.diff", backs=("DISPERSION",))
+    out.update(_side_check(f, F, params, control, h0, red.side, dps))
     if red.kind == "mKdV":
         cs = red.constants
         record(out, "C0: V_e'(h_c)", rel(cs["C0"], ve[1]), 1e-15, method)
@@ -110,7 +111,6 @@ def verify_reduction(F: sp.Expr, params: dict, h_c, v_c, red, *, control: sp.Sym
         record(out, "UV4: V_e''''(h_c)", abs(cs["UV4"] - ve[4]) / max(abs(ve[3]), abs(ve[4])), 1e-10, method)
         record(out, "REDUCTION: V_e''(h_c) = 0 (mKdV)", abs(ve[2]) / yardstick, QUADRATIC_RTOL, method,
                backs=("REDUCTION",))
-        out.update(_side_check(f, F, params, control, h0, red.side, dps))
         out.update(_kink_checks(f, F, params, control, h0, cs, dps, red.side))
     else:
         k = red.kdv

@@ -34,7 +34,7 @@ class LawWave:
     Parameters
     ----------
     eps : float
-        Distance below the critical point (control = CONTROL_C (1 - CONTROL_SIDE eps^2)); nan for a wave solved
+        Distance from the critical point into the unstable side (control = CONTROL_C (1 - CONTROL_SIDE eps^2)); nan for a wave solved
         at other parameter values.
     n_cars, p : int
         Cars on the ring; grid points per car.
@@ -206,7 +206,7 @@ def travelling_wave(model, eps: float, n_cars: int, p: int | None = None, tol: f
     model : module, str or Path
         A generated law module (plain, or bound: its other parameters as bound), its path or its name.
     eps : float
-        Distance below the critical point, 0 < eps < 1.
+        Distance from the critical point into the unstable side, 0 < eps < 1.
     n_cars : int
         Cars on the ring (>= 8).
     p : int, optional

@@ -34,7 +34,10 @@ def check_model(mod) -> None:
         raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram follows the jams from the law's critical point, and "
                          f"the law has none ({why}); its stability map (python -m runtime stability-map) still runs")
     c, c_c, theta = mod.CONTROL, float(mod.CONTROL_C), 1e-2
-    if not growth_at(mod, c_c * 0.99, mod.H_C, theta) > 0 and growth_at(mod, c_c * 1.01, mod.H_C, theta) > 0:
+    side = getattr(mod, "CONTROL_SIDE", None)  # a module generated before CONTROL_SIDE: the growth on either side
+    upward = side == -1 if side is not None else (not growth_at(mod, c_c * 0.99, mod.H_C, theta) > 0
+                                                  and growth_at(mod, c_c * 1.01, mod.H_C, theta) > 0)
+    if upward:
         raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram follows the jams on the side {c} < {c}_c = {c_c:.6g}, "
                          f"and this law's uniform flow near h_c is unstable for {c} above {c}_c (it destabilises as {c} "
                          f"grows, CONTROL_SIDE = -1): write the law in a control whose decrease destabilises (e.g. 1/{c}); "

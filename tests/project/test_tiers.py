@@ -16,6 +16,7 @@ def test_plain(runslow):
 
 @pytest.mark.slow
 def test_slow(runslow, request):
+    assert runslow == request.config.getoption("full")  # short in the default tier, long in the second
     print("SLOW", "long" if runslow else "short", request.node.get_closest_marker("timeout"))
 
 @pytest.mark.full

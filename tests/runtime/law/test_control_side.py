@@ -131,3 +131,42 @@ def test_a_kdv_law_that_destabilises_upward_has_its_soliton_on_that_side(tmp_pat
     assert wave.residual < 1e-10 and wave.v == pytest.approx(ref.v, rel=1e-10)
     # the same profile up to its phase (grid extremes of two phases differ)
     assert np.max(np.abs(np.abs(np.fft.rfft(wave.f)) - np.abs(np.fft.rfft(ref.f)))) / len(wave.f) < 1e-9
+
+
+# a-form and tau-form (tau = 1/a) of one law: the same flow, so the same critical point and every kink constant
+PAIRS = {
+    # V_e with two inflections: the critical point is the one the flow meets first on its unstable side, the
+    # largest a_n and so the smallest tau_n (the tau form took the largest tau_n, h_c = 4.19, and found no kinks)
+    "two inflections": "(tanh(h - 2) + tanh(2) + (tanh(h - 6) + tanh(6)) / 2)",
+    # V_e depending on the control (V (1 + k/a) = V (1 + k tau)): c0 moves with it, so C0_SHIFT = k V'/a_c != 0
+    "V_e of the control": "(tanh(h - 2) + tanh(2)) * (1 + CONTROL_TERM / 10)",
+}
+
+
+def _law_text(name: str, body: str, tau_form: bool) -> str:
+    control, default = ("tau", "0.6") if tau_form else ("a", "1.5")
+    ve = body.replace("CONTROL_TERM", "tau" if tau_form else "1 / a")
+    F = f"({ve} - v) / tau" if tau_form else f"a * ({ve} - v)"
+    return (f"from sympy import symbols, tanh\n\nh, v = symbols('h v', real=True)\n{control} = symbols('{control}', "
+            f"positive=True)\nF = {F}\nparameters = {{{control}: {default}}}\ncontrol = {control}\nname = '{name}'\n")
+
+
+@pytest.mark.full
+@pytest.mark.parametrize("case", list(PAIRS))
+def test_the_a_and_tau_forms_of_a_law_agree(tmp_path, case):
+    from derive.cli import main as derive
+
+    mods = {}
+    for form in ("a", "tau"):
+        path = tmp_path / f"law_{form}.py"
+        path.write_text(_law_text(f"law_{form}", PAIRS[case], form == "tau"), encoding="utf-8")
+        assert derive([str(path), "--out", str(tmp_path / "gen")]) == 0
+        mods[form] = load_generated(tmp_path / "gen" / f"law_{form}.py")
+    a, t = mods["a"], mods["tau"]
+    assert a.REDUCTION == t.REDUCTION == "mKdV" and (a.CONTROL_SIDE, t.CONTROL_SIDE) == (1, -1)
+    assert t.CONTROL_C == pytest.approx(1 / a.CONTROL_C, rel=1e-13) and t.H_C == pytest.approx(a.H_C, rel=1e-13)
+    bad = {n: (getattr(t, n), getattr(a, n)) for n in (*KINK, "C0_SHIFT")
+           if not getattr(t, n) == pytest.approx(getattr(a, n), rel=1e-11, abs=1e-14)}
+    assert not bad, bad
+    if case == "V_e of the control":
+        assert a.C0_SHIFT == pytest.approx(0.1 * 1.0 / a.CONTROL_C, rel=1e-12)  # k V'(h_c) / a_c, V'(2) = 1
