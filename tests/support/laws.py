@@ -62,3 +62,14 @@ def idm_acceleration(h, dv, v, a, b, v0, T, s0, length):
     """The IDM written out here (the tests' oracle, independent of the module's kernels); numpy arrays."""
     star = s0 + v * T - v * dv / (2.0 * (a * b) ** 0.5)
     return a * (1.0 - (v / v0) ** 4 - (star / (h - length)) ** 2)
+
+
+def derived(folder: Path, name: str, text: str) -> ModuleType:
+    """A law model file written from ``text`` (folder/NAME.py), derived by the command line into folder/gen (exit 0
+    asserted) and loaded: the tests' careless and literature laws that are not shipped."""
+    from derive.cli import main as derive
+
+    model = folder / f"{name}.py"
+    model.write_text(text, encoding="utf-8")
+    assert derive([str(model), "--out", str(folder / "gen")]) == 0, f"derive refused {name}"
+    return load_generated(folder / "gen" / f"{name}.py")

@@ -18,9 +18,8 @@ import mpmath
 import pytest
 import sympy as sp
 
-from derive.cli import main as derive
 from derive.law.variables import derivative, h, v
-from runtime.core.loader import load_generated
+from tests.support.laws import derived
 
 HELLY = '''from sympy import symbols
 h, dv, v = symbols("h dv v", real=True)
@@ -52,11 +51,6 @@ control = tau
 '''
 
 
-def _derived(tmp_path, name: str, text: str):
-    model = tmp_path / f"{name}.py"
-    model.write_text(text, encoding="utf-8")
-    assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
-    return load_generated(tmp_path / "gen" / f"{name}.py")
 
 
 def test_a_step_differentiated_twice_leaves_no_dirac_delta():
@@ -66,7 +60,7 @@ def test_a_step_differentiated_twice_leaves_no_dirac_delta():
 
 
 def test_hellys_neutral_curve_is_flat_and_named_so(tmp_path):
-    mod = _derived(tmp_path, "helly", HELLY)
+    mod = derived(tmp_path, "helly", HELLY)
     p = mod.PARAMETERS
     a_n = 2 * (1 - p["b"] * p["T"]) / p["T"] ** 2
     for x in (6.0, 20.0, 300.0):
@@ -79,7 +73,7 @@ def test_hellys_neutral_curve_is_flat_and_named_so(tmp_path):
 def test_idm_plus_is_derived_with_its_singular_headway_and_no_spurious_critical_point(tmp_path):
     import re
 
-    mod = _derived(tmp_path, "idm_plus", IDM_PLUS)
+    mod = derived(tmp_path, "idm_plus", IDM_PLUS)
     p = mod.PARAMETERS
     assert mod.H_MIN == pytest.approx(p["l"], abs=1e-12)
     assert mod.REDUCTION == "none" and "Min" in mod.REDUCTION_REASON
@@ -101,7 +95,7 @@ def test_a_relaxation_to_gipps_safe_speed_has_its_linear_constants_on_the_branch
     """F = (V_safe(h, v, v + dv) - v) / tau with b_hat = b: V_e = 2 (h - l) / (3 t_r), linear, so every headway is
     "the steepest"; derive took h = 8.9e7 m, where F_h and F_v vanish, and its own dispersion check failed
     (residual 2.9e16). Now the linear constants hold at the first headway of the branch."""
-    mod = _derived(tmp_path, "gipps", GIPPS)
+    mod = derived(tmp_path, "gipps", GIPPS)
     p = mod.PARAMETERS
     for x in (8.0, 30.0, 90.0):
         assert float(mod.equilibrium_speed(x, *p.values())) == pytest.approx(2 * (x - p["l"]) / (3 * p["t_r"]), rel=1e-12)

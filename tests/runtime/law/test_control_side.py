@@ -17,6 +17,7 @@ from runtime.core.loader import load_generated
 from runtime.law.travelling import travelling_wave
 from runtime.traffic.travelling import travelling_wave as traffic_wave
 from tests.conftest import ROOT
+from tests.support.laws import derived
 
 KINK = ("BETA", "ETA", "RHO23", "RHO32", "RHO41", "THETA_PLUS", "THETA_MINUS", "GAMMA_PLUS", "GAMMA_MINUS", "GAMMA_STAR",
         "ALPHA", "AMPLITUDE", "RELAX_C", "RELAX_WIDTH", "UV3", "UV4", "I0_PLUS", "I2_MINUS")
@@ -113,16 +114,12 @@ def test_a_kdv_law_that_destabilises_upward_has_its_soliton_on_that_side(tmp_pat
     """The IDM written in q = 1/a (KdV): CONTROL_SIDE = -1 and KDV's control_side = -1 (the soliton on the unstable side
     q > q_c), so travelling_wave(eps) starts from it at q_c (1 + eps^2), and finds the IDM's own wave at a = 1/q (before,
     eps put q on the stable side and the soliton guess was refused)."""
-    from derive.cli import main as derive
-
-    model = tmp_path / "idm_q.py"
-    model.write_text("from sympy import sqrt, symbols\n\nh, dv, v = symbols('h dv v', real=True)\n"
-                     "q, b, v0, T, s0, l = symbols('q b v0 T s0 l', positive=True)\na = 1 / q\n"
-                     "s_star = s0 + v * T - v * dv / (2 * sqrt(a * b))\n"
-                     "F = a * (1 - (v / v0) ** 4 - (s_star / (h - l)) ** 2)\n"
-                     "parameters = {q: 1.37, b: 1.67, v0: 33.3, T: 1.6, s0: 2, l: 5}\ncontrol = q\n", encoding="utf-8")
-    assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
-    mod, idm = load_generated(tmp_path / "gen" / "idm_q.py"), load_generated("idm")
+    text = ("from sympy import sqrt, symbols\n\nh, dv, v = symbols('h dv v', real=True)\n"
+            "q, b, v0, T, s0, l = symbols('q b v0 T s0 l', positive=True)\na = 1 / q\n"
+            "s_star = s0 + v * T - v * dv / (2 * sqrt(a * b))\n"
+            "F = a * (1 - (v / v0) ** 4 - (s_star / (h - l)) ** 2)\n"
+            "parameters = {q: 1.37, b: 1.67, v0: 33.3, T: 1.6, s0: 2, l: 5}\ncontrol = q\n")
+    mod, idm = derived(tmp_path, "idm_q", text), load_generated("idm")
     assert mod.REDUCTION == "KdV" and mod.CONTROL_SIDE == -1 and mod.KDV["control_side"] == -1
     assert mod.CONTROL_C == pytest.approx(1 / idm.CONTROL_C, rel=1e-13)
     eps, n_cars = 0.1, 400
@@ -154,15 +151,7 @@ def _law_text(name: str, body: str, tau_form: bool) -> str:
 @pytest.mark.full
 @pytest.mark.parametrize("case", list(PAIRS))
 def test_the_a_and_tau_forms_of_a_law_agree(tmp_path, case):
-    from derive.cli import main as derive
-
-    mods = {}
-    for form in ("a", "tau"):
-        path = tmp_path / f"law_{form}.py"
-        path.write_text(_law_text(f"law_{form}", PAIRS[case], form == "tau"), encoding="utf-8")
-        assert derive([str(path), "--out", str(tmp_path / "gen")]) == 0
-        mods[form] = load_generated(tmp_path / "gen" / f"law_{form}.py")
-    a, t = mods["a"], mods["tau"]
+    a, t = (derived(tmp_path, f"law_{form}", _law_text(f"law_{form}", PAIRS[case], form == "tau")) for form in ("a", "tau"))
     assert a.REDUCTION == t.REDUCTION == "mKdV" and (a.CONTROL_SIDE, t.CONTROL_SIDE) == (1, -1)
     assert t.CONTROL_C == pytest.approx(1 / a.CONTROL_C, rel=1e-13) and t.H_C == pytest.approx(a.H_C, rel=1e-13)
     bad = {n: (getattr(t, n), getattr(a, n)) for n in (*KINK, "C0_SHIFT")

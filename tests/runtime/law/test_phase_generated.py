@@ -15,6 +15,7 @@ import pytest
 from runtime.core.loader import load_generated
 from runtime.traffic import phase as P
 from tests.conftest import ROOT
+from tests.support.laws import derived
 from tests.tiers import first_in_default
 
 GOV = load_generated("generated/gov_paper.py")
@@ -139,14 +140,10 @@ def test_a_non_smooth_law_has_a_binodal(tmp_path):
     """An OV law with a non-smooth relative-velocity term, F = a (tanh(h - 2) + tanh 2 - v) + lam dv |dv|: derive
     says REDUCTION "none" (Abs), and the binodal runs from the ring's jam: measured chord residuals ~1e-15, plateaus
     converged in N to < 1e-14 at 0.8 a_c."""
-    from derive.cli import main as derive
-
-    model = tmp_path / "ov_absdv.py"
-    model.write_text('from sympy import Abs, symbols, tanh\n\nh, dv, v = symbols("h dv v", real=True)\n'
-                     'a, lam = symbols("a lam", positive=True)\nF = a * (tanh(h - 2) + tanh(2) - v) + lam * dv * Abs(dv)\n'
-                     'parameters = {a: 1.5, lam: 0.2}\ncontrol = a\n', encoding="utf-8")
-    assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
-    mod = load_generated(tmp_path / "gen" / "ov_absdv.py")
+    text = ('from sympy import Abs, symbols, tanh\n\nh, dv, v = symbols("h dv v", real=True)\n'
+            'a, lam = symbols("a lam", positive=True)\nF = a * (tanh(h - 2) + tanh(2) - v) + lam * dv * Abs(dv)\n'
+            'parameters = {a: 1.5, lam: 0.2}\ncontrol = a\n')
+    mod = derived(tmp_path, "ov_absdv", text)
     assert mod.REDUCTION == "none" and mod.CONTROL_C == pytest.approx(2.0, abs=1e-12) and mod.H_C == pytest.approx(2.0, abs=1e-12)
     (point,) = P.binodal(mod, [1.6], tol=1e-11, a_stop=1.55).points
     assert point.error < 1e-10 and abs(point.chord_residual) < 1e-10 and point.h_jam < 2.0 < point.h_free
@@ -162,14 +159,11 @@ def test_a_law_destabilised_by_a_larger_control_has_its_kinks_on_that_side_and_i
     imaginary amplitude); now the chain runs on the side tau = tau_c (1 + eps^2) (CONTROL_SIDE = -1) and gives
     Bando's OV kinks as in a = 1/tau (ov_bando's constants), and phase-diagram, which follows the control
     downward, refuses in one line naming the way out (a control whose decrease destabilises)."""
-    from derive.cli import main as derive
     from runtime.core.errors import UsageError
 
-    model = tmp_path / "ov_tau.py"
-    model.write_text('from sympy import symbols, tanh\n\nh, v = symbols("h v", real=True)\ntau = symbols("tau", positive=True)\n'
-                     'F = (tanh(h - 2) + tanh(2) - v) / tau\nparameters = {tau: 0.4}\ncontrol = tau\n', encoding="utf-8")
-    assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
-    mod = load_generated(tmp_path / "gen" / "ov_tau.py")
+    text = ('from sympy import symbols, tanh\n\nh, v = symbols("h v", real=True)\ntau = symbols("tau", positive=True)\n'
+            'F = (tanh(h - 2) + tanh(2) - v) / tau\nparameters = {tau: 0.4}\ncontrol = tau\n')
+    mod = derived(tmp_path, "ov_tau", text)
     assert mod.CONTROL_C == pytest.approx(0.5, abs=1e-12) and mod.H_C == pytest.approx(2.0, abs=1e-12)
     assert mod.REDUCTION == "mKdV" and mod.CONTROL_SIDE == -1
     bando = load_generated("ov_bando")
@@ -187,17 +181,14 @@ def test_a_law_with_a_step_in_dv_that_has_no_small_jam_is_refused_naming_why(tmp
     at the uniform flow averages the one-sided slopes (F_dv = lam/2, so Wilson & Ward's criterion gives
     kappa_c = 2 V'(h_c) - 2 F_dv = 1.5566), and no small jam
     appears just below the ring's Hopf point computed from it; the refusal says so in one line."""
-    from derive.cli import main as derive
     from runtime.core.errors import UsageError
 
-    model = tmp_path / "afvdm.py"
-    model.write_text('from sympy import Heaviside, symbols, tanh\nh, dv, v = symbols("h dv v", real=True)\n'
-                     'kappa, lam, V1, V2, C1, C2, lc = symbols("kappa lam V1 V2 C1 C2 lc", positive=True)\n'
-                     'F = kappa * (V1 + V2 * tanh(C1 * (h - lc) - C2) - v) + lam * Heaviside(-dv) * dv\n'
-                     'parameters = {kappa: 0.41, lam: 0.5, V1: 6.75, V2: 7.91, C1: 0.13, C2: 1.57, lc: 5.0}\n'
-                     'control = kappa\n', encoding="utf-8")
-    assert derive([str(model), "--out", str(tmp_path / "gen")]) == 0
-    mod = load_generated(tmp_path / "gen" / "afvdm.py")
+    text = ('from sympy import Heaviside, symbols, tanh\nh, dv, v = symbols("h dv v", real=True)\n'
+            'kappa, lam, V1, V2, C1, C2, lc = symbols("kappa lam V1 V2 C1 C2 lc", positive=True)\n'
+            'F = kappa * (V1 + V2 * tanh(C1 * (h - lc) - C2) - v) + lam * Heaviside(-dv) * dv\n'
+            'parameters = {kappa: 0.41, lam: 0.5, V1: 6.75, V2: 7.91, C1: 0.13, C2: 1.57, lc: 5.0}\n'
+            'control = kappa\n')
+    mod = derived(tmp_path, "afvdm", text)
     assert mod.REDUCTION == "none" and mod.CONTROL_C == pytest.approx(2 * mod.C0 - 2 * (0.5 / 2), rel=1e-10)
     with pytest.raises(UsageError, match=r"afvdm: no jam found at kappa = .* just below the ring's Hopf point .*; F is not "
                                          r"smooth at the uniform flow, whose linearisation averages the one-sided slopes"):
