@@ -226,10 +226,12 @@ def _phase_parser(sub) -> argparse.ArgumentParser:
                                     "binodal: its record holds the exact one-jam waves of the sweeps' ring instead.")
     ph.add_argument("model", help="generated module path or model name (e.g. gov_paper, fvdm)")
     ph.add_argument("--a", type=_floats, default=None,
-                    help=f"drags (a law: control values) of the binodal table, comma-separated (default "
-                         f"{pd.DEFAULT_A_OVER_AC[0]} ... {pd.DEFAULT_A_OVER_AC[-1]} a_c, down to the branch end)")
+                    help=f"drags (a law: control values) of the binodal table, comma-separated, on the unstable side "
+                         f"of a_c (default {pd.DEFAULT_A_OVER_AC[0]} ... {pd.DEFAULT_A_OVER_AC[-1]} a_c, down to the branch "
+                         "end; a law destabilised as its control grows: a_c divided by them, upwards)")
     ph.add_argument("--a-fundamental", type=float, default=None,
-                    help=f"drag of the fundamental diagram (default {pd.A_FUNDAMENTAL_OVER_AC} a_c)")
+                    help=f"drag of the fundamental diagram (default {pd.A_FUNDAMENTAL_OVER_AC} a_c; a law destabilised "
+                         f"as its control grows: a_c / {pd.A_FUNDAMENTAL_OVER_AC})")
     ph.add_argument("--sweep-n", type=int, default=pd.SWEEP_N_CARS, help="cars of the density sweeps (default %(default)s)")
     ph.add_argument("--sweep-t", type=float, default=pd.SWEEP_T_RUN,
                     help="run length per density of the sweeps (default %(default)g)")
@@ -381,7 +383,8 @@ def _phase_diagram(args) -> int:
               f"{jams['n_cars']} cars at h = {jams['h']:.6g}, the branch {branch_end(jams)}; fundamental diagram at "
               f"{jams['control']} = {data['fundamental']['a']:.4g} ({meta['seconds']['total']:.0f} s, {meta['engine']['backend']})")
         return EXIT_OK
-    print(f"{path}: {meta['model']}, {len(rows)} binodal points, a = {rows[-1]['a']:.4g} .. {rows[0]['a']:.4g}; "
+    lo, hi = min(r["a"] for r in rows), max(r["a"] for r in rows)
+    print(f"{path}: {meta['model']}, {len(rows)} binodal points, {meta['constants'].get('control', 'a')} = {lo:.4g} .. {hi:.4g}; "
           f"branch: {data['branch']['stopped_by']} ({meta['seconds']['total']:.0f} s, {meta['engine']['backend']})")
     return EXIT_OK
 

@@ -7,7 +7,7 @@ and ring doubling does not carry them to longer rings (runtime.traffic.binodal r
 source). What the exact lattice does give for such a law is recorded instead, on the ring the density sweeps
 run on (N = the sweeps' cars, mean headway H_C):
 
-* the one-jam travelling wave at each control value, from the ring's Hopf point downwards
+* the one-jam travelling wave at each control value, from the ring's Hopf point into the unstable side
   (:func:`runtime.law.jams.jam_branch`): its jam and free-flow headways (the extremes of the wave), speed and
   residual. These depend on N (they are not the N -> infinity binodal) and are labelled so;
 * that ring's jam at the fundamental diagram's control value carried to rings of 2, 4, 8 times as many cars at
@@ -62,14 +62,16 @@ def ring_jams(mod, a_values, n_cars: int, h: float) -> tuple[dict, JamBranch]:
     """The one-jam waves of :func:`runtime.law.jams.jam_branch` on n_cars cars at mean headway h: as plain data,
     and the branch itself (its waves).
 
-    Values at or above the ring's Hopf point (no jam on this ring) are left out and listed under ``"above_hopf"``."""
-    name, control = mod.MODEL.get("name"), getattr(mod, "__plain_module__", mod).CONTROL
-    a_sorted = sorted((float(a) for a in a_values), reverse=True)
+    Values at or short of the ring's Hopf point (no jam on this ring: at or above it, or at or below it for a law
+    with CONTROL_SIDE = -1) are left out and listed under ``"above_hopf"``."""
+    plain = getattr(mod, "__plain_module__", mod)
+    name, control, side = mod.MODEL.get("name"), plain.CONTROL, int(getattr(plain, "CONTROL_SIDE", 1))
+    a_sorted = sorted((float(a) for a in a_values), key=lambda a: -side * a)
     try:
         a_h = hopf_control(mod, n_cars, h, a_sorted[-1])
     except TravellingWaveError as exc:
         raise UsageError(f"{name}: phase-diagram: no jam on the sweeps' ring of {n_cars} cars at h = {h:.6g}: {exc}") from None
-    below = [a for a in a_sorted if a <= a_h * (1 - 1e-3)]
+    below = [a for a in a_sorted if side * (a_h * (1 - side * 1e-3) - a) >= 0]
     branch = jam_branch(mod, n_cars, h, below)
     return {"n_cars": n_cars, "h": h, "control": control, "hopf": branch.hopf, "stopped_by": branch.stopped_by,
             "above_hopf": [a for a in a_sorted if a not in below], "rows": [r.row() for r in branch.records]}, branch
@@ -98,7 +100,7 @@ def kdv_phase_diagram(mod, folder: Path, a_list: list[float], a_fd: float, sweep
     if at_fd is None:
         raise UsageError(f"{name}: phase-diagram: no jam at {jams['control']} = {a_fd:.6g} on the sweeps' ring of "
                          f"{jams['n_cars']} cars at h = {jams['h']:.6g} (its Hopf point {jams['hopf']:.6g}; "
-                         f"{jams['stopped_by']}): choose --a-fundamental below it")
+                         f"{jams['stopped_by']}): choose --a-fundamental past it, on its unstable side")
     t_jams = time.perf_counter()
     ladder = ring_ladder(at_fd.wave)
     t1 = time.perf_counter()
@@ -135,7 +137,7 @@ def summary_markdown(data: dict) -> str:
              f"No binodal: {data['binodal_reason']}.", "",
              f"## One-jam waves on N = {jams['n_cars']} cars at h = {jams['h']:.6g} (not N -> infinity)", "",
              f"The ring's Hopf point: {c} = {jams['hopf']:.8g} ({jams['hopf'] / a_c:.6f} {c}_c); the branch {branch_end(jams)}."
-             + (f" No jam on this ring at {', '.join(f'{a:.6g}' for a in jams['above_hopf'])} (at or above it)."
+             + (f" No jam on this ring at {', '.join(f'{a:.6g}' for a in jams['above_hopf'])} (at it or on its stable side)."
                 if jams["above_hopf"] else ""), "",
              f"| {c}/{c}_c | {c} | h_min (jam) | h_max (free) | v (cars/time) | c = u - v h | speeds | residual | p |",
              "|---|---|---|---|---|---|---|---|---|"]

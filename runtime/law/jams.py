@@ -9,8 +9,9 @@ ring dispersion relation (the generated ``growth_rate``)
 has max Re lambda(theta_1) = 0. There a travelling wave of one jam per ring branches off the uniform flow
 (a Hopf bifurcation on the ring), moving at the linear phase speed Im lambda / theta_1 cars per unit time
 against the traffic. :func:`jam_branch` solves that wave by Newton's method on the advance-delay equation of
-:mod:`runtime.law.lattice` (:func:`runtime.law.travelling.solve`, h fixed), starting just below a_H from a
-sinusoid of the mode, and follows it downwards through the requested control values (secant predictor in a,
+:mod:`runtime.law.lattice` (:func:`runtime.law.travelling.solve`, h fixed), starting just beyond a_H from a
+sinusoid of the mode, and follows it into the unstable side through the requested control values (downwards;
+upwards for a law destabilised as its control grows, CONTROL_SIDE = -1) (secant predictor in a,
 steps halved where Newton fails, the grid refined by 3/2 whenever the spectrum of the headway profile is not
 resolved to 1e-10). Every point records the wave's speed, its headway extremes (the jam's and the free flow's
 headways), the cars' speed extremes and Newton's residual.
@@ -81,7 +82,7 @@ class JamRecord:
 
 @dataclass(frozen=True)
 class JamBranch:
-    """The records at the requested control values reached (descending), a_H, and why the branch stopped."""
+    """The records at the requested control values reached (from a_H on), a_H, and why the branch stopped."""
 
     n_cars: int
     h: float
@@ -103,10 +104,12 @@ def ring_mode(mod, n_cars: int, h: float, a: float, mode: int = 1) -> complex:
 
 
 def hopf_control(mod, n_cars: int, h: float, a_low: float, mode: int = 1) -> float:
-    """a_H: the control value in (a_low, the neutral curve's a_n(h)] where ring mode ``mode`` is neutral (brentq on
-    the generated ``growth_rate`` at theta = 2 pi mode / N). Raises TravellingWaveError when the mode is stable at a_low."""
+    """a_H: the control value between a_low (the farthest into the unstable side) and the neutral curve's a_n(h)
+    where ring mode ``mode`` is neutral (brentq on the generated ``growth_rate`` at theta = 2 pi mode / N). Raises
+    TravellingWaveError when the mode is stable at a_low."""
     plain = getattr(mod, "__plain_module__", mod)
     name, control = plain.MODEL.get("name"), plain.CONTROL
+    side = int(getattr(plain, "CONTROL_SIDE", 1))
     theta = 2 * math.pi * mode / n_cars
 
     def growth(a: float) -> float:
@@ -115,14 +118,19 @@ def hopf_control(mod, n_cars: int, h: float, a_low: float, mode: int = 1) -> flo
     a_n = float(plain.neutral_curve(h, *law_values(mod)))
     if not math.isfinite(a_n):
         raise TravellingWaveError(f"{name}: no neutral curve at h = {h:g} (neutral_curve is nan): no jam branch to follow")
-    a_top = a_n * (1 + 1e-6)
+    a_top = a_n * (1 + side * 1e-6)  # just on the stable side of the neutral curve
     if not growth(a_low) > 0:
         raise TravellingWaveError(f"{name}: ring mode {mode} of N = {n_cars} cars at h = {h:g} is stable at {control} = "
-                                  f"{a_low:g} (growth rate {growth(a_low):.3g}): no jam below it to follow")
+                                  f"{a_low:g} (growth rate {growth(a_low):.3g}): no jam {_past(side)} it to follow")
     if not growth(a_top) < 0:
         raise TravellingWaveError(f"{name}: ring mode {mode} of N = {n_cars} at h = {h:g} still grows at {control} = "
-                                  f"{a_top:g}, above the neutral curve's a_n(h): cannot bracket its neutral point")
-    return float(brentq(growth, a_low, a_top, xtol=1e-14, rtol=1e-14))
+                                  f"{a_top:g}, {_past(-side)} the neutral curve's a_n(h): cannot bracket its neutral point")
+    return float(brentq(growth, min(a_low, a_top), max(a_low, a_top), xtol=1e-14, rtol=1e-14))
+
+
+def _past(side: int) -> str:
+    """'below' for the unstable side of a law with CONTROL_SIDE +1 (side), 'above' for -1."""
+    return "below" if side == 1 else "above"
 
 
 def record(wave: LawWave) -> JamRecord:
@@ -151,10 +159,10 @@ def resolved(wave: LawWave) -> LawWave:
     return wave
 
 
-def _first(mod, n_cars: int, h: float, a_h: float, p: int) -> LawWave:
-    """The wave at a_H (1 - START) from a sinusoid of ring mode 1 moving at its linear phase speed."""
+def _first(mod, n_cars: int, h: float, a_h: float, p: int, side: int = 1) -> LawWave:
+    """The wave at a_H (1 - side START) from a sinusoid of ring mode 1 moving at its linear phase speed."""
     name = mod.MODEL.get("name")
-    a = a_h * (1 - START)
+    a = a_h * (1 - side * START)
     theta = 2 * math.pi / n_cars
     v0 = abs(ring_mode(mod, n_cars, h, a_h).imag) / theta
     values = law_values(mod, **{mod.CONTROL: a})
@@ -166,7 +174,7 @@ def _first(mod, n_cars: int, h: float, a_h: float, p: int) -> LawWave:
             return resolved(solve(mod, n_cars, p, h, values, X0, v0, u0))
         except TravellingWaveError:
             continue
-    raise TravellingWaveError(f"{name}: no jam found at {mod.CONTROL} = {a:g} just below the ring's Hopf point a_H = "
+    raise TravellingWaveError(f"{name}: no jam found at {mod.CONTROL} = {a:g} just {_past(side)} the ring's Hopf point a_H = "
                               f"{a_h:g} (N = {n_cars}, h = {h:g}) from sinusoids of {START_AMPLITUDES} h")
 
 
@@ -182,7 +190,8 @@ def _step(prev: LawWave, last: LawWave, a: float) -> LawWave:
 
 def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
     """The exact one-jam travelling wave of a law on N = n_cars cars at mean headway h, at each control value
-    of ``a_values`` below the ring's Hopf point a_H (module docstring), followed down from a_H.
+    of ``a_values`` beyond the ring's Hopf point a_H (module docstring: below it, or above it for a law with
+    CONTROL_SIDE = -1), followed from a_H into the unstable side.
 
     Parameters
     ----------
@@ -193,14 +202,14 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
     h : float
         The mean headway (kept fixed: the ring's length is N h).
     a_values : sequence of float
-        Values of the law's CONTROL, each below a_H; solved in descending order.
+        Values of the law's CONTROL, each beyond a_H; solved in order from a_H (descending for CONTROL_SIDE +1).
     p : int
         Grid points per car to start with (refined as the jam sharpens).
 
     Returns
     -------
     JamBranch
-        ``records`` (one :class:`JamRecord` per value reached, descending) and ``stopped_by``: "reached ..." or why
+        ``records`` (one :class:`JamRecord` per value reached, in that order) and ``stopped_by``: "reached ..." or why
         the branch stopped early (Newton failing at the smallest step, a headway at or below H_MIN, a jam not
         resolved on P_MAX points per car).
     """
@@ -210,15 +219,12 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
         raise ValueError(f"{plain.MODEL.get('name')}: jam_branch needs a law module (family 'law', x_n'' = F(h, dv, v, "
                          f"h_back)), got family {plain.MODEL.get('family')!r}")
     name, control = plain.MODEL.get("name"), plain.CONTROL
-    if getattr(plain, "CONTROL_SIDE", 1) != 1:
-        raise ValueError(f"{name}: jam_branch follows the jams downward in {control} from the ring's Hopf point, and this "
-                         f"law destabilises as {control} grows (CONTROL_SIDE = {plain.CONTROL_SIDE}): write it in a control "
-                         f"whose decrease destabilises (e.g. 1/{control}), or solve its jams with travelling_wave(mod, eps, N)")
+    side = int(getattr(plain, "CONTROL_SIDE", 1))
     if isinstance(n_cars, bool) or not isinstance(n_cars, int) or n_cars < 8:
         raise ValueError(f"{name}: jam_branch needs n_cars an integer >= 8, got {n_cars!r}")
     if not (isinstance(p, int) and p >= 1):
         raise ValueError(f"{name}: jam_branch needs p an integer >= 1, got {p!r}")
-    targets = sorted((float(a) for a in a_values), reverse=True)
+    targets = sorted((float(a) for a in a_values), key=lambda a: -side * a)  # from a_H into the unstable side
     if not targets or not all(math.isfinite(a) and a > 0 for a in targets):
         raise ValueError(f"{name}: jam_branch needs positive finite values of {control}, got {list(a_values)!r}")
     if not (math.isfinite(h) and h > float(getattr(plain, "H_MIN", 0.0))):
@@ -226,20 +232,21 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
     a_h = hopf_control(mod, n_cars, float(h), targets[-1])
     # a_H is brentq's root to 1e-14 relative: a first value at a_H (1 - START) computed from another estimate of it
     # may lie above this one by rounding, and is the start itself
-    if targets[0] > a_h * (1 - START) * (1 + 1e-12):
-        raise TravellingWaveError(f"{name}: {control} = {targets[0]:g} is not below the ring's Hopf point a_H = {a_h:.6g} "
+    if side * (targets[0] - a_h * (1 - side * START) * (1 + side * 1e-12)) > 0:
+        raise TravellingWaveError(f"{name}: {control} = {targets[0]:g} is not {_past(side)} the ring's Hopf point a_H = {a_h:.6g} "
                                   f"(N = {n_cars}, h = {h:g}) by {START:g} a_H: the uniform flow is stable to the ring's "
                                   "modes there, no jam")
     h_min_law = float(getattr(plain, "H_MIN", -math.inf))
-    prev, last = None, _first(mod, n_cars, float(h), a_h, p)
+    prev, last = None, _first(mod, n_cars, float(h), a_h, p, side)
     records: list[JamRecord] = []
     stopped = f"reached {control} = {targets[-1]:.6g}"
     for target in targets:
-        while last.control > target:
-            step = min(MAX_STEP * a_h, last.control - target)
+        while side * (last.control - target) > 0:
+            step = min(MAX_STEP * a_h, abs(last.control - target))
             for _ in range(HALVINGS + 1):
                 try:
-                    new = _step(prev, last, max(target, last.control - step))
+                    nxt = last.control - side * step
+                    new = _step(prev, last, max(target, nxt) if side == 1 else min(target, nxt))
                     break
                 except UnresolvedJam as exc:
                     return JamBranch(n_cars, float(h), a_h, records, str(exc))
@@ -247,7 +254,7 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
                     step *= 0.5
             else:
                 return JamBranch(n_cars, float(h), a_h, records, f"Newton's method failed at the smallest step "
-                                 f"({step:.3g}) below {control} = {last.control:.6g}")
+                                 f"({step:.3g}) {_past(side)} {control} = {last.control:.6g}")
             prev, last = last, new
             if last.h + float(np.min(last.f)) <= h_min_law:
                 return JamBranch(n_cars, float(h), a_h, records, f"collision: headway {last.h + float(np.min(last.f)):.4g} "

@@ -18,6 +18,7 @@ import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
 from .continuation import NEWTON_TOL, Closure, RingWave, _newton, _wave_from, adequate_p, blend, equations_for, solve
+from .phase_theory import control_name
 
 
 @dataclass
@@ -32,7 +33,8 @@ class Branch:
 
 def follow(wave: RingWave, a_stop: float, targets: tuple[float, ...] = (), ds: float = 0.02, ds_max: float = 0.1,
            ds_min: float = 1e-5, max_steps: int = 2000, progress=None) -> Branch:
-    """Pseudo-arclength continuation of the wave in a, downwards from wave.a to a_stop.
+    """Pseudo-arclength continuation of the wave in a, from wave.a towards a_stop (downwards for the drag; upwards
+    for a law whose jams lie above its critical control, CONTROL_SIDE = -1).
 
     The arclength is measured in (f / sqrt(m), v, h, a), so every component weighs alike
     whatever the grid. Waves at the drags in ``targets`` are solved exactly (Newton at fixed
@@ -41,16 +43,18 @@ def follow(wave: RingWave, a_stop: float, targets: tuple[float, ...] = (), ds: f
     pair, a headway <= 0, or Newton's failure at the smallest step.
     """
     wave = adequate_p(wave)
+    c = control_name(wave.mod)
     points, at, folds = [wave], {}, []
-    pending = sorted((t for t in targets if t <= wave.a), reverse=True)
+    direction = 1.0 if a_stop > wave.a else -1.0
+    pending = sorted((t for t in targets if direction * (t - wave.a) >= 0), key=lambda t: direction * t)
     tangent = None
-    stopped = f"reached a = {a_stop:.6g}"
+    stopped = f"reached {c} = {a_stop:.6g}"
     for _ in range(max_steps):
         eq = equations_for(wave, Closure.half_of(wave))
         y0 = eq.state(wave)
         weights = eq.weights
         if tangent is None or len(tangent) != len(weights):
-            tangent = _tangent(eq, y0, wave.a, None, weights)
+            tangent = _tangent(eq, y0, wave.a, None, weights, direction)
         tangent = _tangent(eq, y0, wave.a, tangent, weights)
         new = None
         while ds >= ds_min:
@@ -60,22 +64,22 @@ def follow(wave: RingWave, a_stop: float, targets: tuple[float, ...] = (), ds: f
             except RuntimeError:
                 ds *= 0.5
         if new is None:
-            stopped = f"Newton's method failed at the smallest step near a = {wave.a:.6g}"
+            stopped = f"Newton's method failed at the smallest step near {c} = {wave.a:.6g}"
             break
         new_tangent = _tangent(eq, eq.state(new), new.a, tangent, weights)
         if new_tangent[-1] * tangent[-1] < 0:
             folds.append(new.a)
-            stopped = f"fold in a at a = {new.a:.6g}"
+            stopped = f"fold in {c} at {c} = {new.a:.6g}"
             points.append(new)
             break
         shape = new.plateaus()
         if shape.crossings != 2:
-            stopped = f"the wave lost its shape ({shape.crossings} level crossings) at a = {new.a:.6g}"
+            stopped = f"the wave lost its shape ({shape.crossings} level crossings) at {c} = {new.a:.6g}"
             break
         if new.min_headway() <= 0:
-            stopped = f"collision: headway {new.min_headway():.3g} <= 0 at a = {new.a:.6g}"
+            stopped = f"collision: headway {new.min_headway():.3g} <= 0 at {c} = {new.a:.6g}"
             break
-        while pending and new.a <= pending[0]:
+        while pending and direction * (new.a - pending[0]) >= 0:
             target = pending.pop(0)
             t = (target - wave.a) / (new.a - wave.a) if new.a != wave.a else 1.0
             guess = blend(wave, new, t) if new.p == wave.p else new
@@ -87,11 +91,11 @@ def follow(wave: RingWave, a_stop: float, targets: tuple[float, ...] = (), ds: f
         points.append(wave)
         if progress is not None:
             progress(wave)
-        if wave.a <= a_stop:
+        if direction * (wave.a - a_stop) >= 0:
             break
         ds = min(ds_max, ds * (1.5 if iters <= 3 else 1.0 if iters <= 5 else 0.6))
     else:
-        stopped = f"step limit ({max_steps}) at a = {wave.a:.6g}"
+        stopped = f"step limit ({max_steps}) at {c} = {wave.a:.6g}"
     return Branch(points, at, stopped, folds)
 
 
@@ -104,10 +108,11 @@ def _bordered(eq, y: np.ndarray, a: float, row: np.ndarray) -> np.ndarray:
     return big
 
 
-def _tangent(eq, y: np.ndarray, a: float, previous: np.ndarray | None, weights: np.ndarray) -> np.ndarray:
+def _tangent(eq, y: np.ndarray, a: float, previous: np.ndarray | None, weights: np.ndarray,
+             direction: float = -1.0) -> np.ndarray:
     """Unit tangent (weighted norm) of the solution curve in (y, a); oriented along ``previous``,
-    or towards decreasing a when there is none."""
-    row = weights * previous if previous is not None else np.eye(eq.size + 1)[-1] * -1.0
+    or, when there is none, towards decreasing a (direction -1) or increasing a (+1)."""
+    row = weights * previous if previous is not None else np.eye(eq.size + 1)[-1] * direction
     rhs = np.zeros(eq.size + 1)
     rhs[-1] = 1.0
     t = lu_solve(lu_factor(_bordered(eq, y, a, row), check_finite=False), rhs, check_finite=False)

@@ -8,7 +8,8 @@ one kink). They are computed from the travelling waves of :mod:`runtime.traffic.
 followed in a from near a_c by pseudo-arclength with the plateaus kept equally long, then
 re-solved on rings of N, 2N, 4N, ... cars until they no longer change (the corrections fall
 exponentially in N, at the decay rate of the kinks' tails). The weakly nonlinear theory is
-eq. (coex), a = a_c (1 - (h - h_c)^2 / A^2), i.e. h = h_c -+ eps A at a = a_c (1 - eps^2).
+eq. (coex), a = a_c (1 - (h - h_c)^2 / A^2), i.e. h = h_c -+ eps A at a = a_c (1 - eps^2) (a law whose
+jams lie above its critical control: a = a_c (1 + eps^2), :func:`runtime.traffic.phase_theory.drag_at`).
 
 The checks: :func:`near_critical` (the deviation from eq. (coex) as eps -> 0 and its power) and
 :func:`mean_headway_independence` (the same plateaus at other jam fractions). Every point and
@@ -31,14 +32,19 @@ from .arclength import Branch, follow
 from .continuation import RingWave, move_cars, resize, solve, start
 from .phase_defaults import BRANCH_EPS, BRANCH_N, DEFAULT_A_OVER_AC, NEAR_CRITICAL_EPS, TOL
 from .phase_tasks import bound_module, load_ref, model_ref, run_tasks, wave_data, wave_from_data
-from .phase_theory import critical_drag, flow_speed, growth_at, has_kink_theory
+from .phase_theory import (
+    beyond,
+    critical_drag,
+    drag_at,
+    eps_of,
+    flow_speed,
+    growth_at,
+    has_kink_theory,
+    relative_drag,
+    unstable_first,
+)
 
-__all__ = ["flow_speed"]  # re-exported: the phase diagram's callers read it here
-
-
-def eps_of(mod, a: float) -> float:
-    """eps of a = a_c (1 - eps^2)."""
-    return math.sqrt(1.0 - a / critical_drag(mod))
+__all__ = ["eps_of", "flow_speed"]  # re-exported: the phase diagram's callers read them here
 
 
 def theory_plateaus(mod, a: float) -> tuple[float, float]:
@@ -139,22 +145,25 @@ def binodal(model, a_values=None, tol: float = TOL, m_max: int = 8192, min_rings
     engine task per point (engine: an open :class:`Engine`; None, in this process). Points
     closer to a_c than the start are solved directly from runtime.traffic.travelling on a ring
     long enough for their wider kinks. tol, m_max, min_rings: see :func:`converge_in_n`.
+    A law whose jams lie above its critical control (CONTROL_SIDE = -1) is followed upwards from
+    a_c (1 + BRANCH_EPS^2), its defaults a_c / DEFAULT_A_OVER_AC and a_stop a_c / 0.05
+    (:func:`runtime.traffic.phase_theory.relative_drag`).
     """
     t0 = time.perf_counter()
     mod = bound_module(model)
     a_c = critical_drag(mod)
-    a_values = sorted((float(a) for a in (a_values or [x * a_c for x in DEFAULT_A_OVER_AC])), reverse=True)
-    a_start = a_c * (1 - BRANCH_EPS**2)
+    a_values = unstable_first(mod, a_values or [relative_drag(mod, x) for x in DEFAULT_A_OVER_AC])
+    a_start = drag_at(mod, BRANCH_EPS)
     name = mod.MODEL["name"]
     try:
         wave0 = start(mod, BRANCH_EPS, BRANCH_N)
     except (RuntimeError, FloatingPointError) as exc:  # Newton's method from the theory's wave (a TravellingWaveError passes)
-        raise UsageError(f"{name}: the binodal's branch could not start at a = {a_start:.6g} ({BRANCH_EPS} below the "
+        raise UsageError(f"{name}: the binodal's branch could not start at a = {a_start:.6g} (eps = {BRANCH_EPS} from the "
                          f"critical point) on {BRANCH_N} cars: {exc}") from None
-    branch = follow(wave0, a_stop if a_stop is not None else 0.05 * a_c,
-                    targets=tuple(a for a in a_values if a < a_start), progress=progress)
-    items = [{"a": a, "wave": None if a >= a_start else wave_data(branch.at[a])}
-             for a in a_values if a >= a_start or a in branch.at]  # none beyond the end of the branch
+    branch = follow(wave0, a_stop if a_stop is not None else relative_drag(mod, 0.05),
+                    targets=tuple(a for a in a_values if beyond(mod, a, a_start)), progress=progress)
+    items = [{"a": a, "wave": wave_data(branch.at[a]) if beyond(mod, a, a_start) else None}
+             for a in a_values if not beyond(mod, a, a_start) or a in branch.at]  # none beyond the end of the branch
     collision = _collision(branch)
     # the far points (finer grids, longer rings) take longest: submitted first, so the workers finish together
     try:
@@ -196,10 +205,10 @@ def _collision(branch: Branch) -> dict | None:
     def min_headway(a: float) -> float:
         return solve(last, a=a).min_headway()
 
-    lo = hi = last.a
-    while min_headway(lo) > 0:  # the last point still has positive headways; step on below it
-        hi, lo = lo, lo - 0.5 * (branch.points[-2].a - last.a)
-    a = float(brentq(min_headway, lo, hi, xtol=1e-12))
+    inner = outer = last.a
+    while min_headway(outer) > 0:  # the last point still has positive headways; step on along the branch
+        inner, outer = outer, outer - 0.5 * (branch.points[-2].a - last.a)
+    a = float(brentq(min_headway, min(inner, outer), max(inner, outer), xtol=1e-12))
     return {"a": a, "h_jam": solve(last, a=a).plateaus().h_jam}
 
 
@@ -221,9 +230,9 @@ def mean_headway_independence(wave: RingWave, fractions=(0.25, 0.75)) -> list[di
 
 def near_critical_row(ref: tuple[str, dict], tol: float, m_max: int, eps: float) -> dict:
     """One row of :func:`near_critical` (an engine task): the exact plateaus at a = a_c (1 - eps^2)
-    and their deviations from eq. (coex)."""
+    (:func:`runtime.traffic.phase_theory.drag_at`) and their deviations from eq. (coex)."""
     mod = load_ref(ref)
-    a = critical_drag(mod) * (1 - eps**2)
+    a = drag_at(mod, eps)
     pt = converge_in_n(start(mod, eps, first_ring(eps)), tol=tol, m_max=m_max)
     d_jam, d_free = pt.h_jam - pt.theory_h_jam, pt.h_free - pt.theory_h_free
     return {"eps": eps, "a": a, "h_jam": pt.h_jam, "h_free": pt.h_free, "error": pt.error,
@@ -271,6 +280,8 @@ def _power_fit(eps: np.ndarray, d: np.ndarray, noise: float) -> dict:
     out = {f"c{j + 2}": float(c) for j, c in enumerate(coeff)}
     if np.all(np.abs(d) <= 100 * max(noise, 1e-14)):
         return {"power": None, "power_smallest": None, **out, "note": "vanishes (to the accuracy of the plateaus)"}
+    if len(eps) < 2:
+        return {"power": None, "power_smallest": None, **out, "note": "one eps only: no power to fit"}
     slope = np.polyfit(np.log(eps), np.log(np.abs(d)), 1)[0]
     local = math.log(abs(d[1] / d[0])) / math.log(eps[1] / eps[0])
     return {"power": float(slope), "power_smallest": float(local), **out}

@@ -75,7 +75,17 @@ from .phase_defaults import (
 )
 from .phase_record import RECORD, summary_markdown, write_record
 from .phase_tasks import bound_module, load_ref, model_ref, run_tasks, wave_data, wave_from_data
-from .phase_theory import control_name, critical_drag, has_kink_theory, headway_floor, headway_scale
+from .phase_theory import (
+    beyond,
+    control_name,
+    control_side,
+    critical_drag,
+    has_kink_theory,
+    headway_floor,
+    headway_scale,
+    relative_drag,
+    unstable_first,
+)
 from .spinodal import spinodal_crossings, spinodal_curve, spinodal_headways
 
 __all__ = [
@@ -90,15 +100,23 @@ __all__ = [
 PHASE_VERSION = "phase 0.2"
 
 
-def _check_inputs(name: str, workers, scheduler, seed, control: str, a_values, a_fundamental) -> None:
+def _check_inputs(mod, workers, scheduler, seed, a_values, a_fundamental) -> None:
     """One-line errors for the engine's and the sweeps' arguments and the control values, before anything is computed."""
+    name, control = mod.MODEL["name"], control_name(mod)
     check_backend(workers, scheduler, name)
     seed_value(name, seed, allow_none=False)
     given = [*(a_values or []), *([] if a_fundamental is None else [a_fundamental])]
     bad = [a for a in given if isinstance(a, bool) or not (isinstance(a, numbers.Real) and math.isfinite(a) and a > 0)]
-    if bad:  # a drag, or a law's control: the jams are followed down to it from the critical point
+    if bad:  # a drag, or a law's control: the jams are followed to it from the critical point
         raise UsageError(f"{name}: phase-diagram needs positive finite values of {control} (--a, --a-fundamental), "
                          f"got {', '.join(repr(a) for a in bad)}")
+    a_c = critical_drag(mod)
+    stable = [a for a in given if not beyond(mod, float(a), a_c)]
+    if stable:  # no jam near h_c there: the uniform flow is linearly stable at every headway near h_c
+        where = "below" if control_side(mod) == 1 else "above"
+        raise UsageError(f"{name}: phase-diagram's jams lie {where} {control}_c = {a_c:.6g}, where the uniform flow near "
+                         f"h_c is unstable; got {', '.join(f'{a:g}' for a in stable)} (--a, --a-fundamental) on the "
+                         "stable side")
 
 
 def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental: float | None = None,
@@ -109,7 +127,9 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     """Compute the phase diagram of a generated model and write DIR/phase_diagram.json and figures.
 
     a_values: drags of the binodal table (default DEFAULT_A_OVER_AC a_c); a_fundamental: the
-    drag of the fundamental diagram (default A_FUNDAMENTAL_OVER_AC a_c); sweep: keyword arguments of
+    drag of the fundamental diagram (default A_FUNDAMENTAL_OVER_AC a_c); for a law whose jams lie above its
+    critical control (CONTROL_SIDE = -1, e.g. a relaxation time) the defaults are a_c / DEFAULT_A_OVER_AC,
+    a_c / A_FUNDAMENTAL_OVER_AC and a_stop a_c / 0.05, and the branch is followed upwards; sweep: keyword arguments of
     :func:`fundamental_diagram` (default n_cars SWEEP_N_CARS, t_run SWEEP_T_RUN, seed SWEEP_SEED, of
     :mod:`runtime.traffic.phase_defaults`); checks: also run
     :func:`near_critical` at near_critical_eps and :func:`mean_headway_independence`; tol, m_max: see :func:`converge_in_n`; a_stop:
@@ -131,13 +151,12 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     require(mod, "phase-diagram", "a phase diagram (travelling waves)")
     name = mod.MODEL["name"]
     sweep = {"n_cars": SWEEP_N_CARS, "t_run": SWEEP_T_RUN, "seed": SWEEP_SEED, **(sweep or {})}
-    _check_inputs(name, workers, scheduler, sweep["seed"], control_name(mod), a_values, a_fundamental)
+    _check_inputs(mod, workers, scheduler, sweep["seed"], a_values, a_fundamental)
     folder = check_output_folder(Path(out), name, not checks, force, record=RECORD, kind="phase diagram")
-    a_c = critical_drag(mod)
-    a_fd = float(a_fundamental if a_fundamental is not None else A_FUNDAMENTAL_OVER_AC * a_c)
-    a_list = sorted({*(float(a) for a in (a_values or [x * a_c for x in DEFAULT_A_OVER_AC])), a_fd}, reverse=True)
-    if a_stop is None:
-        a_stop = 0.05 * a_c if a_values is None else 0.98 * min(a_list)
+    a_fd = float(a_fundamental if a_fundamental is not None else relative_drag(mod, A_FUNDAMENTAL_OVER_AC))
+    a_list = unstable_first(mod, {*(float(a) for a in (a_values or [relative_drag(mod, x) for x in DEFAULT_A_OVER_AC])), a_fd})
+    if a_stop is None:  # just beyond the farthest value (below it for the drag), or as far as the branch goes
+        a_stop = relative_drag(mod, 0.05) if a_values is None else a_list[-1] * (1 - 0.02 * control_side(mod))
     # eq. (coex) and its eps -> 0 check need the kink theory (a law: only where its reduction is mKdV)
     near_critical_eps = tuple(near_critical_eps) if has_kink_theory(mod) else ()
     ref = model_ref(mod)
@@ -203,6 +222,6 @@ def _metadata(mod, ref: tuple, parameters: dict, sweep: dict) -> dict:
             "seeds": {"sweep_up": sweep["seed"], "sweep_down": sweep["seed"] + 1},
             "constants": {"a_c": critical_drag(mod), "h_c": mod.H_C,
                           "A": float(mod.AMPLITUDE) if has_kink_theory(mod) else math.nan,
-                          "control": control_name(mod), "family": mod.MODEL.get("family", "traffic"),
+                          "control": control_name(mod), "control_side": control_side(mod), "family": mod.MODEL.get("family", "traffic"),
                           "flow": "V_e" if is_law(mod) else "U V", "reduction": getattr(mod, "REDUCTION", "mKdV")},
             "code_version": code_version(phase=PHASE_VERSION)}

@@ -12,38 +12,49 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 
+def _side(data: dict) -> int:
+    """+1: the jams lie below a_c; -1: above it (a law destabilised as its control grows)."""
+    return int(data["metadata"]["constants"].get("control_side", 1))
+
+
 def _binodal_curve(data: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(a / a_c, h_jam, h_free) of the converged table, continued below its last point by the
+    """(a / a_c, h_jam, h_free) of the converged table, continued beyond its farthest point from a_c by the
     branch, with the critical point; increasing in a."""
     meta = data["metadata"]["constants"]
-    table = data["binodal"]
-    lowest = min(p["a"] for p in table)
-    rows = sorted(table + [p for p in data["branch"]["points"] if p["a"] < lowest], key=lambda p: p["a"])
-    a = np.array([p["a"] for p in rows] + [meta["a_c"]]) / meta["a_c"]
-    return a, np.array([p["h_jam"] for p in rows] + [meta["h_c"]]), np.array([p["h_free"] for p in rows] + [meta["h_c"]])
+    table, side = data["binodal"], _side(data)
+    farthest = max(-side * p["a"] for p in table)
+    critical = {"a": meta["a_c"], "h_jam": meta["h_c"], "h_free": meta["h_c"]}
+    rows = sorted([*table, *(p for p in data["branch"]["points"] if -side * p["a"] > farthest), critical],
+                  key=lambda p: p["a"])
+    a = np.array([p["a"] for p in rows]) / meta["a_c"]
+    return a, np.array([p["h_jam"] for p in rows]), np.array([p["h_free"] for p in rows])
 
 
 def plot_phase(data: dict, path: Path) -> Path:
     """a / a_c against h: exact binodal (branch and converged table), eq. (coex), the spinodal
-    (eq. neutral); shaded: uniform flow unstable (a < a_n(h)), and metastable (stable, but
-    inside the binodal, where a jam can coexist with it)."""
+    (eq. neutral); shaded: uniform flow unstable (a < a_n(h); a > a_n(h) for a law destabilised as its
+    control grows), and metastable (stable, but inside the binodal, where a jam can coexist with it)."""
     meta = data["metadata"]
     a_c, h_c, amp = meta["constants"]["a_c"], meta["constants"]["h_c"], meta["constants"]["A"]
+    side = _side(data)
+    c = meta["constants"].get("control", "a")  # a law's control parameter
     fig, ax = plt.subplots(figsize=(8.4, 4.8))
     spin = data["spinodal"]
     h_s, a_s = np.array([p["h"] for p in spin]), np.array([p["a"] for p in spin]) / a_c
     a_t, hj_t, hf_t = _binodal_curve(data)
-    a_top = max(1.02, float(a_s.max()) + 0.02)
-    a_bottom = max(0.0, float(a_t.min()) - 0.08)
+    if side == 1:
+        a_top, a_bottom = max(1.02, float(np.nanmax(a_s)) + 0.02), max(0.0, float(a_t.min()) - 0.08)
+    else:  # the spinodal's minimum is 1 at h_c: show it a little below, the jams above
+        a_top, a_bottom = float(a_t.max()) + 0.08, min(0.98, float(np.nanmin(a_s)) - 0.02)
     hh, aa = np.meshgrid(h_s, np.linspace(a_bottom, a_top, 300))
-    unstable = aa < np.interp(hh, h_s, a_s)
-    inside = (aa <= 1.0) & (hh > np.interp(aa, a_t, hj_t, left=np.nan, right=np.nan)) & \
+    unstable = side * (np.interp(hh, h_s, a_s) - aa) > 0
+    inside = (side * (1.0 - aa) >= 0) & (hh > np.interp(aa, a_t, hj_t, left=np.nan, right=np.nan)) & \
         (hh < np.interp(aa, a_t, hf_t, left=np.nan, right=np.nan))
     ax.contourf(hh, aa, unstable.astype(float), levels=[0.5, 1.5], colors=["tab:red"], alpha=0.12)
     ax.contourf(hh, aa, (inside & ~unstable).astype(float), levels=[0.5, 1.5], colors=["tab:orange"], alpha=0.35)
     ax.fill_between([], [], color="tab:red", alpha=0.12, label="uniform flow unstable")
     ax.fill_between([], [], color="tab:orange", alpha=0.35, label="metastable (stable uniform flow, jams possible)")
-    ax.plot(h_s, a_s, color="tab:red", lw=1.2, label="spinodal $a_n(h)$, eq. (neutral)")
+    ax.plot(h_s, a_s, color="tab:red", lw=1.2, label=f"spinodal ${c}_n(h)$, eq. (neutral)")
     branch = data["branch"]["points"]
     a_b = np.array([p["a"] for p in branch]) / a_c
     ax.plot([p["h_jam"] for p in branch], a_b, color="0.5", lw=0.8, label=f"branch (N = {branch[0]['N']})")
@@ -54,16 +65,16 @@ def plot_phase(data: dict, path: Path) -> Path:
     ax.plot([p["h_free"] for p in table], a_table, "k.", ms=5)
     ax.plot(hj_t, a_t, "k-", lw=1.1)
     ax.plot(hf_t, a_t, "k-", lw=1.1)
-    eps = np.sqrt(np.linspace(0, 1 - a_bottom, 200))
-    ax.plot(h_c - amp * eps, 1 - eps**2, "b--", lw=1, label=r"theory $a_c(1-(h-h_c)^2/A^2)$, eq. (coex)")
-    ax.plot(h_c + amp * eps, 1 - eps**2, "b--", lw=1)
+    eps = np.sqrt(np.linspace(0, side * (1 - (a_bottom if side == 1 else a_top)), 200))
+    sign = "-" if side == 1 else "+"
+    ax.plot(h_c - amp * eps, 1 - side * eps**2, "b--", lw=1, label=f"theory ${c}_c(1{sign}(h-h_c)^2/A^2)$, eq. (coex)")
+    ax.plot(h_c + amp * eps, 1 - side * eps**2, "b--", lw=1)
     ax.plot([h_c], [1.0], "b*", ms=8)
     if data["branch"].get("collision"):
         ax.axhline(data["branch"]["collision"]["a"] / a_c, color="gray", ls=":", lw=1, label="branch end: a headway reaches 0")
     ax.set_xlim(0, float(hf_t.max()) + 0.4)
     ax.set_ylim(a_bottom, a_top)
     ax.set_xlabel("headway h")
-    c = meta["constants"].get("control", "a")  # a law's control parameter
     ax.set_ylabel(f"${c} / {c}_c$")
     ax.set_title(f"phase diagram: {meta['model']}")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))

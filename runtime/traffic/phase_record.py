@@ -53,23 +53,24 @@ def summary_markdown(data: dict) -> str:
                      f"{p['theory_h_jam']:.6f} | {p['theory_h_free']:.6f} | {rings} | {p['ladder'][-1]['p']} | {p['error']:.1e} |")
     br = data["branch"]
     lines += ["", f"Branch (pseudo-arclength on {br['points'][0]['N']} cars, {len(br['points'])} points): stopped by "
-              f"{br['stopped_by']}" + (f"; the smallest headway is 0 at a = {br['collision']['a']:.8g} = "
-                                        f"{br['collision']['a'] / a_c:.6f} a_c (h_jam there {br['collision']['h_jam']:.2e})"
+              f"{br['stopped_by']}" + (f"; the smallest headway is 0 at {c} = {br['collision']['a']:.8g} = "
+                                        f"{br['collision']['a'] / a_c:.6f} {c}_c (h_jam there {br['collision']['h_jam']:.2e})"
                                         if br.get("collision") else "") + (f"; folds at {br['folds']}" if br["folds"] else
                                                                               "; no fold") + "."]
-    for c in data.get("spinodal_crossings") or []:
-        lines.append(f"The spinodal crosses the binodal on the {c['side']} side at a = {c['a_over_ac']:.6f} a_c "
-                     f"({'above' if c['spinodal_outside_above'] else 'below'} it the {c['side']} plateau is linearly "
+    for x in data.get("spinodal_crossings") or []:
+        lines.append(f"The spinodal crosses the binodal on the {x['side']} side at {c} = {x['a_over_ac']:.6f} {c}_c "
+                     f"({'above' if x['spinodal_outside_above'] else 'below'} it the {x['side']} plateau is linearly "
                      "unstable as a uniform flow: no metastable band on that side).")
     ind = data.get("mean_headway_independence")
     if ind:
         worst = max(max(abs(r["d_jam"]), abs(r["d_free"])) for r in ind["rows"])
         fr = ", ".join(f"{r['fraction']:.2f}" for r in ind["rows"])
-        lines.append(f"Mean-headway independence at a = {ind['a'] / a_c:.3f} a_c, N = {ind['N']}: jam fractions {fr} "
+        lines.append(f"Mean-headway independence at {c} = {ind['a'] / a_c:.3f} {c}_c, N = {ind['N']}: jam fractions {fr} "
                      f"instead of 1/2 change the plateaus by at most {worst:.1e}.")
     nc = data.get("near_critical")
     if nc:
-        lines += ["", "## Deviation from eq. (coex) as eps -> 0 (a = a_c (1 - eps^2))", "",
+        sign = "+" if meta["constants"].get("control_side", 1) == -1 else "-"
+        lines += ["", f"## Deviation from eq. (coex) as eps -> 0 ({c} = {c}_c (1 {sign} eps^2))", "",
                   "| eps | N | h_jam - (h_c - A eps) | h_free - (h_c + A eps) | centre shift | half-width change |",
                   "|---|---|---|---|---|---|"]
         for r in nc["rows"]:
@@ -77,7 +78,7 @@ def summary_markdown(data: dict) -> str:
                          f"{r['half_width']:.6e} |")
         for key in ("centre", "half_width", "delta_jam", "delta_free"):
             f = nc["fits"][key]
-            power = "vanishes" if f["power"] is None else f"power {f['power']:.3f} (smallest pair {f['power_smallest']:.3f})"
+            power = f.get("note", "vanishes") if f["power"] is None else f"power {f['power']:.3f} (smallest pair {f['power_smallest']:.3f})"
             lines.append(f"- {key}: {power}; fit c2 eps^2 + c3 eps^3 + c4 eps^4: c2 = {f['c2']:.5g}, "
                          f"c3 = {f.get('c3', math.nan):.5g}")
     lines += fundamental_section(data["fundamental"], c, a_c, "Binodal h_jam, h_free")

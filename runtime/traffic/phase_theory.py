@@ -7,8 +7,12 @@ takes the waves of either family. What they read of the model's theory differs: 
 x_n'' = F(h, dv, v, h_back), issue 19) has CONTROL_C, H_C, ``equilibrium_speed(h, p..)`` and
 ``growth_rate(theta, h, p..)``, and the kink constants (AMPLITUDE, ``coexistence_curve``) only where
 its reduction is mKdV. Here, "a" is the drag of the U, V family or the value of the law's control
-parameter (the law's other parameters as its module is bound); for both the jams are on the side
-a < a_c, where the uniform flow near h_c is unstable (a < a_n(h), eq. neutral).
+parameter (the law's other parameters as its module is bound). The jams lie on the side of a_c where the
+uniform flow near h_c is unstable: a < a_c for the drag and for a law whose flow destabilises as its
+control decreases (CONTROL_SIDE = +1, unstable where a < a_n(h), eq. neutral), a > a_c for a law whose flow
+destabilises as its control grows (CONTROL_SIDE = -1, e.g. a relaxation time tau). :func:`control_side`,
+:func:`drag_at`, :func:`eps_of` and :func:`beyond` carry that side, so the rest of the phase diagram is
+written once for both.
 """
 
 from __future__ import annotations
@@ -33,16 +37,43 @@ def check_model(mod) -> None:
         why = getattr(mod, "CRITICAL_REASON", None) or "CONTROL_C is missing or nan"
         raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram follows the jams from the law's critical point, and "
                          f"the law has none ({why}); its stability map (python -m runtime stability-map) still runs")
-    c, c_c, theta = mod.CONTROL, float(mod.CONTROL_C), 1e-2
-    side = getattr(mod, "CONTROL_SIDE", None)  # a module generated before CONTROL_SIDE: the growth on either side
-    upward = side == -1 if side is not None else (not growth_at(mod, c_c * 0.99, mod.H_C, theta) > 0
-                                                  and growth_at(mod, c_c * 1.01, mod.H_C, theta) > 0)
-    if upward:
-        raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram follows the jams on the side {c} < {c}_c = {c_c:.6g}, "
-                         f"and this law's uniform flow near h_c is unstable for {c} above {c}_c (it destabilises as {c} "
-                         f"grows, CONTROL_SIDE = -1): write the law in a control whose decrease destabilises (e.g. 1/{c}); "
-                         "its kink constants (at CONTROL_C (1 + eps^2)), travelling_wave(eps), simulate and stability-map "
-                         "run as it is")
+    if getattr(mod, "CONTROL_SIDE", None) is None:  # a law module generated before CONTROL_SIDE existed
+        raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram needs the law's CONTROL_SIDE (the side of "
+                         f"{mod.CONTROL}_c on which its uniform flow is unstable), which this module predates: "
+                         "regenerate it (python -m derive MODEL.py)")
+
+
+def control_side(mod) -> int:
+    """+1 where the uniform flow destabilises as a decreases (the drag of the U, V family; a law's CONTROL_SIDE +1),
+    -1 where it destabilises as the law's control grows (CONTROL_SIDE -1)."""
+    return int(getattr(mod, "CONTROL_SIDE", 1)) if is_law(mod) else 1
+
+
+def drag_at(mod, eps: float) -> float:
+    """The drag (control value) eps into the unstable side: a_c (1 - side eps^2), the frame of the kink constants."""
+    return critical_drag(mod) * (1.0 - control_side(mod) * eps * eps)
+
+
+def eps_of(mod, a: float) -> float:
+    """eps of a = a_c (1 - side eps^2) (:func:`drag_at`); a ValueError for an a on the stable side of a_c."""
+    return math.sqrt(control_side(mod) * (1.0 - a / critical_drag(mod)))
+
+
+def beyond(mod, a: float, b: float) -> bool:
+    """True where the drag (control value) a lies further into the unstable side than b."""
+    return control_side(mod) * (b - a) > 0
+
+
+def unstable_first(mod, values) -> list[float]:
+    """The values ordered from the critical point into the unstable side (descending a for side +1)."""
+    return sorted((float(a) for a in values), key=lambda a: -control_side(mod) * a)
+
+
+def relative_drag(mod, fraction: float) -> float:
+    """The drag at ``fraction`` of a_c on the unstable side: fraction a_c for side +1, a_c / fraction for side -1
+    (the same fraction of the critical rate 1 / tau_c for a relaxation time tau)."""
+    a_c = critical_drag(mod)
+    return fraction * a_c if control_side(mod) == 1 else a_c / fraction
 
 
 def critical_drag(mod) -> float:

@@ -1,8 +1,9 @@
 """The spinodal of a generated traffic model: the neutral curve a_n(h), eq. (neutral).
 
 The uniform flow of headway h is linearly unstable where a < a_n(h) (``neutral_curve`` of the
-generated module); between the spinodal and the binodal (:mod:`runtime.traffic.binodal`) it is
-metastable. :func:`spinodal_crossings` finds where the two curves meet along a continued branch.
+generated module; a law whose flow destabilises as its control grows: where a > a_n(h)); between the
+spinodal and the binodal (:mod:`runtime.traffic.binodal`) it is metastable. :func:`spinodal_crossings` finds
+where the two curves meet along a continued branch.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from scipy.optimize import brentq
 from .arclength import Branch
 from .continuation import RingWave, solve
 from .phase_tasks import bound_module
-from .phase_theory import critical_drag, headway_floor, headway_scale
+from .phase_theory import beyond, control_side, critical_drag, headway_floor, headway_scale
 
 
 def spinodal_curve(model, h_values) -> list[dict]:
@@ -26,15 +27,18 @@ def spinodal_curve(model, h_values) -> list[dict]:
 
 
 def spinodal_headways(model, a: float, h_span: float = 20.0) -> tuple[float, float]:
-    """(h_lo, h_hi) with a_n = a: the uniform flow is linearly unstable for h_lo < h < h_hi (a < a_c)."""
+    """(h_lo, h_hi) with a_n = a: the uniform flow is linearly unstable for h_lo < h < h_hi (a beyond a_c: below it,
+    or above it for a law with CONTROL_SIDE = -1)."""
     mod = bound_module(model)
+    side = control_side(mod)
 
-    def g(h: float) -> float:
-        value = float(mod.neutral_curve(h)) - a
+    def g(h: float) -> float:  # > 0: unstable at h
+        value = side * (float(mod.neutral_curve(h)) - a)
         return value if math.isfinite(value) else -abs(a)  # no neutral value at h (a law): stable there
 
     if g(mod.H_C) <= 0:
-        raise ValueError(f"a = {a} is not below a_c = {critical_drag(mod)}: no unstable headways")
+        where = "below" if side == 1 else "above"
+        raise ValueError(f"a = {a} is not {where} a_c = {critical_drag(mod)}: no unstable headways")
     scale, floor = headway_scale(mod), headway_floor(mod)  # a law's headways are in its own units
     roots = []
     for direction in (-1.0, 1.0):
@@ -59,20 +63,23 @@ def spinodal_crossings(mod, branch: Branch) -> list[dict]:
     """
     out = []
     a_c = critical_drag(mod)
-    pts = [w for w in branch.points if w.a < a_c]
+    pts = [w for w in branch.points if beyond(mod, w.a, a_c)]
 
     def gap(w: RingWave, side: int) -> float:
         lo, hi = spinodal_headways(mod, w.a)
         pl = w.plateaus()
         return lo - pl.h_jam if side == 0 else pl.h_free - hi
 
+    upward = control_side(mod) == -1  # the branch runs from a_c upwards: pts[i] lies below pts[i + 1]
     for side, name in ((0, "jam"), (1, "free")):
         gaps = [gap(w, side) for w in pts]
         for i in range(len(pts) - 1):
             if gaps[i] * gaps[i + 1] < 0:
                 near = pts[i]
-                a = brentq(lambda x, near=near, side=side: gap(solve(near, a=x), side), pts[i + 1].a, pts[i].a, xtol=1e-10)
+                lo, hi = sorted((pts[i].a, pts[i + 1].a))
+                a = brentq(lambda x, near=near, side=side: gap(solve(near, a=x), side), lo, hi, xtol=1e-10)
+                # gaps[i] < 0: at pts[i], the side nearer a_c, the plateau lies inside the spinodal
                 out.append({"side": name, "a": float(a), "a_over_ac": float(a / a_c),
-                            "spinodal_outside_above": bool(gaps[i] < 0)})
+                            "spinodal_outside_above": bool((gaps[i] < 0) != upward)})
     return out
 

@@ -24,6 +24,7 @@ PARAMETER_RANGES = {}
 CONTROL = "a"
 FAST = {"nsz", "arcp", "contract", "afn"}  # derive's fast-math flags (the runtime's stepper imports them)
 CONTROL_C = _GOV.A_C
+CONTROL_SIDE = 1  # the uniform flow destabilises as a decreases (derive emits it for every law)
 H_C = _GOV.H_C
 H_MIN = 0.0
 

@@ -152,15 +152,13 @@ def test_a_non_smooth_law_has_a_binodal(tmp_path):
 
 
 @pytest.mark.full
-def test_a_law_destabilised_by_a_larger_control_has_its_kinks_on_that_side_and_is_refused_by_the_phase_diagram(tmp_path):
+def test_a_law_destabilised_by_a_larger_control_has_its_kinks_and_its_binodal_on_that_side(tmp_path):
     """Bando's OV written with a relaxation time, F = (V(h) - v) / tau: string unstable for tau > tau_n(h) =
     1 / (2 V'(h)), so tau_c = 1/2 at h_c = 2 (V' = 1 there), on the side above the neutral curve. derive said
     'internal error: TypeError ... mpc' (the kink chain, derived for control = CONTROL_C (1 - eps^2), gave an
     imaginary amplitude); now the chain runs on the side tau = tau_c (1 + eps^2) (CONTROL_SIDE = -1) and gives
-    Bando's OV kinks as in a = 1/tau (ov_bando's constants), and phase-diagram, which follows the control
-    downward, refuses in one line naming the way out (a control whose decrease destabilises)."""
-    from runtime.core.errors import UsageError
-
+    Bando's OV kinks as in a = 1/tau (ov_bando's constants), and the binodal, followed upward in tau (phase-diagram
+    refused it before), is ov_bando's at a = 1/tau."""
     text = ('from sympy import symbols, tanh\n\nh, v = symbols("h v", real=True)\ntau = symbols("tau", positive=True)\n'
             'F = (tanh(h - 2) + tanh(2) - v) / tau\nparameters = {tau: 0.4}\ncontrol = tau\n')
     mod = derived(tmp_path, "ov_tau", text)
@@ -169,10 +167,11 @@ def test_a_law_destabilised_by_a_larger_control_has_its_kinks_on_that_side_and_i
     bando = load_generated("ov_bando")
     for name in ("THETA_PLUS", "THETA_MINUS", "GAMMA_STAR", "AMPLITUDE", "BETA"):
         assert getattr(mod, name) == pytest.approx(getattr(bando, name), rel=1e-12, abs=1e-14), name
-    with pytest.raises(UsageError, match=r"ov_tau: phase-diagram follows the jams on the side tau < tau_c = 0\.5, .*"
-                                         r"unstable for tau above tau_c.*e\.g\. 1/tau"):
-        P.phase_diagram(mod, out=tmp_path / "pd", checks=False, workers=0)
-    assert not (tmp_path / "pd").exists()
+    tau = 0.5 * 1.04  # the branch's start (eps = 0.2): solved directly and converged in N
+    (point,) = P.binodal(mod, [tau], tol=1e-10, a_stop=0.5 * 1.05).points
+    (ref,) = P.binodal(bando, [1 / tau], tol=1e-10, a_stop=0.95 / tau).points
+    for key in ("h_jam", "h_free", "v"):
+        assert getattr(point, key) == pytest.approx(getattr(ref, key), abs=1e-9), key
 
 
 @pytest.mark.full

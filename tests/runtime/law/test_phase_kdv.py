@@ -107,7 +107,7 @@ def test_an_a_fundamental_above_the_rings_hopf_point_is_refused(tmp_path):
     from runtime.core.errors import UsageError
 
     with pytest.raises(UsageError, match=r"idm: phase-diagram: no jam at a = .* on the sweeps' ring of 40 cars.*"
-                                         r"choose --a-fundamental below it"):
+                                         r"choose --a-fundamental past it, on its unstable side"):
         P.phase_diagram(IDM, [0.9 * IDM.CONTROL_C], out=tmp_path / "pd", a_fundamental=0.9999 * IDM.CONTROL_C,
                         sweep={"n_cars": 40, "t_run": 100.0, "seed": 0}, workers=0)
     assert not (tmp_path / "pd" / "phase_diagram.json").exists()
@@ -156,4 +156,4 @@ def test_control_values_that_are_not_positive_are_refused_before_anything_runs(t
     with pytest.raises(UsageError, match=r"idm: phase-diagram needs positive finite values of a \(--a, --a-fundamental\), got "):
         P.phase_diagram(IDM, a_values, out=tmp_path / "pd", a_fundamental=a_fundamental, workers=0)
     assert not (tmp_path / "pd").exists()
-    P._check_inputs("idm", 0, None, 0, "a", [np.int64(1), np.float64(0.9)], None)  # numpy numbers are numbers
+    P._check_inputs(IDM, 0, None, 0, [np.int64(1), np.float64(0.9)], None)  # numpy numbers are numbers

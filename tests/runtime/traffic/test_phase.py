@@ -154,6 +154,31 @@ def test_ov_deviation_is_order_eps_cubed():
     assert abs(nc["fits"]["half_width"]["power_smallest"] - 3) < 0.1
 
 
+def test_near_critical_fits_find_the_power_and_say_when_one_eps_has_none():
+    """The fits of near_critical on rows made here: a deviation 0.3 eps^3 has power 3 and c3 = 0.3; a single eps has no
+    power (it raised IndexError)."""
+    eps = [0.05, 0.1, 0.2]
+    keys = ("delta_jam", "delta_free", "centre", "half_width", "delta_a_jam", "delta_a_free")
+    rows = [{"eps": e, "error": 1e-14, **{k: 0.3 * e**3 for k in keys}} for e in eps]
+    fits = P.near_critical_fits(rows)["fits"]
+    assert fits["centre"]["power"] == pytest.approx(3.0, abs=1e-12) and fits["centre"]["c3"] == pytest.approx(0.3, rel=1e-9)
+    one = P.near_critical_fits(rows[:1])["fits"]["centre"]
+    assert one["power"] is None and one["note"] == "one eps only: no power to fit"
+
+
+def test_the_summary_of_a_record_with_a_spinodal_crossing_names_the_control():
+    """The shipped gov_paper record (docs/phase) has a spinodal crossing; the summary's loop over the crossings reused the
+    control's name, and its fundamental-diagram heading printed the crossing's dict instead of 'a'."""
+    from runtime.traffic.phase_record import summary_markdown
+    from tests.conftest import ROOT
+
+    data = json.loads((ROOT / "docs" / "phase" / "gov_paper" / "phase_diagram.json").read_text(encoding="utf-8"))
+    assert data["spinodal_crossings"]
+    summary = summary_markdown(data)
+    assert "## Fundamental diagram at a = 0.800 a_c" in summary
+    assert "The spinodal crosses the binodal on the jam side at a = 0.725668 a_c (above it" in summary
+
+
 def test_spinodal_is_where_the_uniform_flow_turns_unstable():
     """At the spinodal headways the largest growth rate of eq. (sigmapm) changes sign."""
     a = 0.8 * PAPER.A_C
