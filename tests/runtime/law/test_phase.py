@@ -154,6 +154,15 @@ def test_law_without_critical_point_is_refused(paper_law, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+def test_law_module_without_control_side_is_refused(paper_law, tmp_path):
+    """A law module generated before CONTROL_SIDE: which side of the critical control its jams lie on is unknown."""
+    mod = _copy(paper_law, drop=("CONTROL_SIDE",))
+    with pytest.raises(UsageError, match=r"gov_paper_law: phase-diagram needs the law's CONTROL_SIDE .* which this module "
+                                         r"predates: regenerate it \(python -m derive MODEL.py\)"):
+        P.phase_diagram(mod, out=tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+
+
 def test_law_without_its_linear_theory_is_refused(paper_law, tmp_path):
     mod = _copy(paper_law, drop=("neutral_curve",))
     with pytest.raises(UsageError, match="phase-diagram needs neutral_curve, which the generated law module lacks"):
