@@ -130,14 +130,17 @@ class Numeric:
             return mpmath.findroot(g, mpmath.mpf(estimate))
         return refine_root(g, lo, hi)
 
-    def speeds_double(self, x: float, ps: np.ndarray) -> np.ndarray:
+    def speeds_double(self, x: float | np.ndarray, ps: np.ndarray) -> np.ndarray:
         """V_e(x) at each control value of ps, in doubles (V_e depends on the control): the first sign change of G in v
-        on the equilibrium's speed grid, then vectorised bisection; nan where there is none."""
+        on the equilibrium's speed grid, then vectorised bisection; nan where there is none. x is one headway, or one
+        per control value (an array like ps)."""
         from .equilibrium import _V_GRID
 
         speeds = _V_GRID[::4]
+        x = np.asarray(x, dtype=float)
+        column = x[:, None] if x.ndim else x
         with np.errstate(all="ignore"):
-            table = np.asarray(self.G_np(x, speeds[None, :], ps[:, None]), dtype=float) * np.ones((len(ps), len(speeds)))
+            table = np.asarray(self.G_np(column, speeds[None, :], ps[:, None]), dtype=float) * np.ones((len(ps), len(speeds)))
         signs = np.where(np.isfinite(table), np.where(table >= 0, 1.0, -1.0), 0.0)
         changes = (signs[:, :-1] * signs[:, 1:]) < 0
         found = changes.any(axis=1)
@@ -185,26 +188,32 @@ class Numeric:
             i = idx[np.argmin(np.abs(idx - P_POINTS // 2))]
         return grid[i], grid[i + 1]
 
-    def refine_double(self, x: float, speed: float, lo: float, hi: float) -> float:
-        """p_n(x) to double precision inside a bracket of :meth:`bracket` (bisection in log p): the grid's
-        bracket alone (12% wide) is far too coarse to place the neutral curve's extremum."""
+    def refine_double(self, xs: np.ndarray, speeds: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """p_n at the headways xs (their equilibrium speeds at the default) to double precision inside brackets of
+        :meth:`bracket`, all at once (bisection in log p, each headway frozen once its bracket is 1e-15 wide): the
+        grid's bracket alone (12% wide) is far too coarse to place the neutral curve's extremum. One vectorised
+        evaluation per step: where V_e depends on the control, its speeds are re-solved at every step (a loop over
+        the headways took 9 s of the IDM's derivation in its time gap T)."""
+        xs, lo, hi = (np.array(a, dtype=float) for a in (xs, lo, hi))
+
         def s(q):
             with np.errstate(all="ignore"):
-                if self.depends:
-                    return float(self.S_np(x, self.speeds_double(x, np.array([q]))[0], q))
-                return float(self.S_np(x, speed, q))
+                speed = self.speeds_double(xs, q) if self.depends else speeds
+                return np.asarray(self.S_np(xs, speed, q), dtype=float) * np.ones(len(xs))
 
         s_lo = s(lo)
+        active = np.ones(len(xs), dtype=bool)
         for _ in range(60):
             mid = np.sqrt(lo * hi)
             s_mid = s(mid)
-            if np.sign(s_mid) == np.sign(s_lo):
-                lo, s_lo = mid, s_mid
-            else:
-                hi = mid
-            if hi - lo <= 1e-15 * hi:
+            left = active & (np.sign(s_mid) == np.sign(s_lo))
+            right = active & ~left
+            lo, s_lo = np.where(left, mid, lo), np.where(left, s_mid, s_lo)
+            hi = np.where(right, mid, hi)
+            active &= ~(hi - lo <= 1e-15 * hi)
+            if not active.any():
                 break
-        return float(np.sqrt(lo * hi))
+        return np.sqrt(lo * hi)
 
     def neutral(self, x):
         """p_n(x) at the working precision, or None where S does not change sign in p."""
@@ -302,10 +311,11 @@ def find_critical(model: Model, num: Numeric) -> Critical:
     take = np.unique(np.linspace(0, len(grid) - 1, min(_SCAN_POINTS, len(grid))).astype(int))
     xs, speeds = grid[take], eq.speeds[take]
     p_n = np.full(len(xs), np.nan)
-    for i, (x, s) in enumerate(zip(xs, speeds, strict=True)):
-        found = num.bracket(float(x), float(s))
-        if found is not None:
-            p_n[i] = num.refine_double(float(x), float(s), *found)
+    brackets = [num.bracket(float(x), float(s)) for x, s in zip(xs, speeds, strict=True)]
+    at = np.array([b is not None for b in brackets], dtype=bool)
+    if at.any():
+        lo, hi = (np.array([b[j] for b in brackets if b is not None]) for j in (0, 1))
+        p_n[at] = num.refine_double(xs[at], speeds[at], lo, hi)
     nan = mpmath.mpf("nan")
     if not np.isfinite(p_n).any():
         with np.errstate(all="ignore"):

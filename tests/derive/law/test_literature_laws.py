@@ -10,6 +10,9 @@ kink at s = s0 + v0 T, the free branch is stable, and on the congested branch th
 a_n = x^2 with (T^2 / s) x^2 + (v T / (s sqrt(b))) x - 1 = 0. It said "internal error: NameError: DiracDelta"
 (differentiating its Min twice), then took 90 s folding Piecewise forms, then put a spurious inflection at
 rounding-level V_e'' and H_MIN = 0 (its (s*/s)^2 hides in the Min).
+
+The IDM with its time gap T as the control: V_e depends on the control (the quartic has no closed form), and the
+critical point is the largest T_n(h) of Wilson & Ward's criterion, computed here by mpmath from F alone.
 """
 
 from __future__ import annotations
@@ -51,6 +54,14 @@ control = tau
 '''
 
 
+IDM_T = '''from sympy import sqrt, symbols
+h, dv, v = symbols("h dv v", real=True)
+a, b, v0, T, s0, l = symbols("a b v0 T s0 l", positive=True)
+s_star = s0 + v * T - v * dv / (2 * sqrt(a * b))
+F = a * (1 - (v / v0) ** 4 - (s_star / (h - l)) ** 2)
+parameters = {a: 0.73, b: 1.67, v0: 33.3, T: 1.6, s0: 2.0, l: 5.0}
+control = T
+'''
 
 
 def test_a_step_differentiated_twice_leaves_no_dirac_delta():
@@ -101,3 +112,34 @@ def test_a_relaxation_to_gipps_safe_speed_has_its_linear_constants_on_the_branch
         assert float(mod.equilibrium_speed(x, *p.values())) == pytest.approx(2 * (x - p["l"]) / (3 * p["t_r"]), rel=1e-12)
     assert mod.C0 == pytest.approx(2 / (3 * p["t_r"]), rel=1e-12)
     assert mod.H_LINEAR < 10.0 and mod.CRITICAL_KIND == "none"
+
+
+@pytest.mark.full
+def test_the_idm_in_its_time_gap_has_the_largest_neutral_time_gap_of_wilson_and_wards_criterion(tmp_path):
+    """T_n(h): F_h = F_v^2 / 2 - F_dv F_v at V_e(h; T), each root found by mpmath from F (numerical derivatives);
+    T_c is its maximum over h (the flow is unstable for T below T_n: CONTROL_SIDE +1), KdV there (no inflection)."""
+    mod = derived(tmp_path, "idm_T", IDM_T)
+    p = {k: mpmath.mpf(x) for k, x in mod.PARAMETERS.items()}
+
+    def F(x, dv_, speed, T):
+        s_star = p["s0"] + speed * T - speed * dv_ / (2 * mpmath.sqrt(p["a"] * p["b"]))
+        return p["a"] * (1 - (speed / p["v0"]) ** 4 - (s_star / (x - p["l"])) ** 2)
+
+    def criterion(x, T):
+        speed = mpmath.findroot(lambda u: F(x, 0, u, T), 10)
+        f_h = mpmath.diff(lambda y: F(y, 0, speed, T), x)
+        f_dv = mpmath.diff(lambda y: F(x, y, speed, T), 0)
+        f_v = mpmath.diff(lambda y: F(x, 0, y, T), speed)
+        return f_h - (f_v**2 / 2 - f_dv * f_v)
+
+    def t_n(x):
+        return mpmath.findroot(lambda T: criterion(x, T), 5)
+
+    with mpmath.workdps(30):
+        x_c = mpmath.findroot(lambda x: mpmath.diff(t_n, x), mod.H_C)
+        t_c = t_n(x_c)
+    assert mod.CONTROL_SIDE == 1 and mod.REDUCTION == "KdV" and mod.CRITICAL_KIND == "extremum"
+    assert mod.H_C == pytest.approx(float(x_c), rel=1e-8) and mod.CONTROL_C == pytest.approx(float(t_c), rel=1e-12)
+    values = list(mod.PARAMETERS.values())
+    for x in (60.0, 80.0):
+        assert float(mod.neutral_curve(x, *values)) == pytest.approx(float(t_n(x)), rel=1e-10)
