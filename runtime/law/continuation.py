@@ -121,7 +121,7 @@ def start_wave(mod, eps: float, n_cars: int, p: int | None = None) -> RingWave:
     """The law's exact jam at control = CONTROL_C (1 - CONTROL_SIDE eps^2), h = H_C (:func:`runtime.law.travelling.travelling_wave`)
     as a :class:`RingWave` of the continuation. A law without a weakly nonlinear reduction there (REDUCTION "none":
     F not smooth at the uniform flow) has no theory wave to start Newton's method from; its jam is then followed
-    from the ring's Hopf point down to that control value (:func:`runtime.law.jams.jam_branch`)."""
+    from the ring's Hopf point to that control value (:func:`runtime.law.jams.jam_branch`)."""
     from .travelling import travelling_wave
 
     if getattr(mod, "REDUCTION", None) not in ("mKdV", "KdV"):

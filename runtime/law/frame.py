@@ -37,11 +37,31 @@ def law_floor(mod) -> float:
     return 0.0 if floor is None else float(floor)
 
 
+def control_side(mod) -> int:
+    """CONTROL_SIDE of a law module: +1 where it destabilises as its control decreases, -1 as it grows. A module
+    generated before CONTROL_SIDE existed: the side where long waves grow at its critical point (the generated
+    growth_rate at theta = 1e-2, h = H_C, control CONTROL_C (1 -+ 1e-2)), +1 where that does not tell (or the module
+    has no growth_rate)."""
+    side = getattr(mod, "CONTROL_SIDE", None)
+    if side is not None:
+        return int(side)
+    from .lattice import law_values
+
+    plain = getattr(mod, "__plain_module__", mod)
+    c_c = float(getattr(mod, "CONTROL_C", math.nan))
+    if not math.isfinite(c_c) or not hasattr(plain, "growth_rate"):
+        return 1
+
+    def growth(c: float) -> float:
+        return float(np.real(plain.growth_rate(1e-2, float(mod.H_C), *law_values(mod, **{plain.CONTROL: c}))))
+
+    return -1 if (growth(c_c * 1.01) > 0 and not growth(c_c * 0.99) > 0) else 1
+
+
 def control_at(mod, eps: float) -> float:
     """The control value eps away from the critical point, into the unstable side: CONTROL_C (1 - CONTROL_SIDE eps^2)
-    (CONTROL_SIDE = +1 for a law that destabilises as its control decreases, -1 as it grows; +1 for a module
-    generated before CONTROL_SIDE existed)."""
-    return float(mod.CONTROL_C) * (1.0 - float(getattr(mod, "CONTROL_SIDE", 1)) * eps * eps)
+    (:func:`control_side`)."""
+    return float(mod.CONTROL_C) * (1.0 - float(control_side(mod)) * eps * eps)
 
 
 def linear_rate(mod, h: float, u0: float) -> float:

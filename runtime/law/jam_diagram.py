@@ -35,6 +35,7 @@ import numpy as np
 
 from ..core.errors import UsageError
 from ..traffic.travelling import TravellingWaveError
+from .frame import control_side
 from .jams import JamBranch, hopf_control, jam_branch
 from .longer_rings import jam_ladder
 
@@ -63,9 +64,9 @@ def ring_jams(mod, a_values, n_cars: int, h: float) -> tuple[dict, JamBranch]:
     and the branch itself (its waves).
 
     Values at or short of the ring's Hopf point (no jam on this ring: at or above it, or at or below it for a law
-    with CONTROL_SIDE = -1) are left out and listed under ``"above_hopf"``."""
+    with CONTROL_SIDE = -1) are left out and listed under ``"above_hopf"`` (the key named for CONTROL_SIDE = +1)."""
     plain = getattr(mod, "__plain_module__", mod)
-    name, control, side = mod.MODEL.get("name"), plain.CONTROL, int(getattr(plain, "CONTROL_SIDE", 1))
+    name, control, side = mod.MODEL.get("name"), plain.CONTROL, control_side(mod)
     a_sorted = sorted((float(a) for a in a_values), key=lambda a: -side * a)
     try:
         a_h = hopf_control(mod, n_cars, h, a_sorted[-1])

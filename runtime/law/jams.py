@@ -32,12 +32,13 @@ from scipy.optimize import brentq
 from ..core.loader import load_generated
 from ..traffic.continuation import is_law, resample
 from ..traffic.travelling import TravellingWaveError
+from .frame import control_side
 from .lattice import headway_to_positions, law_values
 from .travelling import LawWave, solve
 
 #: refine the grid while the top third of the headway spectrum exceeds this (relative to its largest mode)
 SPECTRAL_TAIL = 1e-10
-#: the first wave is solved at a_H (1 - START) from a sinusoid of these peak-to-peak amplitudes (times h)
+#: the first wave is solved at a_H (1 - CONTROL_SIDE START), just past a_H, from a sinusoid of these peak-to-peak amplitudes (times h)
 START = 1e-3
 START_AMPLITUDES = (0.02, 0.05, 0.1, 0.2, 0.4)
 #: the largest step in the control between two solved waves, relative to a_H; halvings before giving up
@@ -109,7 +110,7 @@ def hopf_control(mod, n_cars: int, h: float, a_low: float, mode: int = 1) -> flo
     TravellingWaveError when the mode is stable at a_low."""
     plain = getattr(mod, "__plain_module__", mod)
     name, control = plain.MODEL.get("name"), plain.CONTROL
-    side = int(getattr(plain, "CONTROL_SIDE", 1))
+    side = control_side(mod)
     theta = 2 * math.pi * mode / n_cars
 
     def growth(a: float) -> float:
@@ -219,7 +220,7 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
         raise ValueError(f"{plain.MODEL.get('name')}: jam_branch needs a law module (family 'law', x_n'' = F(h, dv, v, "
                          f"h_back)), got family {plain.MODEL.get('family')!r}")
     name, control = plain.MODEL.get("name"), plain.CONTROL
-    side = int(getattr(plain, "CONTROL_SIDE", 1))
+    side = control_side(mod)
     if isinstance(n_cars, bool) or not isinstance(n_cars, int) or n_cars < 8:
         raise ValueError(f"{name}: jam_branch needs n_cars an integer >= 8, got {n_cars!r}")
     if not (isinstance(p, int) and p >= 1):
@@ -230,7 +231,7 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
     if not (math.isfinite(h) and h > float(getattr(plain, "H_MIN", 0.0))):
         raise ValueError(f"{name}: jam_branch needs a mean headway h > H_MIN = {getattr(plain, 'H_MIN', 0.0)}, got {h!r}")
     a_h = hopf_control(mod, n_cars, float(h), targets[-1])
-    # a_H is brentq's root to 1e-14 relative: a first value at a_H (1 - START) computed from another estimate of it
+    # a_H is brentq's root to 1e-14 relative: a first value at a_H (1 - side START) computed from another estimate of it
     # may lie above this one by rounding, and is the start itself
     if side * (targets[0] - a_h * (1 - side * START) * (1 + side * 1e-12)) > 0:
         raise TravellingWaveError(f"{name}: {control} = {targets[0]:g} is not {_past(side)} the ring's Hopf point a_H = {a_h:.6g} "

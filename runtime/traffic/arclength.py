@@ -18,7 +18,7 @@ import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
 from .continuation import NEWTON_TOL, Closure, RingWave, _newton, _wave_from, adequate_p, blend, equations_for, solve
-from .phase_theory import control_name
+from .phase_theory import control_name, control_side
 
 
 @dataclass
@@ -33,8 +33,8 @@ class Branch:
 
 def follow(wave: RingWave, a_stop: float, targets: tuple[float, ...] = (), ds: float = 0.02, ds_max: float = 0.1,
            ds_min: float = 1e-5, max_steps: int = 2000, progress=None) -> Branch:
-    """Pseudo-arclength continuation of the wave in a, from wave.a towards a_stop (downwards for the drag; upwards
-    for a law whose jams lie above its critical control, CONTROL_SIDE = -1).
+    """Pseudo-arclength continuation of the wave in a, from wave.a into the unstable side (downwards for the drag;
+    upwards for a law whose jams lie above its critical control, CONTROL_SIDE = -1) until it passes a_stop.
 
     The arclength is measured in (f / sqrt(m), v, h, a), so every component weighs alike
     whatever the grid. Waves at the drags in ``targets`` are solved exactly (Newton at fixed
@@ -45,7 +45,7 @@ def follow(wave: RingWave, a_stop: float, targets: tuple[float, ...] = (), ds: f
     wave = adequate_p(wave)
     c = control_name(wave.mod)
     points, at, folds = [wave], {}, []
-    direction = 1.0 if a_stop > wave.a else -1.0
+    direction = -float(control_side(wave.mod))  # into the unstable side: downwards for the drag
     pending = sorted((t for t in targets if direction * (t - wave.a) >= 0), key=lambda t: direction * t)
     tangent = None
     stopped = f"reached {c} = {a_stop:.6g}"

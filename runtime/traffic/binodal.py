@@ -34,6 +34,9 @@ from .phase_defaults import BRANCH_EPS, BRANCH_N, DEFAULT_A_OVER_AC, NEAR_CRITIC
 from .phase_tasks import bound_module, load_ref, model_ref, run_tasks, wave_data, wave_from_data
 from .phase_theory import (
     beyond,
+    check_eps,
+    check_unstable_side,
+    control_name,
     critical_drag,
     drag_at,
     eps_of,
@@ -110,6 +113,8 @@ def _plateau_growth(mod, a: float, h: float) -> float:
 
 def first_ring(eps: float) -> int:
     """A ring on which a jam at eps has plateaus several kink widths long (width ~ 1/(eps theta-))."""
+    if not eps > 0:
+        raise ValueError(f"first_ring needs eps > 0 (the jam's kinks widen as 1/eps), got {eps!r}")
     n = BRANCH_N
     while n * eps < 12.8:
         n *= 2
@@ -151,14 +156,15 @@ def binodal(model, a_values=None, tol: float = TOL, m_max: int = 8192, min_rings
     """
     t0 = time.perf_counter()
     mod = bound_module(model)
-    a_c = critical_drag(mod)
+    a_c, c = critical_drag(mod), control_name(mod)
     a_values = unstable_first(mod, a_values or [relative_drag(mod, x) for x in DEFAULT_A_OVER_AC])
+    check_unstable_side(mod, a_values, "a_values")
     a_start = drag_at(mod, BRANCH_EPS)
     name = mod.MODEL["name"]
     try:
         wave0 = start(mod, BRANCH_EPS, BRANCH_N)
     except (RuntimeError, FloatingPointError) as exc:  # Newton's method from the theory's wave (a TravellingWaveError passes)
-        raise UsageError(f"{name}: the binodal's branch could not start at a = {a_start:.6g} (eps = {BRANCH_EPS} from the "
+        raise UsageError(f"{name}: the binodal's branch could not start at {c} = {a_start:.6g} (eps = {BRANCH_EPS} from the "
                          f"critical point) on {BRANCH_N} cars: {exc}") from None
     branch = follow(wave0, a_stop if a_stop is not None else relative_drag(mod, 0.05),
                     targets=tuple(a for a in a_values if beyond(mod, a, a_start)), progress=progress)
@@ -179,8 +185,8 @@ def binodal(model, a_values=None, tol: float = TOL, m_max: int = 8192, min_rings
         flat = f"; {_flatness(wave)}" if wave is not None else f"; its plateaus on the branch's {BRANCH_N} cars may not be flat yet"
         done = ("; its exact jams on one fixed ring, without ring doubling: runtime.law.jams.jam_branch"
                 if getattr(mod, "REDUCTION", None) == "KdV" else "")
-        raise UsageError(f"{name}: no binodal: the branch on {BRANCH_N} cars ran from a = {a_start:.6g} ({branch.stopped_by}), "
-                         f"but its jam at a = {a:.6g} ({a / a_c:.4g} a_c) could not be carried to longer rings (converge_in_n: "
+        raise UsageError(f"{name}: no binodal: the branch on {BRANCH_N} cars ran from {c} = {a_start:.6g} ({branch.stopped_by}), "
+                         f"but its jam at {c} = {a:.6g} ({a / a_c:.4g} {c}_c) could not be carried to longer rings (converge_in_n: "
                          f"{exc.exception}){flat}{done}") from None
     return Binodal(points, branch, collision, time.perf_counter() - t0)
 
@@ -256,6 +262,7 @@ def near_critical(model, eps_values=NEAR_CRITICAL_EPS, tol: float = TOL, m_max: 
     power None. One engine task per eps (engine: an open :class:`Engine`; None, in this process).
     """
     mod = bound_module(model)
+    check_eps(mod, eps_values)
     rows = run_tasks(engine, partial(near_critical_row, model_ref(mod), tol, m_max), [float(e) for e in eps_values],
                 f"{mod.MODEL['name']} near a_c")
     return near_critical_fits(rows)

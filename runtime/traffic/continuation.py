@@ -1,4 +1,5 @@
-"""Travelling waves of the ring followed in the drag a: the jammed state far below a_c.
+"""Travelling waves of the ring followed in the drag a: the jammed state far below a_c (a law's control: far on
+its unstable side, runtime.traffic.phase_theory.control_side).
 
 A steady jam of eq. (rOV2) on a ring of N cars is r_n(t) = f(n + v t) (see
 :mod:`runtime.traffic.travelling`), with f solving the advance-delay equation

@@ -76,7 +76,8 @@ from .phase_defaults import (
 from .phase_record import RECORD, summary_markdown, write_record
 from .phase_tasks import bound_module, load_ref, model_ref, run_tasks, wave_data, wave_from_data
 from .phase_theory import (
-    beyond,
+    check_eps,
+    check_unstable_side,
     control_name,
     control_side,
     critical_drag,
@@ -97,11 +98,12 @@ __all__ = [
     "spinodal_headways", "summary_markdown", "sweep_task", "theory_plateaus", "wave_data", "wave_from_data",
 ]
 
-PHASE_VERSION = "phase 0.2"
+PHASE_VERSION = "phase 0.3"  # 0.3: constants.control_side; the branch's stop messages name the control
 
 
-def _check_inputs(mod, workers, scheduler, seed, a_values, a_fundamental) -> None:
-    """One-line errors for the engine's and the sweeps' arguments and the control values, before anything is computed."""
+def _check_inputs(mod, workers, scheduler, seed, a_values, a_fundamental, near_critical_eps=()) -> None:
+    """One-line errors for the engine's and the sweeps' arguments, the control values and the near-critical eps, before
+    anything is computed."""
     name, control = mod.MODEL["name"], control_name(mod)
     check_backend(workers, scheduler, name)
     seed_value(name, seed, allow_none=False)
@@ -110,13 +112,8 @@ def _check_inputs(mod, workers, scheduler, seed, a_values, a_fundamental) -> Non
     if bad:  # a drag, or a law's control: the jams are followed to it from the critical point
         raise UsageError(f"{name}: phase-diagram needs positive finite values of {control} (--a, --a-fundamental), "
                          f"got {', '.join(repr(a) for a in bad)}")
-    a_c = critical_drag(mod)
-    stable = [a for a in given if not beyond(mod, float(a), a_c)]
-    if stable:  # no jam near h_c there: the uniform flow is linearly stable at every headway near h_c
-        where = "below" if control_side(mod) == 1 else "above"
-        raise UsageError(f"{name}: phase-diagram's jams lie {where} {control}_c = {a_c:.6g}, where the uniform flow near "
-                         f"h_c is unstable; got {', '.join(f'{a:g}' for a in stable)} (--a, --a-fundamental) on the "
-                         "stable side")
+    check_unstable_side(mod, given, "--a, --a-fundamental")
+    check_eps(mod, near_critical_eps)
 
 
 def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental: float | None = None,
@@ -134,7 +131,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     :mod:`runtime.traffic.phase_defaults`); checks: also run
     :func:`near_critical` at near_critical_eps and :func:`mean_headway_independence`; tol, m_max: see :func:`converge_in_n`; a_stop:
     where the branch stops at the latest (default: 0.05 a_c without a_values, so the branch
-    goes as far as it goes, else just below the smallest of them); progress: called with each
+    goes as far as it goes, else just beyond the farthest of them from a_c); progress: called with each
     point of the branch.
 
     workers, scheduler: the backend of the independent tasks (:class:`runtime.core.engine.Engine`:
@@ -151,7 +148,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     require(mod, "phase-diagram", "a phase diagram (travelling waves)")
     name = mod.MODEL["name"]
     sweep = {"n_cars": SWEEP_N_CARS, "t_run": SWEEP_T_RUN, "seed": SWEEP_SEED, **(sweep or {})}
-    _check_inputs(mod, workers, scheduler, sweep["seed"], a_values, a_fundamental)
+    _check_inputs(mod, workers, scheduler, sweep["seed"], a_values, a_fundamental, near_critical_eps if checks else ())
     folder = check_output_folder(Path(out), name, not checks, force, record=RECORD, kind="phase diagram")
     a_fd = float(a_fundamental if a_fundamental is not None else relative_drag(mod, A_FUNDAMENTAL_OVER_AC))
     a_list = unstable_first(mod, {*(float(a) for a in (a_values or [relative_drag(mod, x) for x in DEFAULT_A_OVER_AC])), a_fd})
@@ -174,7 +171,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
         bn = binodal(mod, a_list, tol=tol, m_max=m_max, a_stop=a_stop, progress=progress, engine=engine)
         fd_point = next((p for p in bn.points if p.a == a_fd), None)
         if fd_point is None:
-            raise UsageError(f"{name}: no jam at a = {a_fd:.6g} (the branch stopped: {bn.branch.stopped_by})")
+            raise UsageError(f"{name}: no jam at {control_name(mod)} = {a_fd:.6g} (the branch stopped: {bn.branch.stopped_by})")
         fd = fundamental_diagram(mod, a_fd, fd_point, **sweep, engine=engine)
         t1 = time.perf_counter()
         crossings = spinodal_crossings(mod, bn.branch)

@@ -18,6 +18,7 @@ written once for both.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
@@ -37,21 +38,45 @@ def check_model(mod) -> None:
         why = getattr(mod, "CRITICAL_REASON", None) or "CONTROL_C is missing or nan"
         raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram follows the jams from the law's critical point, and "
                          f"the law has none ({why}); its stability map (python -m runtime stability-map) still runs")
-    if getattr(mod, "CONTROL_SIDE", None) is None:  # a law module generated before CONTROL_SIDE existed
-        raise UsageError(f"{mod.MODEL.get('name')}: phase-diagram needs the law's CONTROL_SIDE (the side of "
-                         f"{mod.CONTROL}_c on which its uniform flow is unstable), which this module predates: "
-                         "regenerate it (python -m derive MODEL.py)")
 
 
 def control_side(mod) -> int:
     """+1 where the uniform flow destabilises as a decreases (the drag of the U, V family; a law's CONTROL_SIDE +1),
-    -1 where it destabilises as the law's control grows (CONTROL_SIDE -1)."""
-    return int(getattr(mod, "CONTROL_SIDE", 1)) if is_law(mod) else 1
+    -1 where it destabilises as the law's control grows (CONTROL_SIDE -1; :func:`runtime.law.frame.control_side`)."""
+    if not is_law(mod):
+        return 1
+    from ..law.frame import control_side as law_side
+
+    return law_side(mod)
 
 
 def drag_at(mod, eps: float) -> float:
-    """The drag (control value) eps into the unstable side: a_c (1 - side eps^2), the frame of the kink constants."""
-    return critical_drag(mod) * (1.0 - control_side(mod) * eps * eps)
+    """The drag (control value) eps into the unstable side: a_c (1 - side eps^2), the frame of the kink constants,
+    computed as the travelling waves compute it (runtime.law.frame.control_at; runtime.traffic.travelling)."""
+    if is_law(mod):
+        from ..law.frame import control_at
+
+        return control_at(mod, eps)
+    return critical_drag(mod) * (1 - eps**2)
+
+
+def check_unstable_side(mod, values, what: str) -> None:
+    """Refuse drags (control values) that do not lie beyond a_c on the unstable side, in one line (``what`` names
+    where they came from): there the uniform flow near h_c is stable and no jam branches off it."""
+    a_c = critical_drag(mod)
+    stable = [float(a) for a in values if not beyond(mod, float(a), a_c)]
+    if stable:
+        where, c = ("below" if control_side(mod) == 1 else "above"), control_name(mod)
+        raise UsageError(f"{mod.MODEL['name']}: phase-diagram's jams lie {where} {c}_c = {a_c:.6g}, where the uniform "
+                         f"flow near h_c is unstable; got {', '.join(f'{a:g}' for a in stable)} ({what}) on the stable side")
+
+
+def check_eps(mod, eps_values) -> None:
+    """Refuse near-critical eps outside (0, 1) in one line (eps = 0 is the critical point itself: no jam)."""
+    bad = [e for e in eps_values if isinstance(e, bool) or not (isinstance(e, numbers.Real) and 0 < e < 1)]
+    if bad:
+        raise UsageError(f"{mod.MODEL['name']}: phase-diagram's near-critical check needs 0 < eps < 1 (eps = 0 is the "
+                         f"critical point itself, where no jam is), got {', '.join(repr(e) for e in bad)}")
 
 
 def eps_of(mod, a: float) -> float:

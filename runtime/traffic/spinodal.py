@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 from .arclength import Branch
 from .continuation import RingWave, solve
 from .phase_tasks import bound_module
-from .phase_theory import beyond, control_side, critical_drag, headway_floor, headway_scale
+from .phase_theory import beyond, control_name, control_side, critical_drag, headway_floor, headway_scale
 
 
 def spinodal_curve(model, h_values) -> list[dict]:
@@ -37,8 +37,8 @@ def spinodal_headways(model, a: float, h_span: float = 20.0) -> tuple[float, flo
         return value if math.isfinite(value) else -abs(a)  # no neutral value at h (a law): stable there
 
     if g(mod.H_C) <= 0:
-        where = "below" if side == 1 else "above"
-        raise ValueError(f"a = {a} is not {where} a_c = {critical_drag(mod)}: no unstable headways")
+        where, c = ("below" if side == 1 else "above"), control_name(mod)
+        raise ValueError(f"{c} = {a} is not {where} {c}_c = {critical_drag(mod)}: no unstable headways")
     scale, floor = headway_scale(mod), headway_floor(mod)  # a law's headways are in its own units
     roots = []
     for direction in (-1.0, 1.0):
@@ -70,7 +70,6 @@ def spinodal_crossings(mod, branch: Branch) -> list[dict]:
         pl = w.plateaus()
         return lo - pl.h_jam if side == 0 else pl.h_free - hi
 
-    upward = control_side(mod) == -1  # the branch runs from a_c upwards: pts[i] lies below pts[i + 1]
     for side, name in ((0, "jam"), (1, "free")):
         gaps = [gap(w, side) for w in pts]
         for i in range(len(pts) - 1):
@@ -78,8 +77,8 @@ def spinodal_crossings(mod, branch: Branch) -> list[dict]:
                 near = pts[i]
                 lo, hi = sorted((pts[i].a, pts[i + 1].a))
                 a = brentq(lambda x, near=near, side=side: gap(solve(near, a=x), side), lo, hi, xtol=1e-10)
-                # gaps[i] < 0: at pts[i], the side nearer a_c, the plateau lies inside the spinodal
+                # gaps[i] < 0: on pts[i]'s side of the crossing the plateau lies inside the spinodal
                 out.append({"side": name, "a": float(a), "a_over_ac": float(a / a_c),
-                            "spinodal_outside_above": bool((gaps[i] < 0) != upward)})
+                            "spinodal_outside_above": bool((gaps[i] < 0) == (pts[i].a > pts[i + 1].a))})
     return out
 

@@ -89,8 +89,39 @@ def test_control_values_on_the_stable_side_are_refused_in_one_line(tau_law, tmp_
     assert not (tmp_path / "pd").exists()
     with pytest.raises(TravellingWaveError, match=r"gov_paper_tau_law: tau = 0\.612 is not above the ring's Hopf point"):
         jam_branch(tau_law, 48, tau_law.H_C, [0.612, 0.7])  # tau_H = 0.6129 on 48 cars
-    with pytest.raises(ValueError, match=r"is not above a_c = 0\.610253.*no unstable headways"):
+    with pytest.raises(ValueError, match=r"tau = 0\.6 is not above tau_c = 0\.610253.*no unstable headways"):
         P.spinodal_headways(tau_law, 0.6)
+    with pytest.raises(UsageError, match=r"gov_paper_tau_law: phase-diagram's jams lie above tau_c .* got 0\.6 \(a_values\)"):
+        P.binodal(tau_law, [0.7, 0.6])  # said "TaskError: ... math domain error"
+    with pytest.raises(UsageError, match=r"gov_paper_tau_law: phase-diagram's near-critical check needs 0 < eps < 1 "
+                                         r"\(eps = 0 is the critical point itself, where no jam is\), got 0, 1\.5"):
+        P.phase_diagram(tau_law, [0.7], near_critical_eps=(0, 0.1, 1.5), out=tmp_path / "pd", workers=0)
+    with pytest.raises(UsageError, match=r"near-critical check needs 0 < eps < 1 .* got 0\.0"):
+        P.near_critical(tau_law, (0.0,))  # looked for a ring long enough for kinks of width 1/eps forever
+    with pytest.raises(ValueError, match=r"first_ring needs eps > 0"):
+        P.first_ring(0.0)
+    assert not (tmp_path / "pd").exists()
+
+
+def test_the_side_helpers_measure_eps_into_the_unstable_side(tau_law):
+    """The phase diagram's frame for a law destabilised as tau grows: eps of tau_c (1 + eps^2), the values ordered from
+    tau_c upward, the default table at tau_c / fraction; a module without CONTROL_SIDE takes -1 from its growth rate."""
+    from types import ModuleType
+
+    from runtime.law.frame import control_at, control_side
+    from runtime.traffic import phase_theory as T
+
+    tau_c = tau_law.CONTROL_C
+    assert T.control_side(tau_law) == -1 and T.drag_at(tau_law, 0.1) == control_at(tau_law, 0.1) == tau_c * (1 + 0.01)
+    assert T.eps_of(tau_law, T.drag_at(tau_law, 0.3)) == pytest.approx(0.3, rel=1e-15)
+    assert T.beyond(tau_law, 0.7, 0.65) and not T.beyond(tau_law, 0.65, 0.7)
+    assert T.unstable_first(tau_law, [0.9, 0.7, 0.8]) == [0.7, 0.8, 0.9]
+    assert T.relative_drag(tau_law, 0.5) == pytest.approx(2 * tau_c, rel=1e-15)
+    with pytest.raises(ValueError, match="math domain error"):
+        T.eps_of(tau_law, 0.9 * tau_c)
+    old = ModuleType("old")
+    old.__dict__.update({k: v for k, v in vars(tau_law).items() if k not in ("__name__", "CONTROL_SIDE")})
+    assert control_side(old) == -1
 
 
 @pytest.mark.full

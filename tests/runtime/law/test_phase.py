@@ -154,13 +154,11 @@ def test_law_without_critical_point_is_refused(paper_law, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_law_module_without_control_side_is_refused(paper_law, tmp_path):
-    """A law module generated before CONTROL_SIDE: which side of the critical control its jams lie on is unknown."""
-    mod = _copy(paper_law, drop=("CONTROL_SIDE",))
-    with pytest.raises(UsageError, match=r"gov_paper_law: phase-diagram needs the law's CONTROL_SIDE .* which this module "
-                                         r"predates: regenerate it \(python -m derive MODEL.py\)"):
-        P.phase_diagram(mod, out=tmp_path / "x")
-    assert not (tmp_path / "x").exists()
+def test_a_law_module_without_control_side_takes_its_side_from_its_growth_rate(paper_law):
+    """A law module generated before CONTROL_SIDE: long waves grow at a_c (1 - 1e-2), so its jams lie below a_c."""
+    from runtime.law.frame import control_side
+
+    assert control_side(_copy(paper_law, drop=("CONTROL_SIDE",))) == 1 == paper_law.CONTROL_SIDE
 
 
 def test_law_without_its_linear_theory_is_refused(paper_law, tmp_path):

@@ -167,11 +167,14 @@ def test_a_law_destabilised_by_a_larger_control_has_its_kinks_and_its_binodal_on
     bando = load_generated("ov_bando")
     for name in ("THETA_PLUS", "THETA_MINUS", "GAMMA_STAR", "AMPLITUDE", "BETA"):
         assert getattr(mod, name) == pytest.approx(getattr(bando, name), rel=1e-12, abs=1e-14), name
-    tau = 0.5 * 1.04  # the branch's start (eps = 0.2): solved directly and converged in N
-    (point,) = P.binodal(mod, [tau], tol=1e-10, a_stop=0.5 * 1.05).points
-    (ref,) = P.binodal(bando, [1 / tau], tol=1e-10, a_stop=0.95 / tau).points
+    tau = 0.5 * 1.1  # beyond the branch's start at 0.5 (1 + 0.2^2): the branch's wave there, converged in N
+    mine = P.binodal(mod, [tau], tol=1e-10)  # followed upward as far as it goes: to a collision
+    ref = P.binodal(bando, [1 / tau], tol=1e-10)
     for key in ("h_jam", "h_free", "v"):
-        assert getattr(point, key) == pytest.approx(getattr(ref, key), abs=1e-9), key
+        assert getattr(mine.points[0], key) == pytest.approx(getattr(ref.points[0], key), abs=1e-9), key
+    assert mine.branch.stopped_by.startswith("collision") and ref.branch.stopped_by.startswith("collision")
+    assert mine.branch.points[-1].a > mine.branch.points[0].a  # upward
+    assert mine.collision["a"] == pytest.approx(1 / ref.collision["a"], rel=1e-9)
 
 
 @pytest.mark.full
