@@ -149,6 +149,14 @@ def test_a_non_smooth_law_has_a_binodal(tmp_path):
     assert point.error < 1e-10 and abs(point.chord_residual) < 1e-10 and point.h_jam < 2.0 < point.h_free
     lo, hi = P.spinodal_headways(mod, point.a)
     assert point.h_jam < lo < hi < point.h_free
+    # the same law in tau = 1/a: its jam is followed upward from the ring's Hopf point to tau = 1/1.6
+    tau_form = derived(tmp_path, "ov_absdv_tau", text.replace("a * (", "(").replace(") + lam", ") / tau + lam")
+                       .replace('a, lam = symbols("a lam"', 'tau, lam = symbols("tau lam"')
+                       .replace("{a: 1.5", "{tau: 0.6").replace("control = a", "control = tau"))
+    assert tau_form.REDUCTION == "none" and tau_form.CONTROL_SIDE == -1
+    (upward,) = P.binodal(tau_form, [1 / 1.6], tol=1e-11, a_stop=1 / 1.55).points
+    for key in ("h_jam", "h_free", "v"):
+        assert getattr(upward, key) == pytest.approx(getattr(point, key), abs=1e-10), key
 
 
 @pytest.mark.full
