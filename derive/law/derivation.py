@@ -31,6 +31,7 @@ from ..model import Model, parameter_symbol
 from . import linear
 from .equilibrium import Equilibrium, find_equilibrium
 from .load import symbols_of
+from .local_branch import NON_SMOOTH, local_branch
 from .neutral import closed_neutral, full_slopes, index_expression, slopes
 from .reduction import Reduction, reduce_law
 from .variables import derivative, dv, h, h_back, v
@@ -74,6 +75,7 @@ class LawDerivation:
     reduction: Reduction | None = None  # the weakly nonlinear equation at the critical point (None: no reduction)
     reduction_kind: str = "none"  # REDUCTION: "mKdV", "KdV" or "none"
     reduction_reason: str = ""  # REDUCTION_REASON
+    reduction_F: sp.Expr | None = None  # the F the reduction expanded: F, or its branch at the critical state
 
     @property
     def control_side(self) -> int:
@@ -256,29 +258,38 @@ def derive_law(model: Model) -> LawDerivation:
         return _with_reduction(der)
 
 
-#: functions that make a law non-smooth: the long-wave expansion of the reduction needs F smooth at the uniform flow
-_NON_SMOOTH = (sp.Heaviside, sp.Abs, sp.Max, sp.Min, sp.Piecewise, sp.sign, sp.floor, sp.ceiling)
-
-
 def _with_reduction(der: LawDerivation) -> LawDerivation:
     """The derivation with its reduction (:func:`derive.law.reduction.reduce_law`) at the critical point: KdV, mKdV,
-    or none (no critical point; F not smooth at the uniform flow; the mKdV without kinks), with the reason."""
-    rough = sorted({type(f).__name__ for f in der.F.atoms(*_NON_SMOOTH)})
-    why = []
-    if rough:
-        why.append(f"F is not smooth at the uniform flow ({', '.join(rough)}), and the KdV / mKdV expansion needs its "
-                   "derivatives there")
+    or none (no critical point; F not smooth at the uniform flow; the mKdV without kinks), with the reason. A law
+    with non-smooth functions that are smooth at the critical state is reduced on their active branches there
+    (:mod:`derive.law.local_branch`)."""
     if der.critical.kind == "none":
-        why.append(der.critical.reason)
-    if why:
-        return replace(der, reduction_kind="none", reduction_reason="no weakly nonlinear reduction: " + "; ".join(why)
-                       + " (the linear theory and the exact lattice still apply)")
+        rough = sorted({type(f).__name__ for f in der.F.atoms(*NON_SMOOTH)})
+        return _no_reduction(der, (f"F is not smooth at the uniform flow ({', '.join(rough)}), and the KdV / mKdV "
+                                   "expansion needs its derivatives there; " if rough else "") + der.critical.reason)
+    F, smooth_note = der.F, ""
+    if der.F.atoms(*NON_SMOOTH):
+        state = {h: der.critical.h, h_back: der.critical.h, dv: 0, v: der.critical.v, **der.critical_params}
+        local = local_branch(der.F, {k: x if isinstance(x, sp.Basic) else sp.Float(mpmath.nstr(x, WORKING_DPS + 5),
+                                                                                 WORKING_DPS + 5)
+                                     for k, x in state.items()}, dps=WORKING_DPS)
+        if local.expr is None:
+            return _no_reduction(der, f"F is not smooth at the uniform flow of the critical point ({', '.join(local.at_state)} "
+                                      "switches there), and the KdV / mKdV expansion needs its derivatives there")
+        F = local.expr
+        smooth_note = (f"; F's {', '.join(local.replaced)} switch away from the critical state, so the expansion uses "
+                       "their branches there")
     try:
-        red = reduce_law(der.F, der.critical_params, der.critical.h, der.critical.v, dps=WORKING_DPS, control=der.control,
+        red = reduce_law(F, der.critical_params, der.critical.h, der.critical.v, dps=WORKING_DPS, control=der.control,
                          side=der.control_side)
     except ValueError as exc:
-        return replace(der, reduction_kind="none", reduction_reason=f"no weakly nonlinear reduction: {exc}")
-    return replace(der, reduction=red, reduction_kind=red.kind, reduction_reason=red.reason)
+        return _no_reduction(der, str(exc))
+    return replace(der, reduction=red, reduction_kind=red.kind, reduction_reason=red.reason + smooth_note, reduction_F=F)
+
+
+def _no_reduction(der: LawDerivation, why: str) -> LawDerivation:
+    return replace(der, reduction_kind="none", reduction_reason=f"no weakly nonlinear reduction: {why} (the linear theory "
+                   "and the exact lattice still apply)")
 
 
 def singular_headway(F: sp.Expr, params: dict, low: float) -> sp.Expr:
@@ -343,14 +354,25 @@ def find_critical(model: Model, num: Numeric) -> Critical:
             p = num.neutral(x)
             if p is not None:
                 candidates.append((x, p))
+        candidates = _chosen_window(model, candidates)
         if candidates:
             # the first inflection the flow meets as the control moves into the unstable side: the largest neutral
-            # value where the flow destabilises as the control decreases, the smallest where it does as it grows
+            # value where the flow destabilises as the control decreases, the smallest where it does as it grows;
+            # h_c_guess (the model file's) picks the nearest instead
             below = [bool(num.index_slope(x, p) < 0) for x, p in candidates]
             side = 1 if sum(below) * 2 >= len(below) else -1
-            x, p = max(candidates, key=lambda c: side * c[1])
-            return _point("inflection", num, x, p, "V_e''(h_c) = 0: the quadratic coefficient of the KdV equation "
-                                                   "vanishes (mKdV point)")
+            if model.h_c_guess is not None or model.h_c_bracket:
+                x, p = (min(candidates, key=lambda c: abs(c[0] - model.h_c_guess)) if model.h_c_guess is not None
+                        else max(candidates, key=lambda c: side * c[1]))
+                _refuse_a_far_extremum(model, num, x, p, side)
+            else:
+                x, p = max(candidates, key=lambda c: side * c[1])
+                _refuse_ties(model, num, candidates, (x, p))
+            kink = _kink(num, x, p)
+            if kink is None:
+                return _point("inflection", num, x, p, "V_e''(h_c) = 0: the quadratic coefficient of the KdV equation "
+                                                       "vanishes (mKdV point)")
+            return _at_kink(num, x, p, kink, "V_e'' changes sign")
     finite = np.isfinite(p_n)
     i_max, i_min = int(np.nanargmax(p_n)), int(np.nanargmin(p_n))
     x0 = xs[i_max]
@@ -376,8 +398,75 @@ def find_critical(model: Model, num: Numeric) -> Critical:
         return num.extremum(y, num.speed(y, p), p)
 
     x = refine_root(slope, mpmath.mpf(xs[i - 1]), mpmath.mpf(xs[i + 1]))
-    return _point("extremum", num, x, num.neutral(x), f"d{num.control}_n/dh = 0: the extremum of the neutral curve "
-                                                       "(V_e has no inflection where the neutral curve exists)")
+    p = num.neutral(x)
+    kink = _kink(num, x, p)
+    if kink is not None:
+        return _at_kink(num, x, p, kink, f"the neutral curve {num.control}_n(h) has its extremum")
+    return _point("extremum", num, x, p, f"d{num.control}_n/dh = 0: the extremum of the neutral curve "
+                                         "(V_e has no inflection where the neutral curve exists)")
+
+
+def _chosen_window(model: Model, candidates: list) -> list:
+    """The inflections inside the model file's h_c_bracket (all of them without one)."""
+    if not model.h_c_bracket:
+        return candidates
+    lo, hi = model.h_c_bracket
+    inside = [c for c in candidates if lo <= c[0] <= hi]
+    if not inside:
+        where = ", ".join(mpmath.nstr(c[0], 8) for c in candidates)
+        raise ModelError(model.source, "h_c_bracket", f"({lo:g}, {hi:g}) holds none of V_e's inflections where the "
+                                                      f"neutral curve exists (h = {where})")
+    return inside
+
+
+def _refuse_a_far_extremum(model: Model, num: Numeric, x, p, side: int) -> None:
+    """The chosen inflection must be where the instability appears first as the control moves into the unstable side:
+    a largest neutral value (side +1) or a smallest (side -1), not the opposite extremum between two of them."""
+    d = mpmath.mpf("1e-4") * max(1, abs(x))
+    around = [num.neutral(x - d), num.neutral(x + d)]
+    if any(q is None for q in around):
+        return
+    if side * (around[0] + around[1] - 2 * p) > 0:
+        kind = "smallest" if side == 1 else "largest"
+        raise ModelError(model.source, "h_c_bracket" if model.h_c_guess is None else "h_c_guess",
+                         f"the inflection of V_e it selects, h = {mpmath.nstr(x, 8)}, is a {kind} value of the neutral curve "
+                         f"({num.control}_n = {mpmath.nstr(p, 8)}): the flow destabilises first elsewhere, not a critical "
+                         "point; choose another inflection")
+
+
+def _refuse_ties(model: Model, num: Numeric, candidates: list, chosen: tuple) -> None:
+    """Several inflections with the same neutral value (to 1e-9): nothing tells which the flow meets first."""
+    ties = [c for c in candidates if abs(c[0] - chosen[0]) > 1e-9 * max(1, abs(chosen[0]))
+            and abs(c[1] - chosen[1]) <= 1e-9 * abs(chosen[1])]
+    if ties:
+        where = ", ".join(mpmath.nstr(x, 8) for x in sorted([chosen[0], *(c[0] for c in ties)]))
+        raise ModelError(model.source, "F", f"several inflections of V_e qualify as the critical point with the same "
+                                            f"neutral value {num.control}_n = {mpmath.nstr(chosen[1], 8)} (h = {where}); "
+                                            "set h_c_bracket = (low, high) or h_c_guess = h0 in the model to choose one")
+
+
+#: a relative jump of V_e' above this across the candidate critical point (at +-1e-7 of h) is a kink of V_e
+KINK_RTOL = 1e-3
+
+
+def _kink(num: Numeric, x, p) -> tuple[mpmath.mpf, mpmath.mpf] | None:
+    """(V_e' just below x, just above x) where V_e has a kink at x (a Max, Min, Piecewise ... switching there), else
+    None. A smooth V_e changes its slope by V_e'' 2e-7 h across the points, a kink by its jump."""
+    d = mpmath.mpf("1e-7") * max(1, abs(x))
+    try:
+        lo, hi = num.ve_derivative(1, x - d, p), num.ve_derivative(1, x + d, p)
+    except (ArithmeticError, ValueError, ZeroDivisionError):
+        return None
+    return (lo, hi) if abs(hi - lo) > KINK_RTOL * max(abs(lo), abs(hi)) else None
+
+
+def _at_kink(num: Numeric, x, p, slopes, what: str) -> Critical:
+    """No critical point: what would make one happens at a kink of V_e (the weakly nonlinear theory and the critical
+    point need V_e smooth there)."""
+    nan = mpmath.mpf("nan")
+    reason = (f"{what} at a kink of V_e, h = {mpmath.nstr(x, 8)} (V_e' jumps from {mpmath.nstr(slopes[0], 6)} to "
+              f"{mpmath.nstr(slopes[1], 6)} there, {num.control} = {mpmath.nstr(p, 6)}): no smooth critical point")
+    return Critical("none", nan, nan, nan, bool(num.index_slope(x, p) < 0), reason)
 
 
 def _point(kind: str, num: Numeric, x, p, reason: str) -> Critical:

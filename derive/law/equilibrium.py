@@ -190,7 +190,11 @@ def _structural_speeds(G: sp.Expr) -> np.ndarray:
     """Speeds where G has structure in v (the centres and scales of affine arguments of its functions)."""
     out = []
     for f in G.atoms(sp.Function):
-        for arg in f.args:
+        args = f.args
+        if isinstance(f, sp.Piecewise):  # its pieces and the switches of its conditions
+            args = [x for pair in f.args for x in (pair.expr, *(r.lhs - r.rhs for r in
+                                                               pair.cond.atoms(sp.core.relational.Relational)))]
+        for arg in args:
             try:
                 poly = sp.Poly(arg, v)
             except sp.PolynomialError:

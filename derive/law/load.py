@@ -63,6 +63,7 @@ def load_law(src: str, path: Path, raw: bytes, text: str, namespace: dict, conve
         text=text,
         functions={"F": _exact_decimals(expr, "F", conversions)},
         h_range=_interval(src, "h_range", namespace["h_range"]) if "h_range" in namespace else None,
+        h_c_bracket=_interval(src, "h_c_bracket", namespace["h_c_bracket"]) if "h_c_bracket" in namespace else None,
         h_c_guess=_real_number(src, "h_c_guess", namespace["h_c_guess"]) if "h_c_guess" in namespace else None,
         description=str(namespace.get("description", "")).strip(),
         conversions=tuple(conversions),

@@ -57,4 +57,7 @@ def closed_neutral(S: sp.Expr, p: sp.Symbol) -> sp.Expr | None:
     if rest != [0, 2]:
         return None
     c_low, c_high = poly.coeff_monomial(q**low), poly.coeff_monomial(q ** (low + 2))
-    return sp.factor(sp.together(-c_low / c_high))
+    closed = sp.factor(sp.together(-c_low / c_high))
+    # a piece of a Piecewise law where the index does not depend on p (c_high = 0: a flat piece of V_e) has no neutral
+    # value there (sympy's zoo, which no printer takes): the numerical neutral curve handles such a law
+    return None if closed.has(sp.zoo, sp.oo, -sp.oo, sp.nan) else closed

@@ -92,7 +92,8 @@ def verify_law(der: LawDerivation) -> dict[str, dict]:
         _check_dispersion(der, fh, fdv, fv, fhb, out)
     if der.reduction is not None:  # the reduction's own independent checks (derive.law.reduction_checks), at a fixed
         with mpmath.workdps(WORKING_DPS):  # ambient precision: the record must not depend on the caller's mp.dps
-            out.update(verify_reduction(der.F, der.critical_params, der.critical.h, der.critical.v, der.reduction,
+            F = der.reduction_F if der.reduction_F is not None else der.F  # the branch the reduction expanded
+            out.update(verify_reduction(F, der.critical_params, der.critical.h, der.critical.v, der.reduction,
                                         control=der.control, dps=30))
     return accept(der, out)
 
