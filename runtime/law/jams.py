@@ -175,7 +175,7 @@ def _first(mod, n_cars: int, h: float, a_h: float, p: int, side: int = 1) -> Law
             return resolved(solve(mod, n_cars, p, h, values, X0, v0, u0))
         except TravellingWaveError:
             continue
-    raise TravellingWaveError(f"{name}: no jam found at {mod.CONTROL} = {a:g} just {_past(side)} the ring's Hopf point a_H = "
+    raise TravellingWaveError(f"{name}: no jam found at {mod.CONTROL} = {a:g} just {_past(side)} the ring's Hopf point {mod.CONTROL}_H = "
                               f"{a_h:g} (N = {n_cars}, h = {h:g}) from sinusoids of {START_AMPLITUDES} h")
 
 
@@ -234,8 +234,8 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
     # a_H is brentq's root to 1e-14 relative: a first value at a_H (1 - side START) computed from another estimate of it
     # may lie above this one by rounding, and is the start itself
     if side * (targets[0] - a_h * (1 - side * START) * (1 + side * 1e-12)) > 0:
-        raise TravellingWaveError(f"{name}: {control} = {targets[0]:g} is not {_past(side)} the ring's Hopf point a_H = {a_h:.6g} "
-                                  f"(N = {n_cars}, h = {h:g}) by {START:g} a_H: the uniform flow is stable to the ring's "
+        raise TravellingWaveError(f"{name}: {control} = {targets[0]:g} is not {_past(side)} the ring's Hopf point {control}_H = {a_h:.6g} "
+                                  f"(N = {n_cars}, h = {h:g}) by {START:g} {control}_H: the uniform flow is stable to the ring's "
                                   "modes there, no jam")
     h_min_law = float(getattr(plain, "H_MIN", -math.inf))
     prev, last = None, _first(mod, n_cars, float(h), a_h, p, side)

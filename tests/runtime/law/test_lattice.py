@@ -20,6 +20,7 @@ from runtime.law.travelling import travelling_wave
 from runtime.traffic.stability import slow_mode as traffic_slow_mode
 from runtime.traffic.travelling import TravellingWaveError, extrapolate
 from runtime.traffic.travelling import travelling_wave as traffic_wave
+from tests.tiers import first_in_default
 
 EPS = np.array([1 / 4, 1 / 8, 1 / 16])
 
@@ -55,6 +56,22 @@ def test_lattice_meets_the_mkdv_amplitude_and_gamma_star(paper_law):
     assert abs(gam / paper_law.GAMMA_STAR - 1) < 1e-5
     # and not trivially: the raw eps = 1/4 values are off by far more
     assert abs(waves[0].amplitude / paper_law.AMPLITUDE - 1) > 1e-3
+
+
+@pytest.mark.parametrize("name", first_in_default(["fvdm", "ovrv"]))
+def test_laws_with_a_relative_speed_meet_their_mkdv_amplitude_and_gamma_star(name):
+    """The same extrapolation for the shipped laws whose F has dv (FVDM, OVRV): their kink chain has the terms the U, V
+    form lacks (X_DR, the dv term of M), held here against the lattice. Measured: A to 2e-5 (FVDM), 1e-6 (OVRV),
+    gamma* to 1e-7."""
+    mod = load_generated(f"generated/{name}.py")
+    assert mod.X_DR != 0  # the relative-speed term of eq. M is present
+    waves = [travelling_wave(mod, float(e), int(32 / e)) for e in EPS]
+    assert all(w.residual < 1e-9 for w in waves)
+    amp, _ = extrapolate(EPS, np.array([w.amplitude for w in waves]))
+    gam, _ = extrapolate(EPS, np.array([w.gamma(mod.C0) for w in waves]))
+    assert abs(amp / mod.AMPLITUDE - 1) < 1e-4
+    assert abs(gam / mod.GAMMA_STAR - 1) < 1e-6
+    assert abs(waves[0].amplitude / mod.AMPLITUDE - 1) > 1e-3
 
 
 def test_wave_is_carried_by_the_lattice_ode(paper_law):
