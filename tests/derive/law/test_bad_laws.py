@@ -4,6 +4,7 @@ which and why in one line and still emits the linear map."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from derive.cli import main
@@ -75,3 +76,24 @@ def test_law_without_critical_point_says_which_and_keeps_its_linear_map(tmp_path
         assert bool(mod.string_unstable(x, *p)) == unstable
         assert (mod.growth_rate(0.3, x, *p) > 0) == unstable
         assert mod.neutral_curve(x, *p) != mod.neutral_curve(x, *p)  # nan: no neutral curve
+
+
+@pytest.mark.full
+def test_a_law_without_critical_point_still_runs_on_the_lattice(tmp_path, capsys):
+    """The lattice results of such laws (issue 19 part 8): a ring of the law stable at every headway relaxes from its
+    perturbation; one of the law unstable at every headway amplifies it (the uniform flow's growth rate, measured on
+    the ring's own run)."""
+    from runtime import bind
+    from runtime.core.loader import load_generated
+    from runtime.law.simulate import simulate
+
+    spreads = {}
+    for case in ("stable_everywhere", "unstable_everywhere"):
+        model = tmp_path / f"{case}.py"
+        model.write_text(HEAD + NO_CRITICAL[case][0])
+        assert main([str(model), "--out", str(tmp_path / "generated")]) == 0, capsys.readouterr().err
+        mod = bind(load_generated(tmp_path / "generated" / f"{case}.py"))
+        run = simulate(mod, 32, h=3.0, t_max=40.0, init="perturbed", seed=1)
+        spreads[case] = np.asarray(run["h_max"]) - np.asarray(run["h_min"])
+    stable, unstable = spreads["stable_everywhere"], spreads["unstable_everywhere"]
+    assert stable[-1] < 0.5 * stable[0] and unstable[-1] > 2 * unstable[0]
