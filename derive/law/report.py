@@ -39,7 +39,7 @@ def render_report(der: LawDerivation, verification: dict[str, dict]) -> str:
              "without h_back this is Wilson & Ward (2011): F_h > F_v^2/2 - F_dv F_v. Platoon (local) stability, one car "
              "behind a leader at constant speed: F_v - F_dv < 0 < F_h - F_hb (`platoon_stable`).", "",
              f"V_e: {speed}; unique and positive on the branch [{der.equilibrium.domain[0]:.6g}, "
-             f"{der.equilibrium.domain[1]:.6g}].", "",
+             f"{der.equilibrium.domain[1]:.6g}]" + (f". {der.equilibrium.fall}." if der.equilibrium.fall else "."), "",
              f"Neutral curve: {neutral}.", "",
              "## Critical point", "", f"Kind: **{der.critical.kind}**: {der.critical.reason}.", "",
              f"Unstable side: the uniform flow destabilises as `{m.control}` "

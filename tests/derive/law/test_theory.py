@@ -8,6 +8,8 @@ chain, derive/traffic), and the IDM of Treiber, Hennecke & Helbing (2000) typed 
 
 from __future__ import annotations
 
+import re
+
 import mpmath
 import pytest
 
@@ -210,7 +212,7 @@ def _as_law(tmp_path, name: str):
     return load_model(path)
 
 
-@pytest.mark.parametrize("name", first_in_default(["gov_family", "ov_bando", "gov_f0_half"]))
+@pytest.mark.parametrize("name", first_in_default(["gov_family", "ov_bando", "gov_f0_half", "gov_exp_back"]))
 def test_shipped_uv_models_as_laws_give_their_generated_constants(tmp_path, name):
     der = derive_law(_as_law(tmp_path, name))
     exact = load_generated(name).CONSTANTS_30
@@ -220,15 +222,18 @@ def test_shipped_uv_models_as_laws_give_their_generated_constants(tmp_path, name
     assert not bad, bad
 
 
-def test_gov_exp_back_as_a_law_is_refused_for_its_decreasing_equilibrium(tmp_path):
-    """V_e = U V = (tanh(h - 2) + tanh 2)(1 + e^-h / 2) falls (by 0.1%) beyond h ~ 5.4, where e^-h/2 outweighs U':
-    the traffic family accepts the model (U increasing, V decreasing), the law family refuses a V_e that decreases."""
-    from derive.errors import ModelError
-
-    with pytest.raises(ModelError, match=r"V_e is not increasing.*h = 5\.\d+"):
-        derive_law(_as_law(tmp_path, "gov_exp_back"))
-    x = mpmath.mpf(6)
-    assert mpmath.diff(lambda y: (mpmath.tanh(y - 2) + mpmath.tanh(2)) * (1 + mpmath.exp(-y) / 2), x) < 0
+def test_gov_exp_back_as_a_law_dips_and_is_accepted(tmp_path):
+    """V_e = U V = (tanh(h - 2) + tanh 2)(1 + e^-h / 2) falls by 0.1 % of its range beyond h ~ 5.4, where e^-h/2
+    outweighs U': the traffic family accepts the model (U increasing, V decreasing); the law family refused it, so a
+    shipped model did not come out the same through the general path. Now a dip within FALL_RTOL = 1 % of V_e's range
+    is accepted and reported (the test above: every constant of generated/gov_exp_back.py to 1e-12); a law that
+    falls further is refused (tests/derive/law/test_bad_laws.py, test_user_corpus_as_laws.py)."""
+    der = derive_law(_as_law(tmp_path, "gov_exp_back"))
+    assert der.equilibrium.fall.startswith("V_e dips: V_e'(h) = -(F_h + F_hb)/F_v = ")
+    drop = float(mpmath.mpf(re.search(r"it falls by ([0-9.e-]+) ", der.equilibrium.fall).group(1)))
+    speed = lambda y: (mpmath.tanh(y - 2) + mpmath.tanh(2)) * (1 + mpmath.exp(-y) / 2)  # noqa: E731
+    top = mpmath.findroot(lambda y: mpmath.diff(speed, y), 5.4)  # V_e's maximum, then it falls to 1 + tanh 2
+    assert drop == pytest.approx(float(speed(top) - (1 + mpmath.tanh(2))), rel=2e-2)  # to the grid's resolution
 
 
 def test_idm_growth_rate_is_the_exact_ring_root_for_every_wavenumber(idm):

@@ -5,9 +5,10 @@ reads the U, V file itself), to the corpus's tolerance RTOL = 1e-12.
 Clipped, switched and piecewise models among them (Max, Min, Heaviside, Piecewise) are smooth at their critical
 state: the reduction expands their active branches there (derive.law.local_branch); the law path called every such F
 "not smooth at the uniform flow" (REDUCTION "none"), and a Piecewise F raised internal errors (AttributeError,
-KeyError 'ComplexInfinity'). Four files are refused by the law path and stay so: their V_e = U V decreases slightly
-at large headways (V decreasing), which the traffic family accepts (U increasing, V decreasing) and a law does not
-(issue 19 part 8: V_e not increasing).
+KeyError 'ComplexInfinity'). The gov_f0 files' V_e = U V dips by a fraction of a percent at large headways (V
+decreasing), within derive.law.equilibrium.FALL_RTOL: accepted, as the traffic family accepts them; two files whose
+V_e falls materially (by 1.31 and 0.20 m/s-units, beyond 1 % of its range) are refused as laws (issue 19 part 8: V_e
+not increasing), though the traffic family takes them (U increasing, V decreasing).
 """
 
 from __future__ import annotations
@@ -32,9 +33,10 @@ control = a
 name = "%s_law"
 '''
 KEYS = ("H_C", "A_C", "C0", "BETA", "GAMMA_PLUS", "GAMMA_MINUS", "GAMMA_STAR", "AMPLITUDE")
-#: V_e = U V decreases somewhere on the branch (V decreasing): refused as a law
-DECREASING = ("gov_exp_decay.py", "gov_f0_decimal.py", "gov_f0_python_float.py", "gov_f0_rational.py", "spline_gov.py")
-SMOOTH = ("atan_ov.py", "bando1995_decimals.py", "bando1995_si_units.py", "bando_half_float.py", "gov_si_units.py",
+#: V_e = U V falls by more than FALL_RTOL of its range on the branch (V decreasing): refused as a law
+DECREASING = ("gov_exp_decay.py", "spline_gov.py")
+SMOOTH = ("gov_f0_rational.py", "gov_f0_decimal.py", "gov_f0_python_float.py",  # V_e dips within FALL_RTOL
+          "atan_ov.py", "bando1995_decimals.py", "bando1995_si_units.py", "bando_half_float.py", "gov_si_units.py",
           "helbing_tilch1998.py", "helbing_tilch1998_rational.py", "kerner_konhauser.py", "large_coefficients.py",
           "rational_hill2.py", "spline_ov.py", "star_import_gov_half.py", "tiny_units.py", "two_inflections_bracket.py")
 NON_SMOOTH = ("clipped_max.py", "clipped_gov_max.py", "clipped_heaviside.py", "clipped_min.py", "orosz_hill_clipped.py",
@@ -71,7 +73,7 @@ def test_a_uv_model_written_as_a_law_has_the_oracles_constants(tmp_path, name):
 
 @pytest.mark.parametrize("name", first_in_default(DECREASING))
 def test_a_uv_model_whose_flux_decreases_is_refused_as_a_law(tmp_path, name):
-    with pytest.raises(ModelError, match=r"V_e is not increasing"):
+    with pytest.raises(ModelError, match=r"V_e is not increasing: .* it falls by .* % of its range on the branch"):
         derive_law(as_law(tmp_path, name))
 
 
