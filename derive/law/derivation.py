@@ -422,11 +422,14 @@ def _chosen_window(model: Model, candidates: list) -> list:
 def _refuse_a_far_extremum(model: Model, num: Numeric, x, p, side: int) -> None:
     """The chosen inflection must be where the instability appears first as the control moves into the unstable side:
     a largest neutral value (side +1) or a smallest (side -1), not the opposite extremum between two of them."""
-    d = mpmath.mpf("1e-4") * max(1, abs(x))
+    d = mpmath.mpf("1e-4") * abs(x)
     around = [num.neutral(x - d), num.neutral(x + d)]
     if any(q is None for q in around):
         return
-    if side * (around[0] + around[1] - 2 * p) > 0:
+    curvature, slope = around[0] + around[1] - 2 * p, around[1] - around[0]
+    # an extremum (the slope's difference far below the curvature's) of the wrong kind; a monotone neutral curve there
+    # (a law whose F_dv varies with h moves a_n's extremum off V_e's inflection) is no reason to refuse
+    if side * curvature > 0 and abs(slope) < abs(curvature):
         kind = "smallest" if side == 1 else "largest"
         raise ModelError(model.source, "h_c_bracket" if model.h_c_guess is None else "h_c_guess",
                          f"the inflection of V_e it selects, h = {mpmath.nstr(x, 8)}, is a {kind} value of the neutral curve "
@@ -445,27 +448,37 @@ def _refuse_ties(model: Model, num: Numeric, candidates: list, chosen: tuple) ->
                                             "set h_c_bracket = (low, high) or h_c_guess = h0 in the model to choose one")
 
 
-#: a relative jump of V_e' above this across the candidate critical point (at +-1e-7 of h) is a kink of V_e
-KINK_RTOL = 1e-3
-
-
-def _kink(num: Numeric, x, p) -> tuple[mpmath.mpf, mpmath.mpf] | None:
-    """(V_e' just below x, just above x) where V_e has a kink at x (a Max, Min, Piecewise ... switching there), else
-    None. A smooth V_e changes its slope by V_e'' 2e-7 h across the points, a kink by its jump."""
-    d = mpmath.mpf("1e-7") * max(1, abs(x))
-    try:
-        lo, hi = num.ve_derivative(1, x - d, p), num.ve_derivative(1, x + d, p)
-    except (ArithmeticError, ValueError, ZeroDivisionError):
+def _kink(num: Numeric, x, p) -> tuple[int, mpmath.mpf, mpmath.mpf] | None:
+    """(k, V_e^(k) just below x, just above x) where V_e^(k), k = 1 or 2, jumps at x: a Max, Min, Piecewise ... of the
+    uniform flow's F switches at (x, V_e(x)) (derive.law.local_branch) and the one-sided values differ by an amount that
+    does not shrink with the distance from x (a smooth V_e's do, in proportion). None where V_e is C^2 at x."""
+    G = num.eq.G.xreplace(num._others)
+    state = {h: sp.Float(mpmath.nstr(x, WORKING_DPS), WORKING_DPS), v: sp.Float(mpmath.nstr(num.speed(x, p), WORKING_DPS),
+             WORKING_DPS), num.control: sp.Float(mpmath.nstr(p, WORKING_DPS), WORKING_DPS)}
+    if not G.atoms(*NON_SMOOTH) or local_branch(G, state, dps=WORKING_DPS).expr is not None:
         return None
-    return (lo, hi) if abs(hi - lo) > KINK_RTOL * max(abs(lo), abs(hi)) else None
+    d = mpmath.mpf("1e-6") * abs(x)
+    for k in (1, 2):
+        def f(y, k=k):
+            return num.ve_derivative(k, y, p)
+
+        try:
+            big, small = abs(f(x + d) - f(x - d)), abs(f(x + d / 10) - f(x - d / 10))
+            scale = abs(num.ve_derivative(1, x, p)) / abs(x) ** (k - 1)
+        except (ArithmeticError, ValueError, ZeroDivisionError):
+            return None
+        if big > mpmath.mpf("1e-9") * scale and small > big / 2:
+            return k, f(x - d), f(x + d)
+    return None
 
 
-def _at_kink(num: Numeric, x, p, slopes, what: str) -> Critical:
-    """No critical point: what would make one happens at a kink of V_e (the weakly nonlinear theory and the critical
-    point need V_e smooth there)."""
+def _at_kink(num: Numeric, x, p, jump, what: str) -> Critical:
+    """No critical point: what would make one happens where V_e' or V_e'' jumps (the weakly nonlinear theory and the
+    critical point need V_e smooth there)."""
     nan = mpmath.mpf("nan")
-    reason = (f"{what} at a kink of V_e, h = {mpmath.nstr(x, 8)} (V_e' jumps from {mpmath.nstr(slopes[0], 6)} to "
-              f"{mpmath.nstr(slopes[1], 6)} there, {num.control} = {mpmath.nstr(p, 6)}): no smooth critical point")
+    k, below, above = jump
+    reason = (f"{what} at a kink of V_e, h = {mpmath.nstr(x, 8)} (V_e{chr(39) * k} jumps from {mpmath.nstr(below, 6)} to "
+              f"{mpmath.nstr(above, 6)} there, {num.control} = {mpmath.nstr(p, 6)}): no smooth critical point")
     return Critical("none", nan, nan, nan, bool(num.index_slope(x, p) < 0), reason)
 
 

@@ -31,7 +31,7 @@ from .variables import derivative, dv, h, h_back, v
 
 _V_GRID = np.geomspace(1e-8, 1e8, 1601)
 _ORDER = 3  # the derivatives of V_e the theory uses (V_e''' at h_c; the reduction takes its own from F)
-#: V_e may dip by up to this fraction of its range on the branch: a U, V model with V decreasing (gov_exp_back's
+#: V_e may dip by up to this fraction of the speed it falls from: a U, V model with V decreasing (gov_exp_back's
 #: U V = (tanh(h - 2) + tanh 2)(1 + e^-h / 2) falls by 0.1 % beyond h = 5.4) is the paper's kind of model; a law whose
 #: equilibrium speed falls materially with the headway is not a car-following law
 FALL_RTOL = 1e-2
@@ -49,7 +49,7 @@ class Equilibrium:
     speeds: np.ndarray  # V_e on those headways (double, from the brackets)
     values: dict  # {parameter symbol: value}
     slopes: np.ndarray  # V_e' on those headways (double; nan where it is not finite)
-    fall: str = ""  # where V_e dips (within FALL_RTOL of its range), for the report
+    fall: str = ""  # where V_e dips (within FALL_RTOL of the speed it falls from), for the report
 
     @cached_property
     def _numeric(self):
@@ -165,12 +165,13 @@ def find_equilibrium(model, F: sp.Expr, values: dict) -> Equilibrium:
         i = falling[0]
         peak = np.maximum.accumulate(np.where(np.isfinite(ve), ve, -np.inf))
         j = int(np.nanargmax(peak - ve))
-        drop, span = float(peak[j] - ve[j]), float(np.nanmax(ve) - np.nanmin(ve))
+        drop, top = float(peak[j] - ve[j]), float(peak[j])
         where = (f"V_e'(h) = -(F_h + F_hb)/F_v = {slopes[i]:.4g} < 0 at h = {grid[idx][i]:.6g} (v = {ve[i]:.4g}); it falls "
-                 f"by {drop:.4g} ({100 * drop / span:.2g} % of its range on the branch) down to h = {grid[idx][j]:.6g}")
-        if not drop <= FALL_RTOL * span:
+                 f"by {drop:.4g} ({100 * drop / top:.2g} % of the speed it fell from) down to h = {grid[idx][j]:.6g}")
+        if not drop <= FALL_RTOL * top:
             raise ModelError(src, "F", f"V_e is not increasing: {where}; a car-following law needs V_e' >= 0")
-        fall = f"V_e dips: {where}, within {100 * FALL_RTOL:g} % of its range (accepted: a U, V law with V decreasing)"
+        fall = (f"V_e dips: {where}, within {100 * FALL_RTOL:g} % of that speed (accepted: a U, V law with V "
+                "decreasing)")
     return Equilibrium(G, closed, derivs, (float(grid[idx[0]]), float(grid[idx[-1]])), grid[idx], ve, dict(values),
                        np.where(finite, slopes, np.nan), fall)
 

@@ -14,10 +14,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import sympy as sp
 
 #: functions that make a law non-smooth where their switch lies
-NON_SMOOTH = (sp.Heaviside, sp.Abs, sp.Max, sp.Min, sp.Piecewise, sp.sign, sp.floor, sp.ceiling)
+NON_SMOOTH = (sp.Heaviside, sp.Abs, sp.Max, sp.Min, sp.Piecewise, sp.sign, sp.floor, sp.ceiling, sp.Mod, sp.frac)
 #: a switch closer than this (relative to the size of its argument's terms) to the state counts as at it: the
 #: critical point is known to ~30 digits, and a smooth neighbourhood this small holds no weakly nonlinear wave
 SWITCH_RTOL = 1e-12
@@ -34,8 +35,17 @@ class LocalBranch:
     replaced: tuple[str, ...]
 
 
+class _NotReal(Exception):
+    """An argument that is not a finite real number at the state (F is not defined there as written)."""
+
+
 def _value(expr: sp.Expr, at: dict, dps: int) -> float:
-    z = complex(sp.N(sp.sympify(expr).xreplace(at), dps))
+    try:
+        z = complex(sp.N(sp.sympify(expr).xreplace(at), dps))
+    except (TypeError, ValueError) as exc:  # a symbol without a value, zoo
+        raise _NotReal(str(expr)) from exc
+    if not (np.isfinite(z.real) and abs(z.imag) <= SWITCH_RTOL * max(1.0, abs(z.real))):
+        raise _NotReal(str(expr))
     return z.real
 
 
@@ -59,12 +69,16 @@ def _branch(f: sp.Expr, at: dict, dps: int) -> sp.Expr | None:
         return best
     if isinstance(f, sp.Piecewise):
         for expr, cond in f.args:
-            relations = cond.atoms(sp.core.relational.Relational) if cond not in (sp.true, sp.false) else set()
-            if any(_near(r.lhs - r.rhs, at, dps) for r in relations):
+            holds = _condition(cond, at, dps)
+            if holds is None:
                 return None
-            if bool(cond.xreplace(at)):
+            if holds:
                 return expr
         return None  # no piece holds: F undefined at the state
+    if isinstance(f, (sp.Mod, sp.frac)):  # x - m floor(x / m): the floor's branch
+        x, m = (f.args[0], f.args[1]) if isinstance(f, sp.Mod) else (f.args[0], sp.Integer(1))
+        whole = _branch(sp.floor(x / m), at, dps)
+        return None if whole is None else x - m * whole
     x = f.args[0]
     if _near(x, at, dps) and not isinstance(f, (sp.floor, sp.ceiling)):
         return None
@@ -81,6 +95,21 @@ def _branch(f: sp.Expr, at: dict, dps: int) -> sp.Expr | None:
     return sp.Integer(whole if isinstance(f, sp.floor) else whole + 1)
 
 
+def _condition(cond, at: dict, dps: int) -> bool | None:
+    """A Piecewise condition's truth value near the state, or None where it may change there: the relations at the
+    state (within SWITCH_RTOL) are tried both ways, the others take their value (And/Or of relations on any variable)."""
+    if cond in (sp.true, sp.false):
+        return bool(cond)
+    relations = cond.atoms(sp.core.relational.Relational)
+    near = [r for r in relations if _near(r.lhs - r.rhs, at, dps)]
+    fixed = cond.xreplace({r: sp.true if bool(r.xreplace(at)) else sp.false for r in relations if r not in near})
+    outcomes = set()
+    for k in range(2 ** len(near)):
+        value = fixed.xreplace({r: sp.true if k >> i & 1 else sp.false for i, r in enumerate(near)})
+        outcomes.add(bool(value))
+    return outcomes.pop() if len(outcomes) == 1 else None
+
+
 def local_branch(F: sp.Expr, at: dict, dps: int = 30) -> LocalBranch:
     """F near the state ``at`` (a number for every symbol of F), innermost non-smooth function first."""
     at = {k: v if isinstance(v, sp.Basic) else sp.Float(str(v), dps) for k, v in at.items()}
@@ -90,7 +119,12 @@ def local_branch(F: sp.Expr, at: dict, dps: int = 30) -> LocalBranch:
                        key=sp.default_sort_key)
         if not inner:
             return LocalBranch(expr, (), tuple(sorted(set(replaced))))
-        swap = {f: _branch(f, at, dps) for f in inner}
+        swap = {}
+        for f in inner:
+            try:
+                swap[f] = _branch(f, at, dps)
+            except _NotReal:  # an argument complex, nan or unbound at the state: no branch to take
+                swap[f] = None
         at_state = tuple(str(f) for f, branch in swap.items() if branch is None)
         if at_state:
             return LocalBranch(None, at_state, tuple(sorted(set(replaced))))

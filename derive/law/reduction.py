@@ -226,6 +226,9 @@ def _mkdv(pt: _Point, side: int) -> dict[str, mpmath.mpf]:
     ve = _snap(dict(enumerate(ve)), max(abs(x) for x in ve[1:]))
     form = {**form, **_snap({n: form[n] for n in ("RHO23", "RHO32", "RHO41")}, max(abs(x) for x in (*P.values(), *Q.values())))}
     gs = sol.gamma_star
+    if not gs > 0:  # e.g. an inflection of V_e where the neutral curve has no extremum (a model file's h_c_guess)
+        raise _fail("reduce_law", f"the selected gamma* = {mpmath.nstr(gs, 5)} is not > 0: no kink-antikink pair (its "
+                                  "amplitude sqrt(gamma* A^2) would be imaginary)")
     out = {"C0": c0, "HIROTA": c0 / (k * form["ETA"]), "UV3": ve[3], "UV4": ve[4], "BETA": beta, "ETA": form["ETA"],
            "RHO23": form["RHO23"], "RHO32": form["RHO32"], "RHO41": form["RHO41"],
            "THETA_PLUS": sol.theta_plus, "THETA_MINUS": sol.theta_minus,

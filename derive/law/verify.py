@@ -93,9 +93,31 @@ def verify_law(der: LawDerivation) -> dict[str, dict]:
     if der.reduction is not None:  # the reduction's own independent checks (derive.law.reduction_checks), at a fixed
         with mpmath.workdps(WORKING_DPS):  # ambient precision: the record must not depend on the caller's mp.dps
             F = der.reduction_F if der.reduction_F is not None else der.F  # the branch the reduction expanded
+            if F != der.F:
+                _check_branch(der, F, out)
             out.update(verify_reduction(F, der.critical_params, der.critical.h, der.critical.v, der.reduction,
                                         control=der.control, dps=30))
     return accept(der, out)
+
+
+def _check_branch(der: LawDerivation, branch: sp.Expr, out: dict) -> None:
+    """The non-smooth functions' branches the reduction expanded (derive.law.local_branch) equal F at states around the
+    critical one, each of h, dv, v, h_back moved by +-1e-6 of the state's size on its own and all together."""
+    from .variables import dv, h, h_back, v
+
+    base = {h: der.critical.h, dv: mpmath.mpf(0), v: der.critical.v, h_back: der.critical.h}
+    size = max(abs(der.critical.h), abs(der.critical.v), 1)
+    params = {k: mpmath.mpf(sp.N(x, WORKING_DPS)) for k, x in der.critical_params.items()}
+    free = sorted(der.F.free_symbols | branch.free_symbols, key=sp.default_sort_key)
+    f_full, f_branch = (sp.lambdify(free, e, "mpmath") for e in (der.F, branch))
+    worst = mpmath.mpf(0)
+    moves = [{x: s} for x in base for s in (1, -1)] + [dict.fromkeys(base, 1), dict.fromkeys(base, -1)]
+    for move in moves:
+        state = {**params, **{x: base[x] + move.get(x, 0) * mpmath.mpf("1e-6") * size for x in base}}
+        args = [state[x] for x in free]
+        worst = max(worst, abs(f_full(*args) - f_branch(*args)) / max(1, abs(f_full(*args))))
+    record(out, "REDUCTION: F's branches at the critical state equal F around it", worst, 1e-20,
+           "F and its branch (derive.law.local_branch) at 10 states 1e-6 away, mpmath")
 
 
 def _check_critical(der: LawDerivation, oracle: Oracle, out: dict) -> None:

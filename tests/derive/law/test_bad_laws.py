@@ -28,6 +28,9 @@ CASES = {
     "several_equilibria": ("F = a * (tanh(h) / 10 - (v - 1) * (v - 2) * (v - 3))\n" + CONTROL,
                            ["F", "several equilibria", "V_e must be unique"]),
     "ve_decreasing": ("F = a * (exp(-h) - v)\n" + CONTROL, ["F", "V_e is not increasing"]),
+    # rises to 2.18, falls to 0.73 by h = 7, then grows without bound (sqrt h): a 66 % fall, small beside V_e's range
+    "ve_falls_then_grows": ("F = a * (tanh(h - 2) + tanh(2) - 0.75 * (tanh(3 * (h - 6)) + 1) + 0.1 * sqrt(h) - v)\n"
+                            + CONTROL, ["F", "V_e is not increasing", "66 % of the speed it fell from"]),
     "control_missing": ("F = a * (tanh(h - 2) + tanh(2) - v)\nparameters = {a: 1.5}\n", ["control", "not defined"]),
     "control_not_a_parameter": ("F = a * (tanh(h - 2) + tanh(2) - v)\nparameters = {a: 1.5}\ncontrol = 'k'\n",
                                 ["control", "k is not a parameter"]),

@@ -33,3 +33,18 @@ def test_a_switch_at_the_state_is_named():
               sp.Min(v, sp.Rational(3, 4) + sp.Rational(1, 10**14))):  # within SWITCH_RTOL of the state: at it
         local = local_branch(a * f - v, AT)
         assert local.expr is None and local.at_state == (str(f),), f
+
+
+def test_conditions_and_arguments_that_decide_nothing_at_the_state():
+    """And/Or conditions: a relation at the state matters only if it can change the condition (h < 1 is false near
+    h = 2, so dv < 0 & h < 1 holds nowhere near it); arguments that are complex, nan or unbound there give no branch;
+    Mod and frac take their floor's branch."""
+    local = local_branch(a * sp.Piecewise((dv, (dv < 0) & (h < 1)), (0, True)) - v, AT)
+    assert local.expr == -v and local.replaced == ("Piecewise",)
+    assert local_branch(a * sp.Piecewise((dv, (dv < 0) | (h > 1)), (0, True)) - v, AT).expr == a * dv - v
+    assert local_branch(a * sp.Piecewise((dv, (dv < 0) | (h < 1)), (0, True)) - v, AT).expr is None
+    for f in (sp.Max(1, sp.sqrt(h - 5)), sp.Max(0, sp.log(h - 5)), sp.Heaviside(1 / (h - 2)),
+              sp.Piecewise((h, sp.Symbol("k") < 1), (0, True))):
+        assert local_branch(a * f - v, AT).expr is None, f
+    assert local_branch(a * sp.Mod(h + sp.Rational(1, 2), 1) - v, AT).expr == a * (h - sp.Rational(3, 2)) - v
+    assert local_branch(a * sp.frac(h) - v, AT).expr is None  # frac switches at every integer: h = 2

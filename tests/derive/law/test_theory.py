@@ -223,9 +223,9 @@ def test_shipped_uv_models_as_laws_give_their_generated_constants(tmp_path, name
 
 
 def test_gov_exp_back_as_a_law_dips_and_is_accepted(tmp_path):
-    """V_e = U V = (tanh(h - 2) + tanh 2)(1 + e^-h / 2) falls by 0.1 % of its range beyond h ~ 5.4, where e^-h/2
+    """V_e = U V = (tanh(h - 2) + tanh 2)(1 + e^-h / 2) falls by 0.1 % beyond h ~ 5.4, where e^-h/2
     outweighs U': the traffic family accepts the model (U increasing, V decreasing); the law family refused it, so a
-    shipped model did not come out the same through the general path. Now a dip within FALL_RTOL = 1 % of V_e's range
+    shipped model did not come out the same through the general path. Now a dip within FALL_RTOL = 1 % of the speed it falls from
     is accepted and reported (the test above: every constant of generated/gov_exp_back.py to 1e-12); a law that
     falls further is refused (tests/derive/law/test_bad_laws.py, test_user_corpus_as_laws.py)."""
     der = derive_law(_as_law(tmp_path, "gov_exp_back"))

@@ -7,7 +7,7 @@ state: the reduction expands their active branches there (derive.law.local_branc
 "not smooth at the uniform flow" (REDUCTION "none"), and a Piecewise F raised internal errors (AttributeError,
 KeyError 'ComplexInfinity'). The gov_f0 files' V_e = U V dips by a fraction of a percent at large headways (V
 decreasing), within derive.law.equilibrium.FALL_RTOL: accepted, as the traffic family accepts them; two files whose
-V_e falls materially (by 1.31 and 0.20 m/s-units, beyond 1 % of its range) are refused as laws (issue 19 part 8: V_e
+V_e falls materially (by 1.31 and 0.20, beyond 1 % of the speed it falls from) are refused as laws (issue 19 part 8: V_e
 not increasing), though the traffic family takes them (U increasing, V decreasing).
 """
 
@@ -73,7 +73,7 @@ def test_a_uv_model_written_as_a_law_has_the_oracles_constants(tmp_path, name):
 
 @pytest.mark.parametrize("name", first_in_default(DECREASING))
 def test_a_uv_model_whose_flux_decreases_is_refused_as_a_law(tmp_path, name):
-    with pytest.raises(ModelError, match=r"V_e is not increasing: .* it falls by .* % of its range on the branch"):
+    with pytest.raises(ModelError, match=r"V_e is not increasing: .* it falls by .* % of the speed it fell from"):
         derive_law(as_law(tmp_path, name))
 
 
@@ -106,3 +106,47 @@ def test_two_inflections_with_one_neutral_value_need_the_model_to_choose(tmp_pat
         derive_law(as_law(tmp_path, "two_inflections.py", "\nh_c_bracket = (3, 6)\n"))
     with pytest.raises(ModelError, match=r"h_c_bracket: \(9, 12\) holds none of V_e's inflections"):
         derive_law(as_law(tmp_path, "two_inflections.py", "\nh_c_bracket = (9, 12)\n"))
+
+
+def test_a_jump_of_v_e_second_derivative_at_the_inflection_is_no_critical_point(tmp_path):
+    """V_e = 1 + t +- t^2/5 (t = tanh(h - 2)) on either side of h = 2: V_e' is continuous, V_e'' jumps from 2/5 to -2/5,
+    which the inflection scan took for a sign change (and the record's check V_e''(h_c) = 0 failed, exit 3)."""
+    path = tmp_path / "c1_kink.py"
+    path.write_text('from sympy import Piecewise, symbols, tanh\nh, dv, v = symbols("h dv v", real=True)\n'
+                    'a = symbols("a", positive=True)\nt = tanh(h - 2)\n'
+                    'F = a * (Piecewise((1 + t + t**2 / 5, h < 2), (1 + t - t**2 / 5, True)) - v)\n'
+                    'parameters = {a: 1.5}\ncontrol = a\n')
+    der = derive_law(load_model(path))
+    assert der.critical.kind == "none" and "V_e'' jumps from 0.4" in der.critical.reason and " to -0.4" in der.critical.reason
+
+
+def test_an_inflection_off_the_neutral_curves_extremum_has_no_kinks(tmp_path):
+    """F_dv = 1.5 - 0.9 e^(-2 (h - 2)) moves a_n = 2 (V_e' - F_dv)'s extremum off V_e's inflection h = 2; h_c_guess = 2
+    selects the inflection (the neutral curve is monotone there: not refused), and its gamma* = -3 < 0 gives no kink pair:
+    REDUCTION none, said so (an imaginary AMPLITUDE reached the emitter: internal error)."""
+    path = tmp_path / "dv_slope.py"
+    path.write_text('from sympy import exp, symbols, tanh\nh, dv, v = symbols("h dv v", real=True)\n'
+                    'a = symbols("a", positive=True)\n'
+                    'F = a * (tanh(h - 2) + tanh(2) - v) + (1.5 - 0.9 * exp(-2 * (h - 2))) * dv\n'
+                    'parameters = {a: 1}\ncontrol = a\nh_c_guess = 2\n')
+    der = derive_law(load_model(path))
+    assert der.critical.kind == "inflection" and abs(der.critical.h - 2) < 1e-20
+    assert der.reduction_kind == "none" and "the selected gamma* = -3" in der.reduction_reason
+
+
+def test_the_record_holds_the_branch_against_f(tmp_path):
+    """The VERIFICATION check of the branches the reduction expanded: F itself around the state, and a wrong branch
+    (the clipped OV's other Max argument, 0) fails it."""
+    import sympy as sp
+
+    from derive.law.verify import _check_branch
+
+    der = derive_law(as_law(tmp_path, "clipped_max.py"))
+    name = "REDUCTION: F's branches at the critical state equal F around it"
+    assert der.reduction_F != der.F and not der.reduction_F.atoms(sp.Max)
+    out: dict = {}
+    _check_branch(der, der.reduction_F, out)
+    assert out[name]["residual"] == 0
+    wrong = der.F.replace(lambda e: isinstance(e, sp.Max), lambda e: sp.Integer(0))
+    _check_branch(der, wrong, out)
+    assert out[name]["residual"] > 0.1
