@@ -46,12 +46,18 @@ def test_public_travelling_wave_dispatches_on_the_family(paper_law):
     assert law.v == pytest.approx(uv.v, rel=1e-10)
 
 
-def test_lattice_meets_the_mkdv_amplitude_and_gamma_star(paper_law):
-    """As the validator does: A and gamma* from eps = 1/4, 1/8, 1/16 (eps N = 32), fit c0 + c2 eps^2 + c4 eps^4."""
-    waves = [travelling_wave(paper_law, float(e), int(32 / e)) for e in EPS]
-    assert all(w.residual < 1e-10 for w in waves)
+def _lattice_limits(mod, residual: float):
+    """The waves at eps = 1/4, 1/8, 1/16 (eps N = 32), each solved below ``residual``, and A and gamma* extrapolated
+    from them (fit c0 + c2 eps^2 + c4 eps^4, as the validator does)."""
+    waves = [travelling_wave(mod, float(e), int(32 / e)) for e in EPS]
+    assert all(w.residual < residual for w in waves)
     amp, _ = extrapolate(EPS, np.array([w.amplitude for w in waves]))
-    gam, _ = extrapolate(EPS, np.array([w.gamma(paper_law.C0) for w in waves]))
+    gam, _ = extrapolate(EPS, np.array([w.gamma(mod.C0) for w in waves]))
+    return waves, amp, gam
+
+
+def test_lattice_meets_the_mkdv_amplitude_and_gamma_star(paper_law):
+    waves, amp, gam = _lattice_limits(paper_law, 1e-10)
     assert abs(amp / paper_law.AMPLITUDE - 1) < 1e-4
     assert abs(gam / paper_law.GAMMA_STAR - 1) < 1e-5
     # and not trivially: the raw eps = 1/4 values are off by far more
@@ -60,17 +66,12 @@ def test_lattice_meets_the_mkdv_amplitude_and_gamma_star(paper_law):
 
 @pytest.mark.parametrize("name", first_in_default(["fvdm", "ovrv"]))
 def test_laws_with_a_relative_speed_meet_their_mkdv_amplitude_and_gamma_star(name):
-    """The same extrapolation for the shipped laws whose F has dv (FVDM, OVRV): their kink chain has the terms the U, V
-    form lacks (X_DR, the dv term of M), held here against the lattice. Measured: A to 2e-5 (FVDM), 1e-6 (OVRV),
-    gamma* to 1e-7."""
+    """The same for the shipped laws whose F has dv (FVDM, OVRV): their kink chain has the terms the U, V form lacks
+    (X_DR, the dv term of M), held here against the lattice. Measured: A to 2e-5 (FVDM), 1e-6 (OVRV), gamma* to 1e-7."""
     mod = load_generated(f"generated/{name}.py")
     assert mod.X_DR != 0  # the relative-speed term of eq. M is present
-    waves = [travelling_wave(mod, float(e), int(32 / e)) for e in EPS]
-    assert all(w.residual < 1e-9 for w in waves)
-    amp, _ = extrapolate(EPS, np.array([w.amplitude for w in waves]))
-    gam, _ = extrapolate(EPS, np.array([w.gamma(mod.C0) for w in waves]))
-    assert abs(amp / mod.AMPLITUDE - 1) < 1e-4
-    assert abs(gam / mod.GAMMA_STAR - 1) < 1e-6
+    waves, amp, gam = _lattice_limits(mod, 1e-9)
+    assert abs(amp / mod.AMPLITUDE - 1) < 1e-4 and abs(gam / mod.GAMMA_STAR - 1) < 1e-6
     assert abs(waves[0].amplitude / mod.AMPLITUDE - 1) > 1e-3
 
 
