@@ -169,7 +169,11 @@ def test_the_tau_laws_phase_diagram_is_gov_papers_at_tau_equal_1_over_a(tau_law,
 
 @pytest.mark.full
 def test_the_wrong_side_is_caught_by_the_record(tau_law):
-    """The kink chain carried out on the stable side (side +1, as before) fails the side check."""
+    """The kink chain carried out on the stable side (side +1, as before) selects gamma* = -0.5741887 (gov_paper's
+    gamma* with the sign of the side), which reduce_law refuses (no real amplitude); a reduction labelled with the
+    wrong side fails the record's side check."""
+    from dataclasses import replace
+
     import sympy as sp
 
     from derive.law.reduction import reduce_law, verify_reduction
@@ -179,7 +183,9 @@ def test_the_wrong_side_is_caught_by_the_record(tau_law):
     (tau,) = [s for s in model.functions["F"].free_symbols if s.name == "tau"]
     exact = tau_law.CONSTANTS_30  # the critical point to 30 digits (the reduction checks F = 0 there)
     at, h_c, v_c = {tau: sp.Rational(exact["CONTROL_C"])}, mpmath.mpf(exact["H_C"]), mpmath.mpf(exact["V_C"])
-    red = reduce_law(model.functions["F"], at, h_c, v_c, control=tau, side=1)
+    with pytest.raises(ValueError, match=r"reduce_law: the selected gamma\* = -0\.57419 is not > 0: no kink-antikink pair"):
+        reduce_law(model.functions["F"], at, h_c, v_c, control=tau, side=1)
+    red = replace(reduce_law(model.functions["F"], at, h_c, v_c, control=tau, side=-1), side=1)
     record = verify_reduction(model.functions["F"], at, h_c, v_c, red, control=tau)
     (side,) = [rec for name, rec in record.items() if name.startswith("CONTROL_SIDE")]
     assert side["residual"] == 1 and side["tolerance"] == 0
