@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import UsageError
+from ..traffic.phase_theory import unstable_first
 from ..traffic.travelling import TravellingWaveError
 from .frame import control_side
 from .jams import JamBranch, hopf_control, jam_branch
@@ -67,7 +68,7 @@ def ring_jams(mod, a_values, n_cars: int, h: float) -> tuple[dict, JamBranch]:
     with CONTROL_SIDE = -1) are left out and listed under ``"above_hopf"`` (the key named for CONTROL_SIDE = +1)."""
     plain = getattr(mod, "__plain_module__", mod)
     name, control, side = mod.MODEL.get("name"), plain.CONTROL, control_side(mod)
-    a_sorted = sorted((float(a) for a in a_values), key=lambda a: -side * a)
+    a_sorted = unstable_first(mod, a_values)
     try:
         a_h = hopf_control(mod, n_cars, h, a_sorted[-1])
     except TravellingWaveError as exc:

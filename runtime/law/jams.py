@@ -31,8 +31,9 @@ from scipy.optimize import brentq
 
 from ..core.loader import load_generated
 from ..traffic.continuation import is_law, resample
+from ..traffic.phase_theory import unstable_first
 from ..traffic.travelling import TravellingWaveError
-from .frame import control_side
+from .frame import control_side, past_critical
 from .lattice import headway_to_positions, law_values
 from .travelling import LawWave, solve
 
@@ -122,16 +123,12 @@ def hopf_control(mod, n_cars: int, h: float, a_low: float, mode: int = 1) -> flo
     a_top = a_n * (1 + side * 1e-6)  # just on the stable side of the neutral curve
     if not growth(a_low) > 0:
         raise TravellingWaveError(f"{name}: ring mode {mode} of N = {n_cars} cars at h = {h:g} is stable at {control} = "
-                                  f"{a_low:g} (growth rate {growth(a_low):.3g}): no jam {_past(side)} it to follow")
+                                  f"{a_low:g} (growth rate {growth(a_low):.3g}): no jam {past_critical(side)} it to follow")
     if not growth(a_top) < 0:
         raise TravellingWaveError(f"{name}: ring mode {mode} of N = {n_cars} at h = {h:g} still grows at {control} = "
-                                  f"{a_top:g}, {_past(-side)} the neutral curve's a_n(h): cannot bracket its neutral point")
+                                  f"{a_top:g}, {past_critical(-side)} the neutral curve's a_n(h): cannot bracket its neutral point")
     return float(brentq(growth, min(a_low, a_top), max(a_low, a_top), xtol=1e-14, rtol=1e-14))
 
-
-def _past(side: int) -> str:
-    """'below' for the unstable side of a law with CONTROL_SIDE +1 (side), 'above' for -1."""
-    return "below" if side == 1 else "above"
 
 
 def record(wave: LawWave) -> JamRecord:
@@ -175,8 +172,8 @@ def _first(mod, n_cars: int, h: float, a_h: float, p: int, side: int = 1) -> Law
             return resolved(solve(mod, n_cars, p, h, values, X0, v0, u0))
         except TravellingWaveError:
             continue
-    raise TravellingWaveError(f"{name}: no jam found at {mod.CONTROL} = {a:g} just {_past(side)} the ring's Hopf point {mod.CONTROL}_H = "
-                              f"{a_h:g} (N = {n_cars}, h = {h:g}) from sinusoids of {START_AMPLITUDES} h")
+    raise TravellingWaveError(f"{name}: no jam found at {mod.CONTROL} = {a:g} just {past_critical(side)} the ring's Hopf "
+                              f"point {mod.CONTROL}_H = {a_h:g} (N = {n_cars}, h = {h:g}) from sinusoids of {START_AMPLITUDES} h")
 
 
 def _step(prev: LawWave, last: LawWave, a: float) -> LawWave:
@@ -225,7 +222,7 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
         raise ValueError(f"{name}: jam_branch needs n_cars an integer >= 8, got {n_cars!r}")
     if not (isinstance(p, int) and p >= 1):
         raise ValueError(f"{name}: jam_branch needs p an integer >= 1, got {p!r}")
-    targets = sorted((float(a) for a in a_values), key=lambda a: -side * a)  # from a_H into the unstable side
+    targets = unstable_first(mod, a_values)  # from a_H into the unstable side
     if not targets or not all(math.isfinite(a) and a > 0 for a in targets):
         raise ValueError(f"{name}: jam_branch needs positive finite values of {control}, got {list(a_values)!r}")
     if not (math.isfinite(h) and h > float(getattr(plain, "H_MIN", 0.0))):
@@ -234,9 +231,9 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
     # a_H is brentq's root to 1e-14 relative: a first value at a_H (1 - side START) computed from another estimate of it
     # may lie above this one by rounding, and is the start itself
     if side * (targets[0] - a_h * (1 - side * START) * (1 + side * 1e-12)) > 0:
-        raise TravellingWaveError(f"{name}: {control} = {targets[0]:g} is not {_past(side)} the ring's Hopf point {control}_H = {a_h:.6g} "
-                                  f"(N = {n_cars}, h = {h:g}) by {START:g} {control}_H: the uniform flow is stable to the ring's "
-                                  "modes there, no jam")
+        raise TravellingWaveError(f"{name}: {control} = {targets[0]:g} is not {past_critical(side)} the ring's Hopf point "
+                                  f"{control}_H = {a_h:.6g} (N = {n_cars}, h = {h:g}) by {START:g} {control}_H: the uniform "
+                                  "flow is stable to the ring's modes there, no jam")
     h_min_law = float(getattr(plain, "H_MIN", -math.inf))
     prev, last = None, _first(mod, n_cars, float(h), a_h, p, side)
     records: list[JamRecord] = []
@@ -255,7 +252,7 @@ def jam_branch(model, n_cars: int, h: float, a_values, p: int = 2) -> JamBranch:
                     step *= 0.5
             else:
                 return JamBranch(n_cars, float(h), a_h, records, f"Newton's method failed at the smallest step "
-                                 f"({step:.3g}) {_past(side)} {control} = {last.control:.6g}")
+                                 f"({step:.3g}) {past_critical(side)} {control} = {last.control:.6g}")
             prev, last = last, new
             if last.h + float(np.min(last.f)) <= h_min_law:
                 return JamBranch(n_cars, float(h), a_h, records, f"collision: headway {last.h + float(np.min(last.f)):.4g} "

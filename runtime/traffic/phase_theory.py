@@ -23,6 +23,7 @@ import numbers
 import numpy as np
 
 from ..core.errors import UsageError
+from ..law.frame import past_critical
 from .continuation import is_law
 
 
@@ -66,7 +67,7 @@ def check_unstable_side(mod, values, what: str) -> None:
     a_c = critical_drag(mod)
     stable = [float(a) for a in values if not beyond(mod, float(a), a_c)]
     if stable:
-        where, c = ("below" if control_side(mod) == 1 else "above"), control_name(mod)
+        where, c = past_critical(control_side(mod)), control_name(mod)
         raise UsageError(f"{mod.MODEL['name']}: phase-diagram's jams lie {where} {c}_c = {a_c:.6g}, where the uniform "
                          f"flow near h_c is unstable; got {', '.join(f'{a:g}' for a in stable)} ({what}) on the stable side")
 

@@ -13,6 +13,7 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
+from ..law.frame import past_critical
 from .arclength import Branch
 from .continuation import RingWave, solve
 from .phase_tasks import bound_module
@@ -37,7 +38,7 @@ def spinodal_headways(model, a: float, h_span: float = 20.0) -> tuple[float, flo
         return value if math.isfinite(value) else -abs(a)  # no neutral value at h (a law): stable there
 
     if g(mod.H_C) <= 0:
-        where, c = ("below" if side == 1 else "above"), control_name(mod)
+        where, c = past_critical(side), control_name(mod)
         raise ValueError(f"{c} = {a} is not {where} {c}_c = {critical_drag(mod)}: no unstable headways")
     scale, floor = headway_scale(mod), headway_floor(mod)  # a law's headways are in its own units
     roots = []
