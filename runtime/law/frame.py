@@ -58,11 +58,6 @@ def control_side(mod) -> int:
     return -1 if (growth(c_c * 1.01) > 0 and not growth(c_c * 0.99) > 0) else 1
 
 
-def past_critical(side: int) -> str:
-    """Where the unstable side lies from the critical control: 'below' for CONTROL_SIDE +1, 'above' for -1."""
-    return "below" if side == 1 else "above"
-
-
 def control_at(mod, eps: float) -> float:
     """The control value eps away from the critical point, into the unstable side: CONTROL_C (1 - CONTROL_SIDE eps^2)
     (:func:`control_side`)."""

@@ -31,9 +31,9 @@ from scipy.optimize import brentq
 
 from ..core.loader import load_generated
 from ..traffic.continuation import is_law, resample
-from ..traffic.phase_theory import unstable_first
+from ..traffic.phase_theory import past_critical, unstable_first
 from ..traffic.travelling import TravellingWaveError
-from .frame import control_side, past_critical
+from .frame import control_side
 from .lattice import headway_to_positions, law_values
 from .travelling import LawWave, solve
 

@@ -23,7 +23,6 @@ import numbers
 import numpy as np
 
 from ..core.errors import UsageError
-from ..law.frame import past_critical
 from .continuation import is_law
 
 
@@ -49,6 +48,11 @@ def control_side(mod) -> int:
     from ..law.frame import control_side as law_side
 
     return law_side(mod)
+
+
+def past_critical(side: int) -> str:
+    """Where the unstable side lies from the critical control: 'below' for side +1, 'above' for -1."""
+    return "below" if side == 1 else "above"
 
 
 def drag_at(mod, eps: float) -> float:

@@ -13,11 +13,10 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from ..law.frame import past_critical
 from .arclength import Branch
 from .continuation import RingWave, solve
 from .phase_tasks import bound_module
-from .phase_theory import beyond, control_name, control_side, critical_drag, headway_floor, headway_scale
+from .phase_theory import beyond, control_name, control_side, critical_drag, headway_floor, headway_scale, past_critical
 
 
 def spinodal_curve(model, h_values) -> list[dict]:
