@@ -142,6 +142,33 @@ def combine(*parts: sp.Expr) -> sp.Expr:
     return n.as_expr().xreplace(back) / d.as_expr().xreplace(back)
 
 
+def _opaque(expr: sp.Expr, names: dict[sp.Expr, sp.Dummy]) -> sp.Expr:
+    """expr with every subexpression that is not a sum, product, integer power or root of a symbol named by a dummy."""
+    if expr.is_Atom:
+        return expr
+    if expr.is_Add or expr.is_Mul or (expr.is_Pow and (expr.exp.is_Integer or (expr.exp.is_Rational and expr.base.is_Symbol))):
+        return expr.func(*(_opaque(a, names) for a in expr.args))
+    return names.setdefault(expr, sp.Dummy(f"atom{len(names)}"))
+
+
+def in_atoms(operation, expr: sp.Expr) -> sp.Expr:
+    """``operation`` (sp.factor, sp.together ...) applied to expr as a rational function of its opaque atoms, each
+    named as one indeterminate first.
+
+    sympy alone writes exp(k h) as exp(h)**k and exp(-k h) as 1/exp(k h): for a law with exp(-h/1e-4) the first is a
+    polynomial of degree 10^4 in exp(h), which ``factor`` never finishes, and the second a denominator exp(10^4 h)
+    that ``together`` multiplies through (overflowing beyond h = 0.07). Named first, the atom stays one indeterminate
+    of degree 1 in the numerator."""
+    names: dict[sp.Expr, sp.Dummy] = {}
+    named = _opaque(sp.sympify(expr), names)
+    return operation(named).xreplace({d: e for e, d in names.items()})
+
+
+def factor_in_atoms(expr: sp.Expr) -> sp.Expr:
+    """``sp.factor`` of expr as a rational function of its opaque atoms (:func:`in_atoms`)."""
+    return in_atoms(sp.factor, expr)
+
+
 def lowest_terms(expr: sp.Expr) -> sp.Expr:
     """A rational function as p/q in lowest terms (sp.cancel), p and q expanded, with both signs flipped when q's
     constant term is negative: for the solvability results this is the form ``sp.simplify`` gave (which the generated

@@ -24,6 +24,7 @@ import mpmath
 import numpy as np
 import sympy as sp
 
+from ..core import identity
 from ..core.scan import scan_grid
 from ..errors import ModelError
 from ..model import H
@@ -98,7 +99,7 @@ def uniform_acceleration(F: sp.Expr) -> sp.Expr:
 def reduced(G: sp.Expr) -> sp.Expr:
     """G without its factors free of h and v (a positive scale such as the IDM's a or the GFM's 1/tau):
     the same roots, and V_e then visibly independent of such a parameter."""
-    num = sp.numer(sp.together(G))
+    num = identity.in_atoms(lambda e: sp.numer(sp.together(e)), G)
     kept = [f for f in sp.Mul.make_args(sp.factor_terms(num)) if f.has(h) or f.has(v) or f.is_number]
     return sp.Mul(*kept) if kept else num
 

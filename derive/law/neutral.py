@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from ..core import identity
 from . import linear
 from .variables import derivative, dv, h, h_back, v
 
@@ -57,7 +58,7 @@ def closed_neutral(S: sp.Expr, p: sp.Symbol) -> sp.Expr | None:
     if rest != [0, 2]:
         return None
     c_low, c_high = poly.coeff_monomial(q**low), poly.coeff_monomial(q ** (low + 2))
-    closed = sp.factor(sp.together(-c_low / c_high))
+    closed = identity.factor_in_atoms(sp.together(-c_low / c_high))
     # a piece of a Piecewise law where the index does not depend on p (c_high = 0: a flat piece of V_e) has no neutral
     # value there (sympy's zoo, which no printer takes): the numerical neutral curve handles such a law
     return None if closed.has(sp.zoo, sp.oo, -sp.oo, sp.nan) else closed
