@@ -24,6 +24,7 @@ import pytest
 from scipy import signal
 
 from runtime.analysis.spectrum import Spectrum, ensemble_periodogram, fit_exponent
+from tests.tiers import first_in_default
 
 REPS = 1000
 RUNS = 20
@@ -58,7 +59,7 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("case", first_in_default(list(CASES)))  # the paper's estimator in the default tier
 def test_nominal_95_percent_interval_covers_the_true_exponent(case):
     make, estimator, f_range, density = CASES[case]
     grid = ensemble_periodogram(make(np.random.default_rng(0), 2), **estimator)

@@ -37,6 +37,10 @@ def test_results_come_back_in_task_order(workers):
     assert run_tasks(engine_tasks.square_late, [], workers=workers) == []
 
 
+# second tier: three clusters; the default tier holds the threads and a LocalCluster against in-process bit for bit
+# (test_an_ensemble_states_its_cost_and_the_threshold_decides) and an external scheduler (tests/runtime/granular/
+# test_noisy.py, tests/runtime/traffic/test_sweep.py)
+@pytest.mark.full
 def test_ensemble_is_bitwise_the_same_on_every_backend(dask_scheduler):
     """In-process, the default engine's threads, a LocalCluster of 2 workers, 1 process and an external scheduler:
     the same arrays, and run i is the run of SeedSequence(seed).spawn(runs)[i]."""
