@@ -165,8 +165,9 @@ class Numeric:
                                       cse=True)
         return self._ve[k](mpmath.mpf(x), self.speed(x, p), p)
 
-    def bracket(self, x: float, speed: float | None = None):
-        """The sign change of S in p nearest the default on the logarithmic grid (double precision), or None."""
+    def bracket(self, x: float, speed: float | None = None, counts: list | None = None):
+        """The sign change of S in p nearest the default on the logarithmic grid (double precision), or None; the
+        number of sign changes is appended to counts (several: the neutral curve has several branches there)."""
         grid = float(self.default) * np.logspace(-P_DECADES, P_DECADES, P_POINTS)
         if self.depends:
             with np.errstate(all="ignore"):
@@ -177,6 +178,8 @@ class Numeric:
                 values = np.asarray(self.S_np(x, speed, grid), dtype=float) * np.ones(len(grid))
         signs = np.sign(np.nan_to_num(values, nan=0.0))
         idx = np.where(signs[:-1] * signs[1:] < 0)[0]
+        if counts is not None:
+            counts.append(idx.size)
         if not idx.size:
             return None
         # the sign change bounding the stable end of the control's range (S < 0 there: the control value beyond which
@@ -316,13 +319,26 @@ def singular_headway(F: sp.Expr, params: dict, low: float) -> sp.Expr:
 
 
 def find_critical(model: Model, num: Numeric) -> Critical:
-    """The critical point (module docstring) at the working precision."""
+    """The critical point (module docstring) at the working precision; where there is none and S changes sign more
+    than once in the control at some headways, the reason says that only one branch of the neutral curve was searched."""
+    counts: list[int] = []
+    critical = _find_critical(model, num, counts)
+    several = int(sum(c > 1 for c in counts))
+    if critical.kind != "none" or not several:
+        return critical
+    note = (f" (the string index changes sign {max(counts)} times in {num.control} at {several} of the {len(counts)} "
+            "headways scanned: the neutral curve has several branches there, and only the one bounding the stable end "
+            f"of the {num.control} range was searched)")
+    return replace(critical, reason=critical.reason + note)
+
+
+def _find_critical(model: Model, num: Numeric, counts: list[int]) -> Critical:
     eq = num.eq
     grid = eq.grid
     take = np.unique(np.linspace(0, len(grid) - 1, min(_SCAN_POINTS, len(grid))).astype(int))
     xs, speeds = grid[take], eq.speeds[take]
     p_n = np.full(len(xs), np.nan)
-    brackets = [num.bracket(float(x), float(s)) for x, s in zip(xs, speeds, strict=True)]
+    brackets = [num.bracket(float(x), float(s), counts) for x, s in zip(xs, speeds, strict=True)]
     at = np.array([b is not None for b in brackets], dtype=bool)
     if at.any():
         lo, hi = (np.array([b[j] for b in brackets if b is not None]) for j in (0, 1))
@@ -336,10 +352,12 @@ def find_critical(model: Model, num: Numeric) -> Critical:
         reason = (f"{which} at every headway of [{eq.domain[0]:.4g}, {eq.domain[1]:.4g}] for every {num.control} in "
                   f"[{lo:.3g}, {hi:.3g}]: no neutral curve, no critical point")
         return Critical("none", nan, nan, nan, False, reason)
-    # the inflection of V_e on the part of the branch where the neutral curve exists
-    ve2_np = sp.lambdify((h, v), eq.derivatives[1].xreplace(eq.values), "numpy", cse=True)  # the sign scan in doubles
+    # the inflection of V_e on the neutral curve: V_e''(h) at the control p_n(h) (where V_e depends on the control, an
+    # inflection at the default control is none on the curve)
+    ve2_np = sp.lambdify((h, v, num.control), eq.derivatives[1].xreplace(num._others), "numpy", cse=True)
+    on_curve = num.speeds_double(xs, p_n) if num.depends else speeds
     with np.errstate(all="ignore"):
-        ve2 = np.asarray(ve2_np(xs, speeds), dtype=float) * np.ones(len(xs))
+        ve2 = np.asarray(ve2_np(xs, on_curve, p_n if num.depends else float(num.default)), dtype=float) * np.ones(len(xs))
     ve2[~np.isfinite(p_n)] = np.nan
     # V_e'' at rounding level is no sign: a V_e linear in pieces (IDM+: min(v0, (h - l - s0)/T)) has no inflection
     ve1 = np.abs(eq.slopes[take])
@@ -350,9 +368,10 @@ def find_critical(model: Model, num: Numeric) -> Critical:
     if brackets:
         candidates = []
         for lo, hi in brackets:
-            x = refine_root(lambda y: num.ve_derivative(2, y), mpmath.mpf(lo), mpmath.mpf(hi))
+            x = refine_root(lambda y: num.ve_derivative(2, y, num.neutral(y) if num.depends else None),
+                            mpmath.mpf(lo), mpmath.mpf(hi))
             p = num.neutral(x)
-            if p is not None:
+            if p is not None and num.ve_derivative(1, x, p) > 0:  # not where V_e falls at p_n (a control V_e depends on)
                 candidates.append((x, p))
         candidates = _chosen_window(model, candidates)
         if candidates:
@@ -399,6 +418,17 @@ def find_critical(model: Model, num: Numeric) -> Critical:
 
     x = refine_root(slope, mpmath.mpf(xs[i - 1]), mpmath.mpf(xs[i + 1]))
     p = num.neutral(x)
+    d = mpmath.mpf("1e-6") * abs(x)
+    around = [num.neutral(x - d), num.neutral(x + d)]
+    if any(q is None or abs(q - p) > mpmath.mpf("1e-3") * abs(p) for q in around):
+        # the scan's largest (smallest) value sits where the neutral value the bracket finds jumps from one root of S
+        # in the control to another (S changes sign more than once in p there): an end of a branch, not an extremum
+        values = ", ".join("none" if q is None else mpmath.nstr(q, 6) for q in around)
+        reason = (f"the neutral curve {num.control}_n(h) has no smooth interior extremum on the branch "
+                  f"[{eq.domain[0]:.4g}, {eq.domain[1]:.4g}]: its {'largest' if unstable_below else 'smallest'} value "
+                  f"on the scan, {num.control}_n = {mpmath.nstr(p, 6)} at h = {mpmath.nstr(x, 8)}, is where it jumps to "
+                  f"another root of the string index in {num.control} ({values} on either side): no critical point")
+        return Critical("none", nan, nan, nan, bool(unstable_below), reason)
     kink = _kink(num, x, p)
     if kink is not None:
         return _at_kink(num, x, p, kink, f"the neutral curve {num.control}_n(h) has its extremum")
@@ -483,7 +513,18 @@ def _at_kink(num: Numeric, x, p, jump, what: str) -> Critical:
 
 
 def _point(kind: str, num: Numeric, x, p, reason: str) -> Critical:
-    return Critical(kind, x, p, num.speed(x, p), bool(num.index_slope(x, p) < 0), reason)
+    """The critical point (x, p), or none where V_e falls there at that control (a control that V_e depends on can
+    make it fall where it rises at the default: a car-following law needs V_e' >= 0)."""
+    unstable_below = bool(num.index_slope(x, p) < 0)
+    slope = num.ve_derivative(1, x, p)
+    if not slope > 0:
+        nan = mpmath.mpf("nan")
+        return Critical("none", nan, nan, nan, unstable_below,
+                        f"the {'inflection of V_e' if kind == 'inflection' else 'extremum of the neutral curve'} on the "
+                        f"neutral curve, h = {mpmath.nstr(x, 8)}, {num.control} = {mpmath.nstr(p, 8)}, is where V_e "
+                        f"falls at that {num.control} (V_e' = {mpmath.nstr(slope, 6)}): no critical point of a "
+                        "car-following law")
+    return Critical(kind, x, p, num.speed(x, p), unstable_below, reason)
 
 
 def _sign_changes(xs: np.ndarray, values: np.ndarray) -> list[tuple[float, float]]:
