@@ -132,8 +132,8 @@ def test_the_idm_in_its_time_gap_has_the_largest_neutral_time_gap_of_wilson_and_
         f_v = mpmath.diff(lambda y: F(x, 0, y, T), speed)
         return f_h - (f_v**2 / 2 - f_dv * f_v)
 
-    def t_n(x):
-        return mpmath.findroot(lambda T: criterion(x, T), 5)
+    def t_n(x, guess=5):
+        return mpmath.findroot(lambda T: criterion(x, T), guess)
 
     with mpmath.workdps(30):
         x_c = mpmath.findroot(lambda x: mpmath.diff(t_n, x), mod.H_C)
@@ -143,3 +143,13 @@ def test_the_idm_in_its_time_gap_has_the_largest_neutral_time_gap_of_wilson_and_
     values = list(mod.PARAMETERS.values())
     for x in (60.0, 80.0):
         assert float(mod.neutral_curve(x, *values)) == pytest.approx(float(t_n(x)), rel=1e-10)
+    # the compiled constants(**values) away from the defaults: at a = 1 the neutral curve has no value at the default
+    # H_C (89.8 m), where the search for the critical point started and gave up (H_C = CONTROL_C = nan)
+    p["a"] = mpmath.mpf(1)
+    at_1 = [1.0 if k == "a" else x for k, x in mod.PARAMETERS.items()]
+    assert float(mod.neutral_curve(mod.H_C, *at_1)) != float(mod.neutral_curve(mod.H_C, *at_1))  # nan
+    with mpmath.workdps(30):
+        x_1 = mpmath.findroot(lambda x: mpmath.diff(lambda y: t_n(y, 3), x), 45)
+        t_1 = t_n(x_1, 3)
+    got = mod.constants(a=1.0)
+    assert got["H_C"] == pytest.approx(float(x_1), rel=1e-8) and got["CONTROL_C"] == pytest.approx(float(t_1), rel=1e-12)

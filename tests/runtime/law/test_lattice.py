@@ -196,6 +196,10 @@ def test_a_law_bound_at_other_values_of_its_other_parameters_is_refused():
 
     plain = load_generated("generated/fvdm.py")
     assert math.isnan(plain.constants(**{"lambda": 0.6})["GAMMA_STAR"])
+    # C1 = 0.05: V' <= V2 C1 = 0.40 < lambda, kappa_n = 2 (V' - lambda) < 0 everywhere: no critical point, every
+    # critical constant nan together (V_e'' still vanishes at h = 5 + 1.57 / C1: H_C was given without CONTROL_C)
+    lost = plain.constants(C1=0.05)
+    assert all(math.isnan(lost[k]) for k in ("H_C", "CONTROL_C", "V_C")) and lost["H_LINEAR"] == plain.H_LINEAR
     with pytest.raises(TravellingWaveError, match=r"fvdm: the mKdV constants .* derived at the model's defaults "
                                                   r"\(lambda = 0.5\), not at lambda = 0.6: .*--set lambda=0.6"):
         travelling_wave(bind(plain, {"lambda": 0.6}), 0.25, 64)
