@@ -248,6 +248,7 @@ def derive_law(model: Model) -> LawDerivation:
     control = parameter_symbol(model.control)
     with mpmath.workdps(WORKING_DPS):
         eq = find_equilibrium(model, F, params)
+        refuse_unrelaxing(model, F, eq)
         S = index_expression(F)
         depends = eq.G.has(control) and (eq.closed_form is None or eq.closed_form.has(control))
         closed = None if depends else closed_neutral(S, control)
@@ -259,6 +260,21 @@ def derive_law(model: Model) -> LawDerivation:
         der = LawDerivation(model, F, params, control, eq, S, slopes(F), full_slopes(F), closed, depends,
                             singular_headway(F, params, eq.domain[0]), critical, constants, dispersion, F.has(h_back))
         return _with_reduction(der)
+
+
+def refuse_unrelaxing(model: Model, F: sp.Expr, eq: Equilibrium) -> None:
+    """Refuse a law whose uniform flow does not relax (F_v = dF/dv >= 0 at a headway of the branch, at the defaults):
+    a car faster than V_e must slow down. The linear theory, the dispersion relation and the critical point all assume
+    F_v < 0 (F = a (V - v)^3 has F_v = 0 there and crashed a root finder of the record: internal error)."""
+    fv = sp.lambdify((h, v), slopes(F)[linear.Fv].xreplace(eq.values), "numpy")
+    with np.errstate(all="ignore"):
+        values = np.asarray(fv(eq.grid, eq.speeds), dtype=float) * np.ones(len(eq.grid))
+    scale = np.nanmax(np.abs(values)) if np.isfinite(values).any() else 1.0
+    bad = np.where(np.isfinite(values) & (values >= -1e-12 * scale))[0]
+    if bad.size:
+        i = bad[0]
+        raise ModelError(model.source, "F", f"F_v = dF/dv = {values[i] + 0.0:.4g} >= 0 at the uniform flow h = {eq.grid[i]:.6g}, "
+                                            f"v = V_e = {eq.speeds[i]:.6g}: a car faster than V_e must slow down (F_v < 0)")
 
 
 def _with_reduction(der: LawDerivation) -> LawDerivation:
@@ -567,11 +583,3 @@ def _constants(F, params, control, num: Numeric, critical: Critical, eq: Equilib
 
 def _float(x) -> sp.Float:
     return sp.Float(mpmath.nstr(x, WORKING_DPS + 5), WORKING_DPS + 5)
-
-
-def check_usable(der: LawDerivation) -> None:
-    """Refuse a law whose equilibrium is not relaxing (F_v >= 0 at the critical point): the theory assumes F_v < 0."""
-    fv = der.constants["F_V"]
-    if not fv < 0:
-        raise ModelError(der.model.source, "F", f"F_v = dF/dv = {mpmath.nstr(fv, 6)} >= 0 at the uniform flow: a car "
-                                                "must slow down when faster than V_e (F_v < 0)")

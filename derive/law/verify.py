@@ -139,10 +139,18 @@ def _check_critical(der: LawDerivation, oracle: Oracle, out: dict) -> None:
 
 
 def _check_dispersion(der: LawDerivation, fh, fdv, fv, fhb, out: dict) -> None:
-    theta = mpmath.mpf("1e-3")
+    """The long-wave series against the exact slow root at a theta well inside the series' radius: the branch point
+    nearest 0 of the root, (F_v + F_dv z)^2 + 4 (F_h + F_hb) z = 0 with z ~ i theta (at a steep V_e, V_e' >> |F_v|,
+    the radius is far below 1e-3)."""
+    coefficients = [fdv**2, 2 * fv * fdv + 4 * (fh + fhb), fv**2]
+    while len(coefficients) > 1 and coefficients[0] == 0:
+        coefficients.pop(0)
+    radius = min(abs(z) for z in mpmath.polyroots(coefficients)) if len(coefficients) > 1 else mpmath.inf
+    theta = min(mpmath.mpf("1e-3"), radius / 250)
     z = mpmath.expj(theta) - 1
     b, cc = fv + fdv * z, fh * z + fhb * (1 - mpmath.expj(-theta))
     exact = 2 * cc / (mpmath.sqrt(b * b + 4 * cc) - b)
     series = sum(k * theta**j for j, k in enumerate(der.dispersion))
-    record(out, "DISPERSION: sum k_j theta^j vs the exact slow root at theta = 1e-3", abs(series - exact) / abs(exact),
-           1e-9, "exact quadratic root with numerical slopes")
+    record(out, "DISPERSION: sum k_j theta^j vs the exact slow root (theta = min(1e-3, radius / 250))",
+           abs(series - exact) / abs(exact), 1e-9, f"exact quadratic root with numerical slopes at theta = "
+           f"{mpmath.nstr(theta, 3)}")

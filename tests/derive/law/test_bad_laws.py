@@ -28,6 +28,11 @@ CASES = {
     "several_equilibria": ("F = a * (tanh(h) / 10 - (v - 1) * (v - 2) * (v - 3))\n" + CONTROL,
                            ["F", "several equilibria", "V_e must be unique"]),
     "ve_decreasing": ("F = a * (exp(-h) - v)\n" + CONTROL, ["F", "V_e is not increasing"]),
+    # F_v = +a = 1.5: a faster car speeds up (the record's dispersion check failed, exit 3)
+    "not_relaxing": ("F = a * (v - tanh(h - 2) - tanh(2))\n" + CONTROL, ["F", "F_v = dF/dv = 1.5 >= 0 at the uniform flow",
+                                                                     "a car faster than V_e must slow down"]),
+    # F_v = -3 a (V - v)^2 = 0 at the equilibrium (a root finder of the record crashed: internal error, exit 70)
+    "relaxing_at_zero_rate": ("F = a * (tanh(h - 2) + tanh(2) - v)**3\n" + CONTROL, ["F", "F_v = dF/dv = 0 >= 0"]),
     # rises to 2.18, falls to 0.73 by h = 7, then grows without bound (sqrt h): a 66 % fall, small beside V_e's range
     "ve_falls_then_grows": ("F = a * (tanh(h - 2) + tanh(2) - 0.75 * (tanh(3 * (h - 6)) + 1) + 0.1 * sqrt(h) - v)\n"
                             + CONTROL, ["F", "V_e is not increasing", "66 % of the speed it fell from"]),

@@ -30,3 +30,17 @@ def test_a_steep_repulsion_leaves_bandos_critical_point(tmp_path):
     got = {"C0": der.constants["C0"], **der.reduction.constants}
     for name in ("C0", "BETA", "GAMMA_STAR", "AMPLITUDE"):
         assert abs(got[name] - getattr(ov, name)) <= 1e-12 * max(1, abs(getattr(ov, name))), name
+
+
+def test_a_steep_v_e_without_critical_point_passes_its_records_checks(tmp_path, capsys):
+    """V_e = 1 - exp(-h/1e-4): no critical point, and the linear constants sit at the steepest V_e, where V_e' = 1e4
+    >> |F_v| = 1 puts the long-wave series' radius near theta = 1e-4; the record's dispersion check at theta = 1e-3,
+    beyond it, failed (exit 3, residual 1.8e4); now at theta = radius / 250."""
+    from derive.cli import main
+
+    path = tmp_path / "steep_ve.py"
+    path.write_text(HEAD + "F = a * (1 - exp(-h / 1e-4) - v)\nparameters = {a: 1}\ncontrol = a\n")
+    assert main([str(path), "--out", str(tmp_path / "gen")]) == 0, capsys.readouterr().err
+    mod = load_generated(tmp_path / "gen" / "steep_ve.py")
+    check = next(c for name, c in mod.VERIFICATION.items() if name.startswith("DISPERSION"))
+    assert check["residual"] <= 1e-9 and mod.CRITICAL_KIND == "none"
