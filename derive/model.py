@@ -28,6 +28,7 @@ with ``0.6`` and one with ``Rational(3, 5)`` give the same generated constants.
 from __future__ import annotations
 
 import ast
+import difflib
 import hashlib
 import re
 import types
@@ -151,6 +152,7 @@ def load_model(path: str | Path) -> Model:
     text = raw.decode("utf-8", errors="replace")
     conversions: list[Conversion] = []
     namespace = _execute(src, text, conversions)
+    refuse_misspelled_names(src, namespace)
     for entry in REGISTRY.values():  # a family that loads its own files (a general acceleration law: derive.law)
         if entry.loader and entry.marker in namespace:
             return entry.hook("loader")(src, path, raw, text, namespace, conversions)
@@ -183,7 +185,7 @@ def load_model(path: str | Path) -> Model:
         constants=constants,
         h_range=_interval(src, "h_range", namespace["h_range"]) if "h_range" in namespace else None,
         h_c_bracket=_interval(src, "h_c_bracket", namespace["h_c_bracket"]) if "h_c_bracket" in namespace else None,
-        h_c_guess=_real_number(src, "h_c_guess", namespace["h_c_guess"]) if "h_c_guess" in namespace else None,
+        h_c_guess=headway_guess(src, namespace),
         description=str(namespace.get("description", "")).strip(),
         conversions=tuple(conversions),
         parameters=parameters,
@@ -347,6 +349,23 @@ def _decimal(typed: str) -> sp.Rational:
     return sp.Rational(typed.replace("_", ""))
 
 
+#: The settings a model file may define besides its functions (a misspelling of one is refused: it would be ignored).
+SETTINGS = ("parameters", "parameter_ranges", "h_range", "h_c_bracket", "h_c_guess", "control", "description", "name")
+
+
+def refuse_misspelled_names(src: str, namespace: dict) -> None:
+    """Refuse a top-level name that is a near miss of a setting or a family's function (h_c_gues, h_rnage, paramters):
+    the file's own helper names are free, but a misspelt setting would silently be ignored."""
+    known = set(SETTINGS) | {f for entry in REGISTRY.values() for f in entry.functions} | \
+        {c.name for entry in REGISTRY.values() for c in entry.constants}
+    for name in namespace:
+        if name.startswith("_") or name in known or isinstance(namespace[name], types.ModuleType | sp.Symbol):
+            continue
+        close = difflib.get_close_matches(name, [k for k in known if len(k) > 3], n=1, cutoff=0.85)
+        if close:
+            raise ModelError(src, name, f"not a setting of a model file: did you mean {close[0]}? (it would be ignored)")
+
+
 def _execute(src: str, text: str, conversions: list[Conversion]) -> dict:
     try:
         tree = ast.parse(text, src)
@@ -462,6 +481,16 @@ def _real_number(src: str, pname: str, value) -> float:
         raise ModelError(src, pname, f"must be a real number, got {value!r}") from None
     if x != x or x in (float("inf"), float("-inf")):
         raise ModelError(src, pname, f"must be finite, got {value!r}")
+    return x
+
+
+def headway_guess(src: str, namespace: dict) -> float | None:
+    """``h_c_guess``, a positive headway, or None."""
+    if "h_c_guess" not in namespace:
+        return None
+    x = _real_number(src, "h_c_guess", namespace["h_c_guess"])
+    if not x > 0:
+        raise ModelError(src, "h_c_guess", f"must be a positive headway, got {namespace['h_c_guess']!r}")
     return x
 
 

@@ -29,10 +29,10 @@ from ..model import (
     _model_name,
     _numeric_library_error,
     _parameters,
-    _real_number,
     _sympy_object_hint,
     as_rational,
     check_signs,
+    headway_guess,
     parameter_signs,
     parameter_symbol,
 )
@@ -64,7 +64,7 @@ def load_law(src: str, path: Path, raw: bytes, text: str, namespace: dict, conve
         functions={"F": _exact_decimals(expr, "F", conversions)},
         h_range=_interval(src, "h_range", namespace["h_range"]) if "h_range" in namespace else None,
         h_c_bracket=_interval(src, "h_c_bracket", namespace["h_c_bracket"]) if "h_c_bracket" in namespace else None,
-        h_c_guess=_real_number(src, "h_c_guess", namespace["h_c_guess"]) if "h_c_guess" in namespace else None,
+        h_c_guess=headway_guess(src, namespace),
         description=str(namespace.get("description", "")).strip(),
         conversions=tuple(conversions),
         parameters=parameters,
@@ -82,6 +82,9 @@ def _control(src: str, namespace: dict, parameters: dict) -> str:
     name = value.name if isinstance(value, sp.Symbol) else value
     if not isinstance(name, str):
         raise ModelError(src, "control", f"must be a parameter's symbol or name, got {type(value).__name__} {value!r}")
+    if name in _NAMES:
+        raise ModelError(src, "control", f"{name} is a variable of the law (h, dv, v, h_back), not a parameter: the "
+                                         "control is a parameter of F (a sensitivity, a time gap ...)")
     if name not in parameters:
         if isinstance(value, sp.Symbol) and _appears_in_f(namespace, value):
             raise ModelError(src, "control", f"{name} has no default: add it to parameters = {{{name}: value}}")

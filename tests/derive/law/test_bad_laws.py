@@ -41,6 +41,16 @@ CASES = {
                                 ["control", "k is not a parameter"]),
     "control_without_default": ("k = symbols('k', positive=True)\nF = k * (tanh(h - 2) + tanh(2) - v)\n"
                                 "parameters = {}\ncontrol = k\n", ["control", "k has no default"]),
+    # the advice was "add it to parameters = {h: value}", which the next run refuses as a variable of the law
+    "control_is_a_variable": ("F = a * (tanh(h - 2) + tanh(2) - v)\nparameters = {a: 1.5}\ncontrol = h\n",
+                              ["control", "h is a variable of the law (h, dv, v, h_back), not a parameter"]),
+    "guess_not_positive": ("F = a * (tanh(h - 2) + tanh(2) - v)\n" + CONTROL + "h_c_guess = -3\n",
+                           ["h_c_guess", "must be a positive headway, got -3"]),
+    # a misspelt setting was ignored without a word
+    "misspelt_setting": ("F = a * (tanh(h - 2) + tanh(2) - v)\n" + CONTROL + "h_c_gues = 2\n",
+                         ["h_c_gues", "not a setting of a model file: did you mean h_c_guess?"]),
+    "misspelt_parameters": ("F = a * (tanh(h - 2) + tanh(2) - v)\nparameters = {a: 1.5}\nparamters = {a: 2}\n"
+                            "control = a\n", ["paramters", "did you mean parameters?"]),
     "unknown_symbol": ("k = symbols('k')\nF = a * (tanh(h - k) + tanh(2) - v)\n" + CONTROL, ["F", "unknown symbol(s) k"]),
     "not_an_expression": ("F = 'a * (h - v)'\n" + CONTROL, ["F", "sympy expression"]),
     "variable_as_parameter": ("F = a * (tanh(h - 2) - v)\nparameters = {a: 1.5, h: 2}\ncontrol = a\n",
