@@ -248,7 +248,9 @@ def _split_function(pt: _Point, pair: set[str], lo: float, hi: float):
 
 
 def _intervals(hs: np.ndarray, inside: np.ndarray, ends: dict[int, float]) -> list[list[float]]:
-    """[[lo, hi], ...] of the runs of ``inside`` on the grid hs, their ends at ends[i] (between hs[i], hs[i+1])."""
+    """[[lo, hi], ...] of the runs of ``inside`` on the grid hs, their ends at ends[i] (between hs[i], hs[i+1]); a run
+    of zero width is none (a rate of rounding size at the equilibrium domain's end: the IDM at a = 2, T = 1 had its
+    grid's first point, h = s0 + l where S = 0, as the interval [7, 7])."""
     out, start = [], None
     for i, flag in enumerate(inside):
         if flag and start is None:
@@ -258,7 +260,7 @@ def _intervals(hs: np.ndarray, inside: np.ndarray, ends: dict[int, float]) -> li
             start = None
     if start is not None:
         out.append([float(start), float(hs[-1])])
-    return out
+    return [pair for pair in out if pair[1] > pair[0]]
 
 
 def point_map(path: str, bound: dict, hs: list[float], values: tuple[float, ...]) -> dict:

@@ -242,3 +242,14 @@ def test_other_refusals(idm, law_files, tmp_path):
     with pytest.raises(UsageError, match="not a stability map record"):
         stability_map(idm, ["a=1:2:2"], out=other, n_headways=8, workers=0)
     assert not (tmp_path / "x").exists() and sorted(p.name for p in other.iterdir()) == ["notes.txt"]
+
+
+def test_a_stable_point_has_no_unstable_interval_of_zero_width(idm):
+    """The IDM at a = 2, T = 1: stable at every headway (largest growth rate < 0), and S = 0 at the equilibrium
+    domain's end h = s0 + l = 7 gave the interval [7, 7] from one grid point's rounding-size rate."""
+    from runtime.law.stability_map import point_map
+
+    lo, hi = headway_range(idm)
+    values = tuple(2.0 if k == "a" else 1.0 if k == "T" else x for k, x in idm.PARAMETERS.items())
+    got = point_map(str(idm.__file__), {}, list(np.linspace(lo, hi, 41)), values)
+    assert got["max_growth"] < 0 and got["string_unstable_h"] == [] and got["unstable_width_h"] == 0.0
