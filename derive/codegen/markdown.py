@@ -43,12 +43,17 @@ def constants_table(meanings: dict[str, str], values: dict, closed_forms: dict, 
     return [*rows, ""]
 
 
+def decimal_notes(model) -> list[str]:
+    """The decimal literals of the model file, each with the exact rational it was read as (none: [])."""
+    if not model.conversions:
+        return []
+    items = ", ".join(f"`{c.literal}` -> ${sp.latex(c.value)}$ ({c.where})" for c in model.conversions)
+    return [f"Decimal literals, read as the exact rationals they denote (derive.model): {items}.\n"]
+
+
 def input_notes(model, critical) -> list[str]:
     """How the model file was read: decimals made exact, and where the functions are not smooth."""
-    lines = []
-    if model.conversions:
-        items = ", ".join(f"`{c.literal}` -> ${sp.latex(c.value)}$ ({c.where})" for c in model.conversions)
-        lines.append(f"Decimal literals, read as the exact rationals they denote (derive.model): {items}.\n")
+    lines = decimal_notes(model)
     if critical.breakpoints:
         kinds = {"kink": "not differentiable", "jump": "discontinuous", "smooth": "a branch boundary, smooth"}
         items = "; ".join(f"h = {n(b.h, 12)} ({b.function}: {kinds[b.kind]})" for b in critical.breakpoints)

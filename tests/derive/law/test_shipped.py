@@ -130,6 +130,8 @@ def test_a_control_that_moves_the_equilibrium(tmp_path):
         assert mod.neutral_curve(x, *p) == pytest.approx(float(t_n(mpmath.mpf(x))), rel=1e-9), x
     for dx in (-5.0, 5.0):
         assert mod.neutral_curve(mod.H_C + dx, *p) < mod.CONTROL_C
+    # the report lists each decimal with the rational it was read as (a law's report did not)
+    assert "`0.73` -> $\\frac{73}{100}$ (the file)" in (tmp_path / "g" / "idm_t.md").read_text()
 
 
 @pytest.mark.full  # a full law derivation; the default tier derives laws in test_bad_laws.py and test_theory.py
