@@ -283,8 +283,8 @@ def _run(args) -> int:
     if not args.check:
         _check_targets(models, args.out, args.force)
     status = EXIT_OK
-    # the models are independent: derived on the cores, then compared or written in order; the first model that
-    # fails stops the run there, after the ones before it, as in a loop
+    # the models are independent: derived on the cores, then compared or written in order once every one of them has
+    # succeeded (the first failure is reported and nothing is written: docs/guide/derive.md)
     costs = [1 + 2 * len(m.parameter_ranges) for m in models]  # a family is derived again at its range ends
     if len(models) > 1 and workers_available() > 1:  # what every model of a family needs: once, before the fork
         for name in dict.fromkeys(m.family for m in models):
@@ -292,10 +292,10 @@ def _run(args) -> int:
             if prepare is not None:
                 prepare()
     outcomes = fork_map(partial(_timed_render, out=args.out), models, costs, return_exceptions=True)
-    for model, outcome in zip(models, outcomes, strict=True):
-        if isinstance(outcome, Exception):
-            raise outcome
-        rendered, elapsed = outcome
+    failed = next((outcome for outcome in outcomes if isinstance(outcome, Exception)), None)
+    if failed is not None:
+        raise failed
+    for model, (rendered, elapsed) in zip(models, outcomes, strict=True):
         if args.check:
             problems = _drift(rendered, args.out)
             if problems:

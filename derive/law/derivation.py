@@ -9,7 +9,12 @@ which the string index S of :mod:`derive.law.linear` changes sign):
   paper's h_c for the U, V form (V_e = UV, (UV)''(h_c) = 0, eq. critical), so CONTROL_C == A_C;
 * otherwise the extremum of p_n(h) (the control value beyond which the uniform flow is stable at every
   headway): dp_n/dh = 0, i.e. S_h + S_v V_e' = 0 on the curve. For OV-type laws (F = a (V - v) + ...)
-  the two coincide.
+  the two coincide; for the paper's model they do not (a_c = 1.6387 at the inflection, the neutral curve's
+  largest value 1.7499 at h = 1.4507), and the paper's is the inflection.
+
+Where V_e depends on the control, V_e'' is taken on the curve, at p_n(h). p_n is the root of S in the control
+that bounds the stable end of the control's range (Numeric.bracket); where S has several roots the other branches
+are not searched, and a law without a critical point says so.
 
 A law whose string index never changes sign in the control (unstable at every headway, or stable
 everywhere) has no neutral curve and no critical point: it is derived for its linear map, and the

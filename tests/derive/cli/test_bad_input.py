@@ -71,3 +71,17 @@ def test_failed_verification_leaves_the_old_module(tmp_path, capsys, monkeypatch
     assert main([str(model), "--out", str(out)]) == 3
     assert (out / "ov.py").read_text() == previous_module("ov")
     assert not (out / "ov.md").exists()
+
+
+def test_one_failing_model_of_several_writes_nothing(tmp_path, capsys):
+    """derive A.py B.py: B refused while it is derived (its uniform flow does not relax) leaves A unwritten too (A's
+    files were written before the failure: the docs say nothing is written unless every derivation succeeds)."""
+    law = ("from sympy import symbols, tanh\nh, v = symbols('h v', real=True)\na = symbols('a', positive=True)\n"
+           "parameters = {a: 1.5}\ncontrol = a\n")
+    good, bad = tmp_path / "good.py", tmp_path / "bad.py"
+    good.write_text(law + "F = a * (tanh(h - 2) + tanh(2) - v)\n")
+    bad.write_text(law + "F = a * (v - tanh(h - 2) - tanh(2))\n")
+    out = tmp_path / "generated"
+    assert main([str(good), str(bad), "--out", str(out)]) == 2
+    assert "F_v = dF/dv = 1.5 >= 0" in capsys.readouterr().err
+    assert not out.exists() or not any(out.iterdir())
