@@ -81,6 +81,7 @@ class LawDerivation:
     reduction_kind: str = "none"  # REDUCTION: "mKdV", "KdV" or "none"
     reduction_reason: str = ""  # REDUCTION_REASON
     reduction_F: sp.Expr | None = None  # the F the reduction expanded: F, or its branch at the critical state
+    lower_branch: bool = False  # neutral_curve follows the smallest root of S (stable at both ends; Numeric.bracket)
 
     @property
     def control_side(self) -> int:
@@ -108,6 +109,8 @@ class Numeric:
         eq = der_parts["equilibrium"]
         self.eq = eq
         self.depends = der_parts["depends"]
+        # stable at both ends of the control's range: p_n is the largest root of S, or the smallest (lower_branch)
+        self.lower_branch = False
         self.default = mpmath.mpf(sp.N(der_parts["params"][p], WORKING_DPS + 5))
         self.G = sp.lambdify((h, v, p), eq.G.xreplace(others), "mpmath")
         self.G_np = sp.lambdify((h, v, p), eq.G.xreplace(others), "numpy")
@@ -190,13 +193,19 @@ class Numeric:
         # the sign change bounding the stable end of the control's range (S < 0 there: the control value beyond which
         # the flow at this headway is stable), else the one nearest the default (the kernel neutral_curve does the same)
         finite = signs[signs != 0]
-        if finite[-1] < 0:
+        if finite[-1] < 0 and not (self.lower_branch and finite[0] < 0):
             i = idx[-1]
         elif finite[0] < 0:
             i = idx[0]
         else:
             i = idx[np.argmin(np.abs(idx - P_POINTS // 2))]
         return grid[i], grid[i + 1]
+
+    def inside(self, p) -> bool:
+        """p lies inside the control's search range, away from its outermost cells (a root of S found there is the
+        range's edge, not the neutral curve: Bando's OV in hc gave hc_n = 2e-6, its range's lower end)."""
+        grid = float(self.default) * np.logspace(-P_DECADES, P_DECADES, P_POINTS)
+        return bool(grid[1] < float(p) < grid[-2])
 
     def refine_double(self, xs: np.ndarray, speeds: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """p_n at the headways xs (their equilibrium speeds at the default) to double precision inside brackets of
@@ -263,7 +272,8 @@ def derive_law(model: Model) -> LawDerivation:
         critical = find_critical(model, num)
         constants, dispersion = _constants(F, params, control, num, critical, eq)
         der = LawDerivation(model, F, params, control, eq, S, slopes(F), full_slopes(F), closed, depends,
-                            singular_headway(F, params, eq.domain[0]), critical, constants, dispersion, F.has(h_back))
+                            singular_headway(F, params, eq.domain[0]), critical, constants, dispersion, F.has(h_back),
+                            lower_branch=num.lower_branch)
         return _with_reduction(der)
 
 
@@ -340,16 +350,25 @@ def singular_headway(F: sp.Expr, params: dict, low: float) -> sp.Expr:
 
 
 def find_critical(model: Model, num: Numeric) -> Critical:
-    """The critical point (module docstring) at the working precision; where there is none and S changes sign more
-    than once in the control at some headways, the reason says that only one branch of the neutral curve was searched."""
+    """The critical point (module docstring) at the working precision. Where S changes sign more than once in the
+    control at some headways and the branch searched first has none, the lower branch is searched (Numeric.bracket);
+    without a critical point on either, the reason says so."""
     counts: list[int] = []
     critical = _find_critical(model, num, counts)
     several = int(sum(c > 1 for c in counts))
     if critical.kind != "none" or not several:
         return critical
+    # the other branch: the smallest root of S where the flow is stable at both ends of the control's range (the FVDM
+    # in C1: the window of unstable C1 opens at C1 = 0.705 / V2 as C1 grows, on its lower edge)
+    num.lower_branch = True
+    lower = _find_critical(model, num, [])
+    if lower.kind != "none":
+        return replace(lower, reason=lower.reason + f" (on the lower branch of the neutral curve, the smallest root of the "
+                                                    f"string index in {num.control}; the upper one has no critical point)")
+    num.lower_branch = False
     note = (f" (the string index changes sign {max(counts)} times in {num.control} at {several} of the {len(counts)} "
-            "headways scanned: the neutral curve has several branches there, and only the one bounding the stable end "
-            f"of the {num.control} range was searched)")
+            "headways scanned: the neutral curve has several branches there; the one bounding the stable end of the "
+            f"{num.control} range and, where the flow is stable at both ends, the lowest were searched)")
     return replace(critical, reason=critical.reason + note)
 
 
@@ -392,7 +411,8 @@ def _find_critical(model: Model, num: Numeric, counts: list[int]) -> Critical:
             x = refine_root(lambda y: num.ve_derivative(2, y, num.neutral(y) if num.depends else None),
                             mpmath.mpf(lo), mpmath.mpf(hi))
             p = num.neutral(x)
-            if p is not None and num.ve_derivative(1, x, p) > 0:  # not where V_e falls at p_n (a control V_e depends on)
+            # not where V_e falls at p_n (a control V_e depends on), nor at the edge of the control's range
+            if p is not None and num.inside(p) and num.ve_derivative(1, x, p) > 0:
                 candidates.append((x, p))
         candidates = _chosen_window(model, candidates)
         if candidates:
@@ -439,6 +459,11 @@ def _find_critical(model: Model, num: Numeric, counts: list[int]) -> Critical:
 
     x = refine_root(slope, mpmath.mpf(xs[i - 1]), mpmath.mpf(xs[i + 1]))
     p = num.neutral(x)
+    if p is None or not num.inside(p):
+        lo, hi = float(num.default) * 10.0**-P_DECADES, float(num.default) * 10.0**P_DECADES
+        reason = (f"the neutral curve {num.control}_n(h) has its extremum on the scan at h = {mpmath.nstr(x, 8)} at the edge "
+                  f"of the range searched, {num.control} in [{lo:.3g}, {hi:.3g}]: no critical point")
+        return Critical("none", nan, nan, nan, bool(unstable_below), reason)
     d = mpmath.mpf("1e-6") * abs(x)
     around = [num.neutral(x - d), num.neutral(x + d)]
     if any(q is None or abs(q - p) > mpmath.mpf("1e-3") * abs(p) for q in around):

@@ -153,7 +153,8 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
         args_q=", ".join("q" if n == str(ctrl) else n for n in names),
         args_q_prev=", ".join("q_prev" if n == str(ctrl) else n for n in names),
         closed_speed=eq.closed_form is not None, closed_neutral=der.neutral_closed is not None,
-        depends=der.depends, v_scale=repr(float(np.median(eq.speeds))), p_default=repr(float(der.params[der.control])),
+        depends=der.depends, lower_branch=der.lower_branch,
+        v_scale=repr(float(np.median(eq.speeds))), p_default=repr(float(der.params[der.control])),
         decades=P_DECADES, points=P_POINTS, h_scale=repr(_h_scale(der)), constant_names=repr(LAW_CONSTANTS),
         kink_names=repr(KINK_CONSTANTS if der.reduction_kind == "mKdV" else ()),
     )

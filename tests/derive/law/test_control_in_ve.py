@@ -3,8 +3,10 @@ family in f0): the inflection of V_e is sought on the neutral curve, at p_n(h), 
 
 Before, V_e'' was scanned and its root refined at the default control and the record's own check V_e''(h_c) = 0 at
 CONTROL_C failed (exit 3; residual 5.55 for the FVDM in C1). Where the string index changes sign more than once in
-the control, the neutral curve has several branches; only the one bounding the stable end of the control's range is
-searched, and a law without a critical point on it says so.
+the control, the neutral curve has several branches: the one bounding the stable end of the control's range is
+searched first and, where the flow is stable at both ends and that branch has no critical point, the lower one (the
+FVDM in C1: unstable for C1 in a window that opens at C1 = 0.705 / V2 as C1 grows); a law without a critical point on
+either says so.
 """
 
 from __future__ import annotations
@@ -32,12 +34,6 @@ LAWS = {
     # hc_n = h -+ 0.8814 (2 sech^2(h - hc) = a = 1): linear in h, no extremum
     "ov_in_hc": ('a, hc = symbols("a hc", positive=True)\nF = a * (tanh(h - hc) + tanh(hc) - v)\n'
                  "parameters = {a: 1, hc: 2}\ncontrol = hc\n", ["no interior extremum", "several branches"]),
-    # the FVDM in C1: the branch searched (the upper root) has no interior extremum; the lower one has the critical
-    # point h = 5 + 1.57 / C1, C1 = 0.705 / 7.91 (not searched: said so)
-    "fvdm_in_C1": ('kappa, lam, V1, V2, C1, C2, lc = symbols("kappa lambda V1 V2 C1 C2 lc", positive=True)\n'
-                   "F = kappa * (V1 + V2 * tanh(C1 * (h - lc) - C2) - v) + lam * dv\n"
-                   "parameters = {kappa: 0.41, lam: 0.5, V1: 6.75, V2: 7.91, C1: 0.13, C2: 1.57, lc: 5}\ncontrol = C1\n",
-                   ["no interior extremum", "changes sign 2 times in C1", "only the one bounding the stable end"]),
 }
 
 
@@ -50,6 +46,50 @@ def test_a_control_that_moves_v_e_gives_a_critical_point_on_the_curve_or_says_wh
     assert der.critical.kind == "none" and der.reduction_kind == "none"
     for text in expected:
         assert text in der.critical.reason, (text, der.critical.reason)
+
+
+FVDM_IN_C1 = ('kappa, lam, V1, V2, C1, C2, lc = symbols("kappa lambda V1 V2 C1 C2 lc", positive=True)\n'
+              "F = kappa * (V1 + V2 * tanh(C1 * (h - lc) - C2) - v) + lam * dv\n"
+              "parameters = {kappa: 0.41, lam: 0.5, V1: 6.75, V2: 7.91, C1: 0.13, C2: 1.57, lc: 5}\ncontrol = C1\n")
+
+
+def test_the_fvdm_in_c1_has_its_critical_point_on_the_lower_branch(tmp_path):
+    """Wilson & Ward: kappa V' > kappa^2/2 + lambda kappa, V' = V2 C1 sech^2(C1 (h - lc) - C2); at V_e's inflection
+    C1 (h - lc) = C2 the window of unstable C1 opens at C1_c = (kappa/2 + lambda) / V2 = 0.705 / 7.91, h_c = lc + C2 /
+    C1_c, v_c = V1; the flow destabilises as C1 grows (CONTROL_SIDE -1). Before: exit 3, then "no critical point" on the
+    upper branch."""
+    path = tmp_path / "fvdm_in_C1.py"
+    path.write_text(HEAD + FVDM_IN_C1)
+    der = derive_law(load_model(path))
+    c1_c = mpmath.mpf("0.705") / mpmath.mpf("7.91")
+    assert der.critical.kind == "inflection" and der.lower_branch and der.control_side == -1
+    assert abs(der.critical.p - c1_c) < 1e-25 and abs(der.critical.h - (5 + mpmath.mpf("1.57") / c1_c)) < 1e-20
+    assert abs(der.critical.v - mpmath.mpf("6.75")) < 1e-25 and der.reduction_kind == "mKdV"
+    assert "on the lower branch of the neutral curve" in der.critical.reason
+
+
+@pytest.mark.full
+def test_the_fvdm_in_c1_meets_its_mkdv_constants_on_the_lattice(tmp_path):
+    """The generated module follows the same branch (neutral_curve(H_C) = CONTROL_C) and its kink constants hold on
+    the lattice: A and the wave speed, extrapolated from eps = 1/4, 1/8, 1/16 (eps N = 32). V_e moves with C1, so the
+    jam's speed at C1_c (1 + eps^2) is C0 (1 - eps^2 gamma*) + eps^2 C0_SHIFT (measured: A to 1.8e-5, the speed's
+    gamma to 3.4e-7)."""
+    import numpy as np
+
+    from runtime import travelling_wave
+    from tests.runtime.law.test_lattice import EPS, extrapolate
+    from tests.support.laws import derived
+
+    mod = derived(tmp_path, "fvdm_in_C1", HEAD + FVDM_IN_C1)
+    p = tuple(mod.PARAMETERS.values())
+    assert mod.neutral_curve(mod.H_C, *p) == pytest.approx(mod.CONTROL_C, rel=1e-14)
+    assert mod.constants()["CONTROL_C"] == pytest.approx(mod.CONTROL_C, rel=1e-14)
+    waves = [travelling_wave(mod, float(e), int(32 / e)) for e in EPS]
+    assert all(w.residual < 1e-10 for w in waves)
+    amp, _ = extrapolate(EPS, np.array([w.amplitude for w in waves]))
+    gam, _ = extrapolate(EPS, np.array([w.gamma(mod.C0) for w in waves]))
+    assert abs(amp / mod.AMPLITUDE - 1) < 1e-4
+    assert abs(gam / (mod.GAMMA_STAR - mod.C0_SHIFT / mod.C0) - 1) < 1e-5
 
 
 def test_the_fvdm_in_its_sensitivity_keeps_its_critical_point():
