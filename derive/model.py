@@ -349,19 +349,20 @@ def _decimal(typed: str) -> sp.Rational:
     return sp.Rational(typed.replace("_", ""))
 
 
-#: The settings a model file may define besides its functions (a misspelling of one is refused: it would be ignored).
-SETTINGS = ("parameters", "parameter_ranges", "h_range", "h_c_bracket", "h_c_guess", "control", "description", "name")
+#: The settings of a model file whose misspelling is refused (it would be ignored); ``control`` for a law only.
+SETTINGS = ("parameters", "parameter_ranges", "h_range", "h_c_bracket", "h_c_guess")
 
 
 def refuse_misspelled_names(src: str, namespace: dict) -> None:
-    """Refuse a top-level name that is a near miss of a setting or a family's function (h_c_gues, h_rnage, paramters):
-    the file's own helper names are free, but a misspelt setting would silently be ignored."""
-    known = set(SETTINGS) | {f for entry in REGISTRY.values() for f in entry.functions} | \
-        {c.name for entry in REGISTRY.values() for c in entry.constants}
+    """Refuse a top-level name that is a near miss of a setting the file does not define (h_c_gues, h_rnage,
+    paramters): a misspelt setting would silently be ignored. The file's own helper names are free, a near miss of a
+    setting that is defined too (parameters_si beside parameters) included."""
+    settings = SETTINGS + (("control",) if "F" in namespace else ())
+    absent = [k for k in settings if k not in namespace]
     for name in namespace:
-        if name.startswith("_") or name in known or isinstance(namespace[name], types.ModuleType | sp.Symbol):
+        if name.startswith("_") or name in settings or isinstance(namespace[name], types.ModuleType | sp.Symbol):
             continue
-        close = difflib.get_close_matches(name, [k for k in known if len(k) > 3], n=1, cutoff=0.85)
+        close = difflib.get_close_matches(name, absent, n=1, cutoff=0.85)
         if close:
             raise ModelError(src, name, f"not a setting of a model file: did you mean {close[0]}? (it would be ignored)")
 

@@ -148,6 +148,8 @@ def _opaque(expr: sp.Expr, names: dict[sp.Expr, sp.Dummy]) -> sp.Expr:
         return expr
     if expr.is_Add or expr.is_Mul or (expr.is_Pow and (expr.exp.is_Integer or (expr.exp.is_Rational and expr.base.is_Symbol))):
         return expr.func(*(_opaque(a, names) for a in expr.args))
+    if expr.is_Pow and expr.exp.is_negative:  # 1/sqrt(1 + v^2): a denominator, as sympy has it
+        return 1 / _opaque(expr.base ** -expr.exp, names)
     return names.setdefault(expr, sp.Dummy(f"atom{len(names)}"))
 
 

@@ -278,18 +278,34 @@ def derive_law(model: Model) -> LawDerivation:
 
 
 def refuse_unrelaxing(model: Model, F: sp.Expr, eq: Equilibrium) -> None:
-    """Refuse a law whose uniform flow does not relax (F_v = dF/dv >= 0 at a headway of the branch, at the defaults):
-    a car faster than V_e must slow down. The linear theory, the dispersion relation and the critical point all assume
-    F_v < 0 (F = a (V - v)^3 has F_v = 0 there and crashed a root finder of the record: internal error)."""
-    fv = sp.lambdify((h, v), slopes(F)[linear.Fv].xreplace(eq.values), "numpy")
+    """Refuse a law whose uniform flow does not relax, at the defaults: F_v = dF/dv > 0 at a headway of the branch
+    (beyond rounding against the other slopes there), or V_e a multiple root of F(h, 0, v, h) = 0 in v, where F_v
+    vanishes (F = a (V - v)^3 crashed a root finder of the record: internal error). A car faster than V_e must slow
+    down; the linear theory, the dispersion relation and the critical point assume F_v < 0. F_v tending to 0 far out
+    on the branch (a gain exp(-h/50)) is no refusal."""
+    values = {sym: sp.lambdify((h, v), expr.xreplace(eq.values), "numpy") for sym, expr in slopes(F).items()}
     with np.errstate(all="ignore"):
-        values = np.asarray(fv(eq.grid, eq.speeds), dtype=float) * np.ones(len(eq.grid))
-    scale = np.nanmax(np.abs(values)) if np.isfinite(values).any() else 1.0
-    bad = np.where(np.isfinite(values) & (values >= -1e-12 * scale))[0]
+        fs = {sym: np.asarray(fn(eq.grid, eq.speeds), dtype=float) * np.ones(len(eq.grid)) for sym, fn in values.items()}
+        local = sum(np.abs(x) for x in fs.values())
+        fv = fs[linear.Fv]
+        bad = np.where(np.isfinite(fv) & (fv > 1e-9 * local))[0]
     if bad.size:
         i = bad[0]
-        raise ModelError(model.source, "F", f"F_v = dF/dv = {values[i] + 0.0:.4g} >= 0 at the uniform flow h = {eq.grid[i]:.6g}, "
+        raise ModelError(model.source, "F", f"F_v = dF/dv = {fv[i]:.4g} > 0 at the uniform flow h = {eq.grid[i]:.6g}, "
                                             f"v = V_e = {eq.speeds[i]:.6g}: a car faster than V_e must slow down (F_v < 0)")
+    # a multiple root: G_v at the root vanishes while G's secant across it does not (for a simple root they agree)
+    g = sp.lambdify((h, v), eq.G.xreplace(eq.values), "numpy")
+    g_v = sp.lambdify((h, v), derivative(eq.G, v).xreplace(eq.values), "numpy")
+    mid = len(eq.grid) // 2
+    x, u = eq.grid[mid], eq.speeds[mid]
+    d = 1e-4 * max(abs(u), 1e-12)
+    with np.errstate(all="ignore"):
+        secant = (float(g(x, u + d)) - float(g(x, u - d))) / (2 * d)
+        slope = float(g_v(x, u))
+    if np.isfinite(secant) and secant != 0 and abs(slope) < 1e-2 * abs(secant):
+        raise ModelError(model.source, "F", f"F_v = dF/dv = 0 at the uniform flow h = {x:.6g}: V_e = {u:.6g} is a multiple "
+                                            "root of F(h, 0, v, h) = 0 in v, so a car faster than V_e does not relax to it "
+                                            "(F_v < 0 needed)")
 
 
 def _with_reduction(der: LawDerivation) -> LawDerivation:

@@ -100,7 +100,9 @@ def reduced(G: sp.Expr) -> sp.Expr:
     """G without its factors free of h and v (a positive scale such as the IDM's a or the GFM's 1/tau):
     the same roots, and V_e then visibly independent of such a parameter."""
     num = identity.in_atoms(lambda e: sp.numer(sp.together(e)), G)
-    kept = [f for f in sp.Mul.make_args(sp.factor_terms(num)) if f.has(h) or f.has(v) or f.is_number]
+    # an exponential factor never vanishes: exp(-v/10) kept would underflow to 0 at large v, a false root
+    kept = [f for f in sp.Mul.make_args(sp.factor_terms(num))
+            if (f.has(h) or f.has(v) or f.is_number) and not isinstance(f, sp.exp)]
     return sp.Mul(*kept) if kept else num
 
 
@@ -123,7 +125,7 @@ def closed_form(G: sp.Expr) -> sp.Expr | None:
     if poly.degree() != 1:
         return None
     c1, c0 = poly.all_coeffs()
-    return sp.together(-c0 / c1)
+    return identity.in_atoms(sp.together, -c0 / c1)
 
 
 def find_equilibrium(model, F: sp.Expr, values: dict) -> Equilibrium:
@@ -160,6 +162,9 @@ def find_equilibrium(model, F: sp.Expr, values: dict) -> Equilibrium:
         slopes = np.asarray(slope(grid[idx], ve), dtype=float) * np.ones(len(idx))
     finite = np.isfinite(slopes)
     scale = np.max(np.abs(slopes[finite])) if finite.any() else 1.0
+    if finite.any() and scale == 0:
+        raise ModelError(src, "F", f"V_e does not depend on the headway (V_e' = 0 on the branch [{grid[idx[0]]:.6g}, "
+                                   f"{grid[idx[-1]]:.6g}], V_e = {ve[0]:.6g}): a car-following law needs V_e increasing")
     falling = np.where(finite & (slopes < -1e-6 * scale))[0]
     fall = ""
     if falling.size:

@@ -45,7 +45,7 @@ def index_expression(F: sp.Expr) -> sp.Expr:
 def closed_neutral(S: sp.Expr, p: sp.Symbol) -> sp.Expr | None:
     """p_n as an expression of h and v where S is, in q = sqrt(p), c_m q^m + q^m (c_2k+m q^2k...) of degree 1 in p."""
     q = sp.Symbol("q", positive=True)
-    num = sp.numer(sp.together(S.xreplace({p: q**2})))
+    num = identity.in_atoms(lambda e: sp.numer(sp.together(e)), S.xreplace({p: q**2}))
     try:
         poly = sp.Poly(sp.expand(num), q)
     except sp.PolynomialError:
@@ -58,7 +58,7 @@ def closed_neutral(S: sp.Expr, p: sp.Symbol) -> sp.Expr | None:
     if rest != [0, 2]:
         return None
     c_low, c_high = poly.coeff_monomial(q**low), poly.coeff_monomial(q ** (low + 2))
-    closed = identity.factor_in_atoms(sp.together(-c_low / c_high))
+    closed = identity.factor_in_atoms(-c_low / c_high)
     # a piece of a Piecewise law where the index does not depend on p (c_high = 0: a flat piece of V_e) has no neutral
     # value there (sympy's zoo, which no printer takes): the numerical neutral curve handles such a law
     return None if closed.has(sp.zoo, sp.oo, -sp.oo, sp.nan) else closed

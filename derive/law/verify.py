@@ -138,15 +138,23 @@ def _check_critical(der: LawDerivation, oracle: Oracle, out: dict) -> None:
            abs(slope) * x / p, 1e-8, "findroot of k_2(h, p) = 0, mpmath.diff")
 
 
+def _branch_point_distance(a, b, c) -> mpmath.mpf:
+    """The smallest |z| of a z^2 + b z + c = 0 (inf where there is none), in closed form: the stable pair of roots
+    q / a and c / q with q = -(b + sign(b) sqrt(b^2 - 4 a c)) / 2 (a double root made mpmath.polyroots fail: the law
+    F = a (V - v) + b |dv|, internal error)."""
+    if a == 0 and b == 0:
+        return mpmath.inf
+    root = mpmath.sqrt(mpmath.mpc(b * b - 4 * a * c))
+    q = -(b + (root if mpmath.re(mpmath.conj(b) * root) >= 0 else -root)) / 2
+    roots = ([q / a] if a != 0 else []) + ([c / q] if q != 0 else [])
+    return min((abs(z) for z in roots), default=mpmath.inf)
+
+
 def _check_dispersion(der: LawDerivation, fh, fdv, fv, fhb, out: dict) -> None:
     """The long-wave series against the exact slow root at a theta well inside the series' radius: the branch point
     nearest 0 of the root, (F_v + F_dv z)^2 + 4 (F_h + F_hb) z = 0 with z ~ i theta (at a steep V_e, V_e' >> |F_v|,
     the radius is far below 1e-3)."""
-    coefficients = [fdv**2, 2 * fv * fdv + 4 * (fh + fhb), fv**2]
-    while len(coefficients) > 1 and coefficients[0] == 0:
-        coefficients.pop(0)
-    radius = min(abs(z) for z in mpmath.polyroots(coefficients)) if len(coefficients) > 1 else mpmath.inf
-    theta = min(mpmath.mpf("1e-3"), radius / 250)
+    theta = min(mpmath.mpf("1e-3"), _branch_point_distance(fdv**2, 2 * fv * fdv + 4 * (fh + fhb), fv**2) / 250)
     z = mpmath.expj(theta) - 1
     b, cc = fv + fdv * z, fh * z + fhb * (1 - mpmath.expj(-theta))
     exact = 2 * cc / (mpmath.sqrt(b * b + 4 * cc) - b)

@@ -83,5 +83,5 @@ def test_one_failing_model_of_several_writes_nothing(tmp_path, capsys):
     bad.write_text(law + "F = a * (v - tanh(h - 2) - tanh(2))\n")
     out = tmp_path / "generated"
     assert main([str(good), str(bad), "--out", str(out)]) == 2
-    assert "F_v = dF/dv = 1.5 >= 0" in capsys.readouterr().err
+    assert "F_v = dF/dv = 1.5 > 0" in capsys.readouterr().err
     assert not out.exists() or not any(out.iterdir())

@@ -4,6 +4,7 @@ which and why in one line and still emits the linear map."""
 
 from __future__ import annotations
 
+import mpmath
 import numpy as np
 import pytest
 
@@ -29,10 +30,13 @@ CASES = {
                            ["F", "several equilibria", "V_e must be unique"]),
     "ve_decreasing": ("F = a * (exp(-h) - v)\n" + CONTROL, ["F", "V_e is not increasing"]),
     # F_v = +a = 1.5: a faster car speeds up (the record's dispersion check failed, exit 3)
-    "not_relaxing": ("F = a * (v - tanh(h - 2) - tanh(2))\n" + CONTROL, ["F", "F_v = dF/dv = 1.5 >= 0 at the uniform flow",
+    "not_relaxing": ("F = a * (v - tanh(h - 2) - tanh(2))\n" + CONTROL, ["F", "F_v = dF/dv = 1.5 > 0 at the uniform flow",
                                                                      "a car faster than V_e must slow down"]),
     # F_v = -3 a (V - v)^2 = 0 at the equilibrium (a root finder of the record crashed: internal error, exit 70)
-    "relaxing_at_zero_rate": ("F = a * (tanh(h - 2) + tanh(2) - v)**3\n" + CONTROL, ["F", "F_v = dF/dv = 0 >= 0"]),
+    "relaxing_at_zero_rate": ("F = a * (tanh(h - 2) + tanh(2) - v)**3\n" + CONTROL, ["F", "F_v = dF/dv = 0 at the uniform flow",
+                                                                                 "is a multiple root of F(h, 0, v, h) = 0 in v"]),
+    # V_e constant (F_h = 0 at the uniform flow): ZeroDivisionError, internal error
+    "ve_constant": ("F = a * (1 - v) + dv / h\n" + CONTROL, ["F", "V_e does not depend on the headway"]),
     # rises to 2.18, falls to 0.73 by h = 7, then grows without bound (sqrt h): a 66 % fall, small beside V_e's range
     "ve_falls_then_grows": ("F = a * (tanh(h - 2) + tanh(2) - 0.75 * (tanh(3 * (h - 6)) + 1) + 0.1 * sqrt(h) - v)\n"
                             + CONTROL, ["F", "V_e is not increasing", "66 % of the speed it fell from"]),
@@ -49,8 +53,8 @@ CASES = {
     # a misspelt setting was ignored without a word
     "misspelt_setting": ("F = a * (tanh(h - 2) + tanh(2) - v)\n" + CONTROL + "h_c_gues = 2\n",
                          ["h_c_gues", "not a setting of a model file: did you mean h_c_guess?"]),
-    "misspelt_parameters": ("F = a * (tanh(h - 2) + tanh(2) - v)\nparameters = {a: 1.5}\nparamters = {a: 2}\n"
-                            "control = a\n", ["paramters", "did you mean parameters?"]),
+    "misspelt_parameters": ("F = a * (tanh(h - 2) + tanh(2) - v)\nparamters = {a: 2}\ncontrol = a\n",
+                            ["paramters", "did you mean parameters?"]),
     "unknown_symbol": ("k = symbols('k')\nF = a * (tanh(h - k) + tanh(2) - v)\n" + CONTROL, ["F", "unknown symbol(s) k"]),
     "not_an_expression": ("F = 'a * (h - v)'\n" + CONTROL, ["F", "sympy expression"]),
     "variable_as_parameter": ("F = a * (tanh(h - 2) - v)\nparameters = {a: 1.5, h: 2}\ncontrol = a\n",
@@ -115,3 +119,43 @@ def test_a_law_without_critical_point_still_runs_on_the_lattice(tmp_path, capsys
         spreads[case] = np.asarray(run["h_max"]) - np.asarray(run["h_min"])
     stable, unstable = spreads["stable_everywhere"], spreads["unstable_everywhere"]
     assert stable[-1] < 0.5 * stable[0] and unstable[-1] > 2 * unstable[0]
+
+
+GAINS = {
+    # a gain exp(-v/v0): kept as a factor of G it underflowed at large v, a false second equilibrium ("several
+    # equilibria"); a_n = 2 (V' - b) e^(V/v0)
+    "speed_gain": ("exp(-v / 10)", lambda vp, ve, x: 2 * (vp - mpmath.mpf("0.1")) * mpmath.exp(ve / 10)),
+    # a gain 1/h and exp(-h/50): F_v -> 0 far out on the branch was refused as not relaxing; a_n = 2 h (V' - b) and
+    # 2 (V' - b) e^(h/50)
+    "inverse_headway_gain": ("1 / h", lambda vp, ve, x: 2 * x * (vp - mpmath.mpf("0.1"))),
+    "fading_gain": ("exp(-h / 50)", lambda vp, ve, x: 2 * (vp - mpmath.mpf("0.1")) * mpmath.exp(x / 50)),
+}
+
+
+def test_a_helper_name_near_a_setting_the_file_defines_is_no_misspelling(tmp_path):
+    """parameters_si beside parameters, controls beside control, zeta0 and fname (near zeta and name): the file's own
+    names; only a near miss of a setting the file lacks is refused."""
+    from derive.model import load_model
+
+    path = tmp_path / "helpers.py"
+    path.write_text(HEAD + "parameters_si = {a: 1.5}\nparameters = parameters_si\ncontrols = [a]\nzeta0 = 1\nfname = 'x'\n"
+                    "F = a * (tanh(h - 2) + tanh(2) - v)\ncontrol = a\n")
+    assert load_model(path).control == "a"
+
+
+@pytest.mark.parametrize("case", first_in_default(list(GAINS)))
+def test_a_law_with_a_varying_gain_is_derived(tmp_path, case):
+    """F = a g (V(h) - v) + b dv with V = 15 (tanh((h - 25)/10) + tanh(5/2)): Wilson & Ward with the gain a g at the
+    uniform flow, critical point at V's inflection h_c = 25 (V' = 3/2, V = 15 tanh(5/2))."""
+    from derive.law.derivation import derive_law
+    from derive.model import load_model
+
+    gain, a_n = GAINS[case]
+    path = tmp_path / f"{case}.py"
+    path.write_text(HEAD + "from sympy import Rational\nb = symbols('b', positive=True)\n"
+                    f"F = a * {gain} * (15 * (tanh((h - 25) / 10) + tanh(Rational(5, 2))) - v) + b * dv\n"
+                    "parameters = {a: 1, b: 0.1}\ncontrol = a\n")
+    der = derive_law(load_model(path))
+    ve = 15 * mpmath.tanh(mpmath.mpf(5) / 2)
+    assert der.critical.kind == "inflection" and abs(der.critical.h - 25) < 1e-20
+    assert abs(der.critical.p / a_n(mpmath.mpf(3) / 2, ve, mpmath.mpf(25)) - 1) < 1e-20
