@@ -9,6 +9,8 @@ in exp(h), never finished. derive.core.identity.in_atoms names such atoms before
 
 from __future__ import annotations
 
+import sympy as sp
+
 from derive.law.derivation import derive_law
 from derive.model import load_model
 from runtime.core.loader import load_generated
@@ -25,6 +27,12 @@ def test_a_steep_repulsion_leaves_bandos_critical_point(tmp_path):
     der = derive_law(load_model(path))
     ov = load_generated(ROOT / "generated" / "ov_bando.py")
     assert der.critical.kind == "inflection" and der.reduction_kind == "mKdV"
+    # and the generated kernels: their closed V_e and neutral curve were exp(10^4 h) * exp(-10^4 h), nan beyond h = 0.07
+    from tests.support.laws import derived
+
+    mod = derived(tmp_path, "steep_ov_module", path.read_text())
+    assert abs(mod.equilibrium_speed(2.0, 1.0) - float(sp.tanh(2))) < 1e-15  # tanh(0) + tanh(2)
+    assert abs(mod.neutral_curve(2.0, 1.0) - ov.A_C) < 1e-12 and abs(mod.constants()["H_C"] - ov.H_C) < 1e-12
     assert abs(der.critical.h - ov.H_C) <= 1e-12 * ov.H_C
     assert abs(der.critical.p - ov.A_C) <= 1e-12 * ov.A_C
     got = {"C0": der.constants["C0"], **der.reduction.constants}
