@@ -19,10 +19,12 @@ import pytest
 from derive.law import derivation
 from derive.law.derivation import derive_law
 from derive.model import load_model
-from tests.tiers import first_in_default
 
 HEAD = 'from sympy import symbols, tanh\nh, dv, v, h_back = symbols("h dv v h_back", real=True)\n'
 LAWS = {
+    # hc_n = h -+ 0.8814 (2 sech^2(h - hc) = a = 1): linear in h, no extremum
+    "ov_in_hc": ('a, hc = symbols("a hc", positive=True)\nF = a * (tanh(h - hc) + tanh(hc) - v)\n'
+                 "parameters = {a: 1, hc: 2}\ncontrol = hc\n", ["no interior extremum", "several branches"]),
     # the paper's family with a = 3/2 and control f0: V_e = U V falls at the inflection h = 2.75 on the curve
     # (f0_n = 3.29, V_e' = -1.82), and the scan's smallest f0_n (0.043 at h = 2.386) is where the bracket jumps to
     # another root (6.29): no critical point
@@ -31,13 +33,11 @@ LAWS = {
                   "parameters = {a: 1.5, f0: 0.5}\ncontrol = f0\n",
                   ["has no smooth interior extremum", "is where it jumps to another root of the string index in f0",
                    "several branches"]),
-    # hc_n = h -+ 0.8814 (2 sech^2(h - hc) = a = 1): linear in h, no extremum
-    "ov_in_hc": ('a, hc = symbols("a hc", positive=True)\nF = a * (tanh(h - hc) + tanh(hc) - v)\n'
-                 "parameters = {a: 1, hc: 2}\ncontrol = hc\n", ["no interior extremum", "several branches"]),
 }
 
 
-@pytest.mark.parametrize("name", first_in_default(list(LAWS)))
+@pytest.mark.full  # two searches of the neutral curve each; the default tier has the lower branch of the FVDM in C1
+@pytest.mark.parametrize("name", list(LAWS))
 def test_a_control_that_moves_v_e_gives_a_critical_point_on_the_curve_or_says_why_not(tmp_path, name):
     body, expected = LAWS[name]
     path = tmp_path / f"{name}.py"
