@@ -13,8 +13,9 @@ which the string index S of :mod:`derive.law.linear` changes sign):
   largest value 1.7499 at h = 1.4507), and the paper's is the inflection.
 
 Where V_e depends on the control, V_e'' is taken on the curve, at p_n(h). p_n is the root of S in the control
-that bounds the stable end of the control's range (Numeric.bracket); where S has several roots the other branches
-are not searched, and a law without a critical point says so.
+that bounds the stable end of the control's range (Numeric.bracket); where S has several roots, the flow is stable at
+both ends and that branch has no critical point, the lowest root (the lower branch, ``lower_branch``); a law without
+a critical point on either says so.
 
 A law whose string index never changes sign in the control (unstable at every headway, or stable
 everywhere) has no neutral curve and no critical point: it is derived for its linear map, and the
