@@ -45,9 +45,10 @@ def _check_folder_writable(folder: Path, shown: Path) -> None:
     if not base.is_dir():
         raise UsageError(f"{shown}: {base} is not a folder (it is a file): choose another place to write")
     try:
-        fd, probe = tempfile.mkstemp(dir=base, prefix=".hn-write-test.")
-        os.close(fd)
-        os.unlink(probe)
+        with signals.deferred():  # a SIGTERM between creating and removing the probe would leave it behind
+            fd, probe = tempfile.mkstemp(dir=base, prefix=".hn-write-test.")
+            os.close(fd)
+            os.unlink(probe)
     except OSError as exc:
         raise UsageError(f"{shown}: cannot write in {base} ({exc.strerror or exc})") from None
 

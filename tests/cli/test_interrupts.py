@@ -108,7 +108,9 @@ def test_interrupted_simulate_keeps_the_last_checkpoint(spawn, proj):
 def test_sigterm_during_a_save_leaves_no_temp_file(spawn, proj):
     """Issue 9: "SIGTERM during a save leaves a hidden temp file of hundreds of MB"."""
     p, out, ck = _checkpointed_run(spawn, proj, 1000, 5.0e6, 100)  # 80 MB per checkpoint
-    p.wait_until(lambda: bool(hidden_files(ck)), 120, "checkpoint being written")
+    # the checkpoint's temporary file, not the folder's write probe (a SIGTERM there left the probe behind, on a busy
+    # core: now signals are held across it, runtime.core.outputs._check_folder_writable)
+    p.wait_until(lambda: any(".hn-write-test." not in f for f in hidden_files(ck)), 120, "checkpoint being written")
     p.send(signal.SIGTERM, group=False)
     r = p.finish(30)
     _assert_interrupted(r, out, ck)

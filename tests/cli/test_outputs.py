@@ -125,3 +125,24 @@ def test_outputs_respect_the_umask(run, proj, command):
     modes = {f: oct((proj / f).stat().st_mode & 0o777) for f in files}
     assert set(modes.values()) == {oct(0o644)}, modes
 
+
+
+def test_a_signal_while_the_write_probe_exists_leaves_no_probe(tmp_path, monkeypatch):
+    """SIGTERM between creating the folder's write probe and removing it left .hn-write-test.* behind (seen once on a
+    busy core): signals are held across it and raised after."""
+    import signal
+    import tempfile as tempfile_module
+
+    from runtime.core import outputs, signals
+
+    real = tempfile_module.mkstemp
+
+    def mkstemp_then_signal(*args, **kwargs):
+        made = real(*args, **kwargs)
+        signals._handler(signal.SIGTERM, None)  # as if SIGTERM arrived right after the probe was created
+        return made
+
+    monkeypatch.setattr(outputs.tempfile, "mkstemp", mkstemp_then_signal)
+    with pytest.raises(signals.Interrupted), signals.interruptible():
+        outputs.check_output_file(tmp_path / "run.npz")
+    assert [p.name for p in tmp_path.iterdir()] == []
