@@ -25,6 +25,7 @@ reason is recorded (``CRITICAL_REASON``).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import mpmath
 import numpy as np
@@ -174,10 +175,15 @@ class Numeric:
                                       cse=True)
         return self._ve[k](mpmath.mpf(x), self.speed(x, p), p)
 
+    @cached_property
+    def control_grid(self) -> np.ndarray:
+        """The control values the sign of S is scanned on: 12 decades around the default, logarithmic."""
+        return float(self.default) * np.logspace(-P_DECADES, P_DECADES, P_POINTS)
+
     def bracket(self, x: float, speed: float | None = None, counts: list | None = None):
         """The sign change of S in p nearest the default on the logarithmic grid (double precision), or None; the
         number of sign changes is appended to counts (several: the neutral curve has several branches there)."""
-        grid = float(self.default) * np.logspace(-P_DECADES, P_DECADES, P_POINTS)
+        grid = self.control_grid
         if self.depends:
             with np.errstate(all="ignore"):
                 values = np.asarray(self.S_np(x, self.speeds_double(x, grid), grid), dtype=float) * np.ones(len(grid))
@@ -205,8 +211,7 @@ class Numeric:
     def inside(self, p) -> bool:
         """p lies inside the control's search range, away from its outermost cells (a root of S found there is the
         range's edge, not the neutral curve: Bando's OV in hc gave hc_n = 2e-6, its range's lower end)."""
-        grid = float(self.default) * np.logspace(-P_DECADES, P_DECADES, P_POINTS)
-        return bool(grid[1] < float(p) < grid[-2])
+        return bool(self.control_grid[1] < float(p) < self.control_grid[-2])
 
     def refine_double(self, xs: np.ndarray, speeds: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """p_n at the headways xs (their equilibrium speeds at the default) to double precision inside brackets of
@@ -263,7 +268,8 @@ def derive_law(model: Model) -> LawDerivation:
     control = parameter_symbol(model.control)
     with mpmath.workdps(WORKING_DPS):
         eq = find_equilibrium(model, F, params)
-        refuse_unrelaxing(model, F, eq)
+        uniform_slopes = slopes(F)
+        refuse_unrelaxing(model, uniform_slopes, eq)
         S = index_expression(F)
         depends = eq.G.has(control) and (eq.closed_form is None or eq.closed_form.has(control))
         closed = None if depends else closed_neutral(S, control)
@@ -272,19 +278,20 @@ def derive_law(model: Model) -> LawDerivation:
         num = Numeric(parts)
         critical = find_critical(model, num)
         constants, dispersion = _constants(F, params, control, num, critical, eq)
-        der = LawDerivation(model, F, params, control, eq, S, slopes(F), full_slopes(F), closed, depends,
+        der = LawDerivation(model, F, params, control, eq, S, uniform_slopes, full_slopes(F), closed, depends,
                             singular_headway(F, params, eq.domain[0]), critical, constants, dispersion, F.has(h_back),
                             lower_branch=num.lower_branch)
         return _with_reduction(der)
 
 
-def refuse_unrelaxing(model: Model, F: sp.Expr, eq: Equilibrium) -> None:
-    """Refuse a law whose uniform flow does not relax, at the defaults: F_v = dF/dv > 0 at a headway of the branch
+def refuse_unrelaxing(model: Model, uniform_slopes: dict[sp.Symbol, sp.Expr], eq: Equilibrium) -> None:
+    """Refuse a law whose uniform flow does not relax, at the defaults (its slopes F_h, F_dv, F_v, F_hb at the uniform
+    flow, :func:`derive.law.neutral.slopes`): F_v = dF/dv > 0 at a headway of the branch
     (beyond rounding against the other slopes there), or V_e a multiple root of F(h, 0, v, h) = 0 in v, where F_v
     vanishes (F = a (V - v)^3 crashed a root finder of the record: internal error). A car faster than V_e must slow
     down; the linear theory, the dispersion relation and the critical point assume F_v < 0. F_v tending to 0 far out
     on the branch (a gain exp(-h/50)) is no refusal."""
-    values = {sym: sp.lambdify((h, v), expr.xreplace(eq.values), "numpy") for sym, expr in slopes(F).items()}
+    values = {sym: sp.lambdify((h, v), expr.xreplace(eq.values), "numpy") for sym, expr in uniform_slopes.items()}
     with np.errstate(all="ignore"):
         fs = {sym: np.asarray(fn(eq.grid, eq.speeds), dtype=float) * np.ones(len(eq.grid)) for sym, fn in values.items()}
         local = sum(np.abs(x) for x in fs.values())
@@ -477,7 +484,7 @@ def _find_critical(model: Model, num: Numeric, counts: list[int]) -> Critical:
     x = refine_root(slope, mpmath.mpf(xs[i - 1]), mpmath.mpf(xs[i + 1]))
     p = num.neutral(x)
     if p is None or not num.inside(p):
-        lo, hi = float(num.default) * 10.0**-P_DECADES, float(num.default) * 10.0**P_DECADES
+        lo, hi = num.control_grid[0], num.control_grid[-1]
         reason = (f"the neutral curve {num.control}_n(h) has its extremum on the scan at h = {mpmath.nstr(x, 8)} at the edge "
                   f"of the range searched, {num.control} in [{lo:.3g}, {hi:.3g}]: no critical point")
         return Critical("none", nan, nan, nan, bool(unstable_below), reason)

@@ -74,20 +74,14 @@ def test_the_fvdm_in_c1_meets_its_mkdv_constants_on_the_lattice(tmp_path):
     the lattice: A and the wave speed, extrapolated from eps = 1/4, 1/8, 1/16 (eps N = 32). V_e moves with C1, so the
     jam's speed at C1_c (1 + eps^2) is C0 (1 - eps^2 gamma*) + eps^2 C0_SHIFT (measured: A to 1.8e-5, the speed's
     gamma to 3.4e-7)."""
-    import numpy as np
-
-    from runtime import travelling_wave
-    from tests.runtime.law.test_lattice import EPS, extrapolate
+    from tests.runtime.law.test_lattice import _lattice_limits
     from tests.support.laws import derived
 
     mod = derived(tmp_path, "fvdm_in_C1", HEAD + FVDM_IN_C1)
     p = tuple(mod.PARAMETERS.values())
     assert mod.neutral_curve(mod.H_C, *p) == pytest.approx(mod.CONTROL_C, rel=1e-14)
     assert mod.constants()["CONTROL_C"] == pytest.approx(mod.CONTROL_C, rel=1e-14)
-    waves = [travelling_wave(mod, float(e), int(32 / e)) for e in EPS]
-    assert all(w.residual < 1e-10 for w in waves)
-    amp, _ = extrapolate(EPS, np.array([w.amplitude for w in waves]))
-    gam, _ = extrapolate(EPS, np.array([w.gamma(mod.C0) for w in waves]))
+    _, amp, gam = _lattice_limits(mod, 1e-10)
     assert abs(amp / mod.AMPLITUDE - 1) < 1e-4
     assert abs(gam / (mod.GAMMA_STAR - mod.C0_SHIFT / mod.C0) - 1) < 1e-5
 
