@@ -131,6 +131,10 @@ def closed_form(G: sp.Expr) -> sp.Expr | None:
 def find_equilibrium(model, F: sp.Expr, values: dict) -> Equilibrium:
     """V_e of the law at the parameter values: checked as the module docstring says (ModelError if refused)."""
     src = model.source
+    if uniform_acceleration(F) == 0:
+        raise ModelError(src, "F", "F(h, 0, v, h) = 0 for every headway and speed: every uniform flow is an equilibrium "
+                                   "(a law driven by dv or h - h_back alone, as Gazis-Herman-Rothery's), so there is no "
+                                   "equilibrium speed V_e(h); a car-following law here needs a unique V_e")
     G = reduced(uniform_acceleration(F))
     closed = closed_form(G)
     g_num = sp.lambdify((h, v), G.xreplace(values), "numpy")

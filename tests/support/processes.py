@@ -26,3 +26,14 @@ def descendants(pid: int) -> list[psutil.Process]:
         return psutil.Process(pid).children(recursive=True)
     except psutil.NoSuchProcess:
         return []
+
+
+def kill_session(sid: int) -> None:
+    """SIGKILL every live process of session ``sid`` (a test that failed must not leave a job's workers running)."""
+    import signal
+
+    for pid in session_processes(sid):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass

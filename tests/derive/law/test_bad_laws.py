@@ -26,6 +26,9 @@ CASES = {
     "no_h": ("F = a * (1 - v)\n" + CONTROL, ["F", "does not depend on h"]),
     "no_v": ("F = a * (tanh(h - 2) - 1)\n" + CONTROL, ["F", "does not depend on v"]),
     "no_equilibrium": ("F = -a * (1 + v + exp(-h))\n" + CONTROL, ["F", "no equilibrium with positive speed"]),
+    # Gazis-Herman-Rothery: F = 0 in every uniform flow (it said "no root v > 0", as if F never vanished)
+    "every_flow_an_equilibrium": ("F = a * v * dv / h\n" + CONTROL, ["F", "F(h, 0, v, h) = 0 for every headway and speed",
+                                                                     "no equilibrium speed V_e(h)"]),
     "several_equilibria": ("F = a * (tanh(h) / 10 - (v - 1) * (v - 2) * (v - 3))\n" + CONTROL,
                            ["F", "several equilibria", "V_e must be unique"]),
     "ve_decreasing": ("F = a * (exp(-h) - v)\n" + CONTROL, ["F", "V_e is not increasing"]),

@@ -75,7 +75,11 @@ def spin_in_chunks(marker_dir: str, task: int) -> float:
 def main(argv: list[str]) -> int:
     """``python tests/runtime/core/engine_tasks.py MARKER_DIR``: a long engine job on 2 workers; 130 when interrupted (as the CLI)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[3]))
+    import faulthandler
+    import signal
     from functools import partial
+
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # the test asks where a job that does not stop hangs
 
     from runtime.core.engine import run_tasks
     from runtime.core.errors import Interrupted

@@ -23,7 +23,7 @@ from runtime.core.engine import Engine, TaskError, plan_workers, run_tasks
 from runtime.granular.ensemble import SERIES, run_ensemble
 from runtime.granular.run import NoisySetup, run_noisy
 from tests.runtime.core import engine_tasks
-from tests.support.processes import descendants, session_processes
+from tests.support.processes import descendants, kill_session, session_processes
 
 ROOT = Path(__file__).resolve().parents[3]
 SMALL = replace(NoisySetup(), N=64, t_max=32.0)  # the paper's setup, shorter and smaller: ~10 ms a run
@@ -336,9 +336,16 @@ def test_interrupt_cancels_the_job_and_stops_the_workers(tmp_path, sig, where):
         else:
             child.send_signal(sig)
         out, err = child.communicate(timeout=60)
+    except subprocess.TimeoutExpired:  # where it hangs: the child's threads (faulthandler, engine_tasks.main)
+        child.send_signal(signal.SIGUSR1)
+        time.sleep(1.0)
+        child.kill()
+        out, err = child.communicate()
+        pytest.fail(f"the job did not stop within 60 s of {signal.Signals(sig).name}; its threads:\n{err}")
     finally:
         if child.poll() is None:
             child.kill()
+        kill_session(child.pid)  # a failure must not leave the job's workers loading the rest of the run
     assert child.returncode == 130, err
     assert out.split() == ["interrupted"]
     assert "Traceback" not in err and "distributed" not in err, err  # no log spam
