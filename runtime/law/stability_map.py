@@ -269,8 +269,12 @@ def point_map(path: str, bound: dict, hs: list[float], values: tuple[float, ...]
 
     mod = bind(load_generated(path), bound) if bound else load_generated(path)
     pt = _Point(mod, tuple(values))
-    hs_arr = _equilibrium_grid(pt, np.asarray(hs, dtype=float))
+    scan = np.asarray(hs, dtype=float)
+    hs_arr = _equilibrium_grid(pt, scan)
     ok = np.isfinite([pt.speed(h) for h in hs_arr])
+    # the scan's own headways without an equilibrium too: the grid moved inside the domain no longer holds them
+    without = sorted({float(h) for h in scan if not math.isfinite(pt.speed(h))}
+                     | {float(h) for h, good in zip(hs_arr, ok, strict=True) if not good})
     rates = np.array([pt.rate(h) if good else math.nan for h, good in zip(hs_arr, ok, strict=True)])
     unstable = ok & (rates > 0)
     flagged = np.array([pt.flagged_unstable(h) if good else False for h, good in zip(hs_arr, ok, strict=True)])
@@ -299,8 +303,9 @@ def point_map(path: str, bound: dict, hs: list[float], values: tuple[float, ...]
         **{f"{c}_h": split[c] for c in CLASSES[1:]},
         "max_growth": float(max(growth)) if growth else math.nan,
         "criterion_disagreements": [float(h) for h, a, b in zip(hs_arr, unstable, flagged, strict=True) if a != b],
-        "equilibrium_h": [float(hs_arr[0]), float(hs_arr[-1])],
-        "no_equilibrium_h": [float(h) for h, good in zip(hs_arr, ok, strict=True) if not good],
+        # the headways of the scan that have an equilibrium speed, [] where none has (a minimum headway above the scan)
+        "equilibrium_h": [float(hs_arr[ok][0]), float(hs_arr[ok][-1])] if ok.any() else [],
+        "no_equilibrium_h": without,
     }
 
 
@@ -403,7 +408,11 @@ def run_cli(args) -> str:
     data = json.loads(path.read_text(encoding="utf-8"))
     n_unstable = sum(bool(p.get("string_unstable_h")) for p in data["points"])
     failed = sum("error" in p for p in data["points"])
+    empty = sum(p.get("equilibrium_h") == [] for p in data["points"])
     meta = data["metadata"]
+    scan = data["headways"]
     return (f"{path}: {data['model']}, {len(data['points'])} points over {', '.join(data['grid'])}; string unstable "
             f"at {n_unstable} of them" + (f", {failed} failed (errors recorded)" if failed else "")
+            + (f"; at {empty} no headway of the scan [{scan['low']:.6g}, {scan['high']:.6g}] has an equilibrium "
+               "(give --h LOW:HIGH)" if empty else "")
             + f" ({meta['wall_seconds']:.1f} s, {meta['engine']['backend']})")

@@ -1,9 +1,11 @@
 """The figure of a stability map (:mod:`runtime.law.stability_map`): stable and unstable regions over the parameters.
 
-Two parameters: the width of the string-unstable headway band over the plane (white: stable at every
-headway scanned), the edge of the region where part of the band is absolutely unstable in the road frame,
-and beside it the unstable density interval's ends (veh per unit length) along the middle row. One
-parameter: the unstable headway intervals against it, coloured by the convective / absolute split.
+Two parameters: the width of the string-unstable headway band over the plane (hatched: stable at every
+headway scanned; grey: no headway of the scan has an equilibrium speed there), the edge of the region where
+part of the band is absolutely unstable in the road frame, and beside it the unstable density interval's ends
+(veh per unit length) along the middle row. One
+parameter: the unstable headway intervals against it, coloured by the convective / absolute split, the headways
+without an equilibrium speed in grey.
 """
 
 from __future__ import annotations
@@ -16,7 +18,12 @@ _COLOURS = {"convective_upstream_h": "tab:orange", "absolute_h": "tab:red", "con
 
 
 def _widths(points: list[dict], key: str) -> np.ndarray:
-    return np.array([sum(hi - lo for lo, hi in p.get(key) or []) if "error" not in p else np.nan for p in points])
+    """The total width of the intervals ``key`` per point; nan where it failed or no headway has a uniform flow."""
+    return np.array([sum(hi - lo for lo, hi in p.get(key) or []) if _has_flow(p) else np.nan for p in points])
+
+
+def _has_flow(p: dict) -> bool:
+    return "error" not in p and p.get("equilibrium_h") != []
 
 
 def plot_map(record: dict, path: Path) -> None:
@@ -44,11 +51,14 @@ def _plane(plt, record: dict, names: list[str], points: list[dict], path: Path) 
     fig.colorbar(mesh, ax=ax, label="width of the string-unstable headway band")
     if np.any(width == 0):
         ax.contourf(xs, ys, (width == 0).T.astype(float), levels=[0.5, 1.5], colors="none", hatches=["//"])
+    no_flow = np.array([p.get("equilibrium_h") == [] for p in points]).reshape(len(xs), len(ys))
+    if no_flow.any():
+        ax.pcolormesh(xs, ys, np.where(no_flow, 1.0, np.nan).T, shading="nearest", cmap="Greys", vmin=0, vmax=2)
     if np.any(absolute > 0) and np.any(absolute == 0):
         ax.contour(xs, ys, (absolute > 0).T.astype(float), levels=[0.5], colors="r", linewidths=1.5)
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
-    ax.set_title("unstable band (hatched: stable; red: absolute instability begins)", fontsize=9)
+    ax.set_title("unstable band (hatched: stable; grey: no equilibrium; red: absolute begins)", fontsize=9)
     mid = len(ys) // 2
     row = [points[i * len(ys) + mid] for i in range(len(xs))]
     for side, style in ((0, "v-"), (1, "^-")):
@@ -69,7 +79,20 @@ def _line(plt, record: dict, name: str, points: list[dict], path: Path) -> None:
     xs = [p["parameters"][name] for p in points]
     step = 0.4 * (np.min(np.diff(sorted(set(xs)))) if len(set(xs)) > 1 else 1.0)
     labelled = set()
+    h = record["headways"]
     for x, p in zip(xs, points, strict=True):
+        domain = p.get("equilibrium_h")
+        if "error" in p:
+            ax.plot([x], [0.5 * (h["low"] + h["high"])], "kx", ms=8, label=None if "error" in labelled else "failed")
+            labelled.add("error")
+            continue
+        gaps = ([(h["low"], h["high"])] if domain == [] else
+                [(h["low"], domain[0]), (domain[1], h["high"])] if domain else [])
+        for lo, hi in gaps:
+            if hi > lo:
+                ax.fill_between([x - step, x + step], lo, hi, color="0.8",
+                                label=None if "none" in labelled else "no equilibrium")
+                labelled.add("none")
         for key, colour in _COLOURS.items():
             for lo, hi in p.get(key) or []:
                 ax.fill_between([x - step, x + step], lo, hi, color=colour, alpha=0.7,
@@ -77,7 +100,7 @@ def _line(plt, record: dict, name: str, points: list[dict], path: Path) -> None:
                 labelled.add(key)
         for lo, hi in p.get("string_unstable_h") or []:
             ax.plot([x, x], [lo, hi], "k-", lw=0.8)
-    h = record["headways"]
+    ax.set_xlim(min(xs) - 1.25 * step, max(xs) + 1.25 * step)
     ax.set_ylim(h["low"], h["high"])
     ax.set_xlabel(name)
     ax.set_ylabel("headway h")

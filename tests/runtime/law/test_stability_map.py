@@ -253,3 +253,29 @@ def test_a_stable_point_has_no_unstable_interval_of_zero_width(idm):
     values = tuple(2.0 if k == "a" else 1.0 if k == "T" else x for k, x in idm.PARAMETERS.items())
     got = point_map(str(idm.__file__), {}, list(np.linspace(lo, hi, 41)), values)
     assert got["max_growth"] < 0 and got["string_unstable_h"] == [] and got["unstable_width_h"] == 0.0
+
+
+def test_a_point_whose_minimum_headway_lies_above_the_scan_has_no_flow(law_files, idm, tmp_path, capsys):
+    """The IDM's car length l moves its minimum headway (H_MIN = l) above the scan, which is the default model's:
+    at l = 252.5 and 500 no scanned headway has a uniform flow (the generated V_e gave 33.19 at h = 25 < l, a root
+    with a negative gap, and the record a string-unstable band [5.94, 118.3] of a flow that cannot exist)."""
+    from runtime.core.bound import bind
+
+    assert math.isnan(bind(idm, {"l": 500.0}).equilibrium_speed(25.0))
+    # the IDM's V_e depends on the gap h - l alone
+    assert bind(idm, {"l": 500.0}).equilibrium_speed(525.0) == pytest.approx(bind(idm, {}).equilibrium_speed(30.0),
+                                                                              rel=1e-12)
+    out = tmp_path / "l"
+    assert main(["stability-map", str(law_files["idm"]), "--set", "l=5:500:3", "--n-headways", "41", "--workers", "0",
+                 "--out", str(out)]) == 0
+    assert "at 2 no headway of the scan" in capsys.readouterr().out
+    data = json.loads((out / "stability_map.json").read_text(encoding="utf-8"))
+    scan = np.linspace(data["headways"]["low"], data["headways"]["high"], 41)
+    default, *beyond = data["points"]
+    for p in beyond:
+        assert p["equilibrium_h"] == [] and p["string_unstable_h"] == [] and math.isnan(p["max_growth"])
+        assert p["no_equilibrium_h"] == pytest.approx(list(scan), rel=1e-15)
+    # at l = 5 the flow begins at s0 + l = 7 (V_e = 0 below): the scan's first headway, 5.94, has none
+    assert default["equilibrium_h"][0] == pytest.approx(7.0, rel=1e-9) and default["string_unstable_h"]
+    assert default["no_equilibrium_h"] == pytest.approx([scan[0]], rel=1e-15)
+    assert (out / "stability_map.png").stat().st_size > 0
