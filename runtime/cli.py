@@ -297,6 +297,7 @@ def _simulate(args) -> int:
         mod = _model(args)
         simulate = _simulator(mod)
         given = {k: v for k, v in (("init", args.init), ("init_file", args.init_file)) if v is not None}
+        _check_init(mod, args.init)
         result = simulate(mod, args.N, eps=args.eps, a=args.a, h=args.h, dt=args.dt, t_max=args.t_max,
                           seed=args.seed, sample_interval=args.sample_interval, progress=True,
                           checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval, **given)
@@ -305,6 +306,15 @@ def _simulate(args) -> int:
 
     print(family_named(result.metadata.get("family"), str(path)).describe(result, path))  # the family's own line
     return EXIT_OK
+
+
+def _check_init(mod, init: str | None) -> None:
+    """--init must be one of the module's family's (argparse takes the union of the families'; the simulate of a
+    family names its own API's inits, "state" among them, which the command line has no way to give)."""
+    inits = {"traffic": CLI_INITS, "law": LAW_INITS}.get(mod.MODEL.get("family"))
+    if init is not None and inits is not None and init not in inits:
+        raise UsageError(f"{mod.MODEL.get('name')}: --init {init} is not an initial condition of a "
+                         f"{mod.MODEL.get('family')} model; choose one of {', '.join(inits)}")
 
 
 def _simulator(mod):

@@ -247,6 +247,13 @@ def _initial_state(mod, problem: dict, state, rng: np.random.Generator) -> tuple
         amplitude = PERTURBATION * h if problem["perturbation"] is None else problem["perturbation"]
         amplitude = inputs.number(name, "perturbation", amplitude, error=SimulationError)
         x = amplitude * rng.standard_normal(n_cars)
+        gaps = headways(x, h)
+        bad = int(np.argmin(gaps))
+        if gaps[bad] <= problem["floor"]:  # else reported as a collision at the first step
+            raise SimulationError(f"{name}: init 'perturbed': displacements of standard deviation {amplitude:g} put car "
+                                  f"{bad} at headway {gaps[bad]:.6g} from car {(bad + 1) % n_cars} ahead, at or below the "
+                                  f"law's minimum {problem['floor']:g}, before the first step; give a smaller perturbation "
+                                  f"(the default is {PERTURBATION:g} h)")
         return x - x.mean(), np.zeros(n_cars)
     if state is None or len(state) != 2 or any(np.shape(s) != (n_cars,) for s in state):
         raise SimulationError(f"{name}: init 'state' needs state = (headways, speeds), two arrays of N = {n_cars} values")

@@ -77,3 +77,15 @@ def test_a_collision_ends_the_command_with_one_line_and_no_file(cli, models, tmp
     line = r.stderr.strip()
     assert "\n" not in line and "law_gov_fixture: collision at t = " in line and ": car " in line
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == []  # nothing half-written
+
+
+@pytest.mark.parametrize(("model", "init", "choices"), [
+    ("idm", "paper", "choose one of perturbed, uniform"),  # it offered "state", which --init does not take
+    ("gov_paper", "perturbed", "choose one of paper, paper-exact, uniform, file, continue, travelling"),
+])
+def test_an_init_of_another_family_is_refused_naming_the_models_own(cli, tmp_path, model, init, choices):
+    r = cli("simulate", str(ROOT / "generated" / f"{model}.py"), "--h", "25", "--init", init, "--t-max", "10",
+            "--out", str(tmp_path / "x.npz"), cwd=tmp_path)
+    assert r.returncode == 2 and "\n" not in r.stderr.strip(), r.stderr
+    assert f"--init {init} is not an initial condition of a" in r.stderr and choices in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

@@ -183,6 +183,10 @@ def test_noise_kinds_differ_and_scale(ring):
     ({"h": 25.0, "seed": -1}, "seed"),
     ({"h": 25.0, "noise": -0.1}, "noise"),
     ({"h": 25.0, "perturbation": 0.0}, "perturbation"),
+    # displacements of 30 m at h = 25 put cars out of order: it was "a collision at t = 0.0625 (step 1)"
+    ({"h": 25.0, "perturbation": 30.0, "seed": 1}, r"init 'perturbed': displacements of standard deviation 30 put car "
+                                                   r"\d+ at headway -?[\d.]+ from car \d+ ahead, at or below the law's "
+                                                   r"minimum 5, before the first step"),
     ({"h": 25.0, "t_max": 2.5}, "t_max"),
 ])
 def test_refusals_name_model_and_parameter(ring, kwargs, match):
