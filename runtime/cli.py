@@ -292,6 +292,7 @@ def _simulate(args) -> int:
     else:
         if args.checkpoint is not None:
             check_output_file(args.checkpoint, args.force, option="--checkpoint")
+            _keep_a_checkpoint(args.checkpoint, args.force)
             if args.checkpoint.resolve() == out.resolve():
                 raise UsageError(f"--checkpoint {args.checkpoint} and --out are the same file; give two names")
         mod = _model(args)
@@ -306,6 +307,23 @@ def _simulate(args) -> int:
 
     print(family_named(result.metadata.get("family"), str(path)).describe(result, path))  # the family's own line
     return EXIT_OK
+
+
+def _keep_a_checkpoint(path: Path, force: bool) -> None:
+    """A new run does not replace a checkpoint of a run silently (re-running an interrupted command restarted from
+    t = 0 and overwrote a checkpoint hours further along): resume it, or --force to start over."""
+    from .core.outputs import read_metadata
+
+    info = read_metadata(path) if path.exists() and not force else None
+    if info is None or not str(info.get("format", "")).startswith("hn-runtime checkpoint"):
+        return
+    try:
+        problem = info["problem"]
+        at = f" saved at t = {int(info['done']) * float(problem['sample_interval']):g} of {float(problem['t_max']):g}"
+    except (KeyError, TypeError, ValueError):
+        at = ""
+    raise UsageError(f"--checkpoint {path}: holds a run{at}; continue it with `python -m runtime resume {path} --out "
+                     "FILE.npz`, or pass --force to start over and replace it")
 
 
 def _check_init(mod, init: str | None) -> None:

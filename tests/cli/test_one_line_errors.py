@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.cli.commands import EXIT_INPUT, SHORT_RUN, assert_refused, derive, runtime
+from tests.cli.commands import EXIT_INPUT, SHORT_RUN, assert_refused, derive, digest, runtime
 
 pytestmark = pytest.mark.slow  # main(argv) in the default tier, real processes in the second (tests/cli/commands.py)
 
@@ -71,6 +71,20 @@ def test_user_error_is_one_line(run, proj, case):
     assert_refused(r, "runtime", *fragments, forbidden=tuple(forbidden))
     assert not (proj / "r.npz").exists()
 
+
+
+def test_a_new_run_does_not_replace_a_checkpoint(run, proj):
+    """Re-running an interrupted command with the same --checkpoint restarted from t = 0 and overwrote a checkpoint
+    further along without a word: refused, naming resume and --force, the checkpoint untouched."""
+    args = ("simulate", "gov_paper", *SHORT_RUN, "--checkpoint", "ck.npz", "--checkpoint-interval", "1", "--out", "r.npz")
+    assert run(runtime(*args), proj).returncode == 0
+    saved = digest(proj / "ck.npz")
+    (proj / "r.npz").unlink()
+    r = run(runtime(*args), proj)
+    assert_refused(r, "runtime", r"--checkpoint ck\.npz: holds a run saved at t = 1 of 2", r"resume ck\.npz",
+                   "--force to start over")
+    assert digest(proj / "ck.npz") == saved and not (proj / "r.npz").exists()
+    assert run(runtime(*args, "--force"), proj).returncode == 0
 
 
 def test_derive_out_is_an_existing_file(run, proj):
