@@ -19,6 +19,7 @@ from pathlib import Path  # noqa: E402
 import mpmath  # noqa: E402
 import pytest  # noqa: E402
 
+from tests.support.timeouts import pytest_timeout_cancel_timer, pytest_timeout_set_timer  # noqa: E402, F401
 from tests.tiers import pytest_addoption, pytest_collection_modifyitems, runslow  # noqa: E402, F401 (the tiers' hooks)
 
 mpmath.mp.dps = 40  # the precision the derivation carries (derive.core.precision.WORKING_DPS)

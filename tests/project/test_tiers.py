@@ -73,3 +73,35 @@ def test_auto_workers_are_the_usable_cores_at_most_four(monkeypatch, usable, wor
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(usable)), raising=False)
     assert conftest.pytest_xdist_auto_num_workers(None) == workers == min(usable, conftest.MAX_WORKERS)
+
+
+HANG = """
+import time
+
+import pytest
+
+
+@pytest.mark.timeout(2)
+def test_hangs():
+    def where_it_hangs():
+        time.sleep(60)
+
+    where_it_hangs()
+"""
+
+
+def test_a_hang_on_an_xdist_worker_leaves_its_stack_in_the_log(pytester, monkeypatch):
+    """pytest-timeout's thread method on an xdist worker said only "worker 'gw0' crashed" (a default-tier test hung
+    for 300 s that way and left no trace of where): the stack of the hung test reaches the run's stderr."""
+    from tests.conftest import ROOT
+
+    pytester.makeconftest("from tests.support.timeouts import pytest_timeout_cancel_timer, pytest_timeout_set_timer"
+                          "  # noqa: F401\n")
+    pytester.makeini("[pytest]\ntimeout_method = thread\n")
+    pytester.makepyfile(test_hang=HANG)
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-n", "1")
+    assert result.ret != 0
+    err = result.stderr.str()
+    assert "+++ Timeout: test_hang.py::test_hangs ran longer than 2 s (xdist worker gw0)" in err
+    assert "in where_it_hangs" in err and "in test_hangs" in err
