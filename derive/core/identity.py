@@ -166,6 +166,16 @@ def in_atoms(operation, expr: sp.Expr) -> sp.Expr:
     return operation(named).xreplace({d: e for e, d in names.items()})
 
 
+def name_free_of(expr: sp.Expr, x: sp.Symbol, names: dict[sp.Expr, sp.Dummy]) -> sp.Expr:
+    """expr with every largest subexpression free of x named by a dummy (recorded in names): what remains is x's
+    structure alone, so that ``sp.expand`` and ``sp.Poly(.., x)`` of it cost nothing for the size of the rest."""
+    if not expr.has(x):
+        return expr if expr.is_Number else names.setdefault(expr, sp.Dummy(f"free{len(names)}"))
+    if expr.is_Atom:
+        return expr
+    return expr.func(*(name_free_of(a, x, names) for a in expr.args))
+
+
 def factor_in_atoms(expr: sp.Expr) -> sp.Expr:
     """``sp.factor`` of expr as a rational function of its opaque atoms (:func:`in_atoms`)."""
     return in_atoms(sp.factor, expr)

@@ -351,7 +351,9 @@ def _no_reduction(der: LawDerivation, why: str) -> LawDerivation:
 
 
 def singular_headway(F: sp.Expr, params: dict, low: float) -> sp.Expr:
-    """H_MIN: the largest real headway at which F (in uniform flow) is singular below the branch, else 0."""
+    """H_MIN: the largest real headway at which F (in uniform flow) is singular below the branch, else 0: a root of a
+    denominator that is a polynomial in h with coefficients free of the speeds (the IDM's h - l; a singularity whose
+    place moves with v is none)."""
     G = F.subs({dv: 0}).subs({h_back: h})
     # the denominators inside Min, Max, Abs ... too (together does not reach into them: IDM+'s (s*/s)^2 in a Min)
     dens = [sp.denom(sp.together(G))] + [node.base for node in sp.preorder_traversal(G)
@@ -362,8 +364,16 @@ def singular_headway(F: sp.Expr, params: dict, low: float) -> sp.Expr:
         base = factor.base if isinstance(factor, sp.Pow) else factor
         if not base.has(h):
             continue
+        # a polynomial in h whose roots are headways (free of v and dv): sympy's solve of the rest (the smooth Gipps
+        # law's V_s = -b T + sqrt(...) in a denominator) took longer than any user waits, for a root that moves with v
         try:
-            roots = sp.solve(base, h)
+            poly = sp.Poly(base, h)
+        except sp.PolynomialError:
+            continue
+        if any(c.has(h, v, dv, h_back) for c in poly.coeffs()):
+            continue
+        try:
+            roots = sp.solve(poly.as_expr(), h)
         except NotImplementedError:
             continue
         for r in roots:

@@ -46,19 +46,35 @@ def closed_neutral(S: sp.Expr, p: sp.Symbol) -> sp.Expr | None:
     """p_n as an expression of h and v where S is, in q = sqrt(p), c_m q^m + q^m (c_2k+m q^2k...) of degree 1 in p."""
     q = sp.Symbol("q", positive=True)
     num = identity.in_atoms(lambda e: sp.numer(sp.together(e)), S.xreplace({p: q**2}))
+    # q's polynomial structure only: every subexpression free of q is one indeterminate while it is expanded (expanded
+    # whole, the smooth Gipps law's (V_s^-4 + v0^-4)^(-5/4) and its kin never finished)
+    names: dict[sp.Expr, sp.Dummy] = {}
     try:
-        poly = sp.Poly(sp.expand(num), q)
+        poly = sp.Poly(sp.expand(identity.name_free_of(num, q, names)), q)
     except sp.PolynomialError:
         return None
     if any(c.has(q) for c in poly.coeffs()):
         return None
-    powers = sorted(m[0] for m in poly.monoms())
-    low = powers[0]
-    rest = [m - low for m in powers]
-    if rest != [0, 2]:
+    back = {d: e for e, d in names.items()}
+    # the coefficients as expressions again (a Poly of them would look for a domain over all their atoms: no end
+    # either), without the ones that vanish identically
+    coeffs = {m[0]: c.xreplace(back) for m, c in poly.as_dict().items()}
+    coeffs = {k: c for k, c in coeffs.items() if not _vanishes(c)}
+    if not coeffs:
         return None
-    c_low, c_high = poly.coeff_monomial(q**low), poly.coeff_monomial(q ** (low + 2))
+    low = min(coeffs)
+    if sorted(k - low for k in coeffs) != [0, 2]:
+        return None
+    c_low, c_high = coeffs[low], coeffs[low + 2]
     closed = identity.factor_in_atoms(-c_low / c_high)
     # a piece of a Piecewise law where the index does not depend on p (c_high = 0: a flat piece of V_e) has no neutral
     # value there (sympy's zoo, which no printer takes): the numerical neutral curve handles such a law
     return None if closed.has(sp.zoo, sp.oo, -sp.oo, sp.nan) else closed
+
+
+def _vanishes(c: sp.Expr) -> bool:
+    """c = 0 identically in its atoms (a coefficient with a float in it is taken as it stands)."""
+    try:
+        return identity.vanishes(c)
+    except ValueError:
+        return c == 0

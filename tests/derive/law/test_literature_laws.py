@@ -114,6 +114,42 @@ def test_a_relaxation_to_gipps_safe_speed_has_its_linear_constants_on_the_branch
     assert mod.H_LINEAR < 10.0 and mod.CRITICAL_KIND == "none"
 
 
+SMOOTH_GIPPS = '''from sympy import Rational, sqrt, symbols
+h, dv, v = symbols("h dv v", real=True)
+tau, b, T, l, v0 = symbols("tau b T l v0", positive=True)
+V_s = -b * T + sqrt(b**2 * T**2 + (v + dv)**2 + 2 * b * (h - l))
+W = (V_s**-4 + v0**-4) ** -Rational(1, 4)
+F = (W - v) / tau
+parameters = {tau: 1.0, b: 3.0, T: 1.0, l: 6.5, v0: 30.0}
+control = tau
+h_range = (7.0, 300.0)
+'''
+
+
+def test_a_smooth_cap_on_gipps_safe_speed_derives_in_seconds(tmp_path):
+    """Gipps' safe speed V_s capped smoothly at v0, W = (V_s^-4 + v0^-4)^(-1/4), F = (W - v) / tau: derive never
+    finished (sympy's expand of S in sqrt(tau), then a Poly over its coefficients' atoms, then solve of the denominator
+    V_s = 0 for a singular headway that moves with v). Wilson & Ward in mpmath: tau_n = ((W_v - 1)^2/2 - W_dv (W_v - 1))
+    / W_h (F_x = W_x / tau); the flow destabilises as tau grows past tau_n, which rises along the branch."""
+    mod = derived(tmp_path, "smooth_gipps", SMOOTH_GIPPS)
+    p = mod.PARAMETERS
+    with mpmath.workdps(30):
+        def W(x, u, w):
+            V_s = -p["b"] * p["T"] + mpmath.sqrt(p["b"] ** 2 * p["T"] ** 2 + (u + w) ** 2 + 2 * p["b"] * (x - p["l"]))
+            return (V_s**-4 + mpmath.mpf(p["v0"]) ** -4) ** (-mpmath.mpf(1) / 4)
+
+        for x in (7.5, 20.0, 150.0):
+            x = mpmath.mpf(x)
+            speed = mpmath.findroot(lambda u, x=x: W(x, u, 0) - u, 5)
+            w_h = mpmath.diff(lambda y, u=speed: W(y, u, 0), x)
+            w_v = mpmath.diff(lambda u, x=x: W(x, u, 0), speed)
+            w_dv = mpmath.diff(lambda w, x=x, u=speed: W(x, u, w), 0)
+            tau_n = ((w_v - 1) ** 2 / 2 - w_dv * (w_v - 1)) / w_h
+            assert float(mod.equilibrium_speed(float(x), *p.values())) == pytest.approx(float(speed), rel=1e-12)
+            assert float(mod.neutral_curve(float(x), *p.values())) == pytest.approx(float(tau_n), rel=1e-10)
+    assert mod.H_MIN == 0.0 and mod.CRITICAL_KIND == "none" and "an end of the branch" in mod.CRITICAL_REASON
+
+
 @pytest.mark.full
 def test_the_idm_in_its_time_gap_has_the_largest_neutral_time_gap_of_wilson_and_wards_criterion(tmp_path):
     """T_n(h): F_h = F_v^2 / 2 - F_dv F_v at V_e(h; T), each root found by mpmath from F (numerical derivatives);
