@@ -4,20 +4,17 @@ The module-specific kernels (F, its slopes, the uniform-flow function G and its 
 string index S, V_e' and V_e'', the closed forms where there are some) are printed from sympy with
 :func:`derive.codegen.printer.kernel`; the generic part (the Newton kernel of V_e, the neutral-curve
 bracket, the exact ring dispersion, the critical-point root and ``constants(**values)``) is the Jinja2
-template ``module.py.j2`` beside this file. Every kernel takes the parameters as trailing ``p_NAME``
-arguments in PARAMETERS order.
+template ``law/module.py.j2`` (rendered in derive's one environment, :mod:`derive.codegen.templates`). Every
+kernel takes the parameters as trailing ``p_NAME`` arguments in PARAMETERS order.
 """
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
-import jinja2
 import mpmath
 import numpy as np
 import sympy as sp
 
+from ..codegen import templates
 from ..codegen.module import as_double, constants_30_block, header, model_block, seal, verification_block
 from ..codegen.parametric import signs_literal
 from ..codegen.printer import NJIT, kernel
@@ -29,9 +26,6 @@ from .variables import derivative, dv, h, h_back, v
 #: Constants exported by a law's module, in this order (helper_common.md's contract).
 LAW_CONSTANTS = ("H_C", "CONTROL_C", "V_C", "H_MIN", "H_LINEAR", "C0", "VE2", "F_H", "F_DV", "F_V", "F_HB")
 
-_ENV = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent), undefined=jinja2.StrictUndefined,
-                          keep_trailing_newline=True, autoescape=False)
-_ENV.filters["tojson"] = lambda x: json.dumps(x)
 
 
 #: The kink-antikink constants of an mKdV law (derive.law.reduction.reduce_law; generated/gov_paper.py's names, and
@@ -142,7 +136,7 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
     names = [str(p) for p in P]
     args = ", ".join(names)
     reduction, reduction_reason = reduction_of(der)
-    text = _ENV.get_template("module.py.j2").render(
+    text = templates.render("law/module.py.j2",
         parameters="{" + ", ".join(f"{k!r}: {float(val)!r}" for k, val in parameters.items()) + "}",
         parameter_ranges="{" + ", ".join(f"{k!r}: ({float(lo)!r}, {float(hi)!r})"
                                          for k, (lo, hi) in m.parameter_ranges.items()) + "}",

@@ -37,6 +37,19 @@ def sign_violation(mod: ModuleType, name: str, value: float) -> str | None:
     return f"{name} = {value:g} must be {sign} (the model declares symbols({name!r}, {sign}=True))"
 
 
+def _number(mod: ModuleType, name: str, value) -> float:
+    """A parameter value as a finite float, else a one-line UsageError naming the model and the parameter."""
+    try:
+        x = float(value) if not isinstance(value, (bool, str, bytes)) else None
+    except (TypeError, ValueError):
+        x = None
+    if x is None:
+        raise UsageError(f"{mod.MODEL.get('name')}: parameter {name} = {value!r} is not a number")
+    if not math.isfinite(x):
+        raise UsageError(f"{mod.MODEL.get('name')}: parameter {name} = {x} must be a finite number")
+    return x
+
+
 def parameter_values(mod: ModuleType) -> tuple[float, ...]:
     """The parameter values a (bound or plain) generated module stands for, in PARAMETERS order."""
     bound = getattr(mod, "PARAMETER_VALUES", None)
@@ -123,7 +136,7 @@ def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
     # kernels are wrappers that hold the old values and would otherwise be kept)
     plain = getattr(mod, "__plain_module__", mod)
     chosen = {**dict(zip(plain.PARAMETERS, parameter_values(mod), strict=True)),
-              **{k: float(v) for k, v in values.items()}}
+              **{k: _number(plain, k, v) for k, v in values.items()}}
     for key, value in chosen.items():
         why = sign_violation(plain, key, value)
         if why:

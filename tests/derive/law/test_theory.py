@@ -180,6 +180,19 @@ def test_idm_constants_at_other_values(idm):
         idm.constants(c=1.0)
 
 
+@pytest.mark.parametrize(("value", "message"), [
+    (-1.0, r"T = -1 must be positive \(the model declares symbols\('T', positive=True\)\)"),  # it gave H_C = 24.05
+    (0.0, "T = 0 must be positive"),
+    ("abc", "T = 'abc' is not a number"),  # float()'s own error, naming neither the model nor the parameter
+    (None, "T = None is not a number"),
+    (True, "T = True is not a number"),
+    (float("nan"), "T = nan must be a finite number"),
+])
+def test_constants_refuse_a_value_that_is_no_number_of_its_sign(idm, value, message):
+    with pytest.raises(ValueError, match=f"^{idm.MODEL['name']}: parameter {message}"):
+        idm.constants(T=value)
+
+
 def test_idm_platoon_stability_from_the_single_car_eigenvalues(idm):
     """One car behind a leader at constant speed: lambda^2 - (F_v - F_dv) lambda + F_h = 0 with mpmath's slopes."""
     for a in (0.73, 1.5):

@@ -62,9 +62,10 @@ def test_the_papers_printed_values_at_its_f0(family):
         assert_printed(c[name], printed)
 
 
-@pytest.mark.parametrize("f0", [-0.1, float("nan")])
-def test_unphysical_values_are_refused(family, f0):
-    with pytest.raises(ValueError, match="f0"):
+@pytest.mark.parametrize(("f0", "message"), [(-0.1, "f0 = -0.1 must be positive"), (float("nan"), "f0 = nan must be a finite"),
+                                             ("0.6", "f0 = '0.6' is not a number")])
+def test_unphysical_values_are_refused(family, f0, message):
+    with pytest.raises(ValueError, match=f"^gov_family: parameter {message}"):
         family.constants(f0=f0)
     with pytest.raises(ValueError, match="unknown parameter"):
         family.constants(g=1.0)

@@ -257,7 +257,12 @@ def test_refuses_a_model_of_another_family():
 
 
 @pytest.mark.parametrize(("values", "match"), [({"a": -1.0}, r"parameter a = -1 must be positive"),
-                                               ({"T": 0.0}, r"parameter T = 0 must be positive")])
+                                               ({"T": 0.0}, r"parameter T = 0 must be positive"),
+                                               # float()'s own errors, naming neither model nor parameter
+                                               ({"a": "x"}, r"parameter a = 'x' is not a number"),
+                                               ({"a": None}, r"parameter a = None is not a number"),
+                                               # it said "must be positive"
+                                               ({"a": float("nan")}, r"parameter a = nan must be a finite number")])
 def test_a_value_against_the_declared_sign_is_refused(values, match):
     """The IDM's symbols are declared positive (models/idm.py): bind and the command line's --set refuse a value
     against the sign in one line naming the model and the parameter, before anything is computed."""
