@@ -181,10 +181,7 @@ def simulate(
     mod = load_generated(model)
     check_family(mod)
     name = mod.MODEL["name"]
-    extra = sorted(k for k, v in unused.items() if v is not None)
-    if extra:
-        raise SimulationError(f"{name}: simulate of a law takes no {', '.join(extra)} (those are options of the "
-                              "traffic family's simulate)")
+    _refuse_foreign_options(name, unused)
     if a is not None:
         control = getattr(mod, "CONTROL", "the control parameter")
         raise SimulationError(f"{name}: a law takes no drag a; set its parameters with bind(mod, {{...}}) or "
@@ -206,7 +203,7 @@ def simulate(
     sequence = np.random.SeedSequence(seed)
     init_seq, noise_seq = sequence.spawn(2)
     x, v = _initial_state(mod, problem, state, np.random.default_rng(init_seq))
-    problem["perturbation"] = perturbation if init != "perturbed" else float(perturbation or PERTURBATION * h)
+    problem["perturbation"] = perturbation if init != "perturbed" else float(perturbation or PERTURBATION * problem["h"])
     stepper = stepper_for(mod)
     n_samples = sizes["n_samples"]
     arrays = {"x": x, "v": v, **{k: np.empty(n_samples) for k in ("h_max", "h_min", "v_mean")}}
@@ -236,6 +233,29 @@ def resume(checkpoint: str | Path, progress: bool = False) -> Result:
     mod = checkpoint_module(checkpoint, run, check_family, SimulationError)
     check_problem(mod, {**run.problem, "seed": None}, checkpoint, run.meta["checkpoint_interval"], memory=False)
     return _run(stepper_for(mod), run, Path(checkpoint), progress)
+
+
+#: Options of the traffic family's simulate that a law's has not (the command line passes them as None).
+TRAFFIC_ONLY = ("init_file", "snapshot_interval", "steady", "steady_tol")
+
+
+def _refuse_foreign_options(name: str, options: dict) -> None:
+    """A keyword simulate of a law does not take: the traffic family's own options named as such, any other (a typo:
+    sede=1 was called a traffic option) with the nearest of this simulate's names."""
+    import difflib
+    import inspect
+
+    given = sorted(k for k, v in options.items() if v is not None)
+    traffic = [k for k in given if k in TRAFFIC_ONLY]
+    if traffic:
+        raise SimulationError(f"{name}: simulate of a law takes no {', '.join(traffic)} (options of the traffic "
+                              "family's simulate)")
+    if given:
+        own = [p for p in inspect.signature(simulate).parameters if p not in ("model", "n_cars", "a", "unused")]
+        hints = [f"{k} (did you mean {near[0]}?)" if (near := difflib.get_close_matches(k, own, n=1, cutoff=0.6)) else k
+                 for k in given]
+        raise SimulationError(f"{name}: simulate of a law takes no option {', '.join(hints)}; its options: "
+                              f"{', '.join(own)}")
 
 
 def _initial_state(mod, problem: dict, state, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

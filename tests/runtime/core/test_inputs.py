@@ -14,6 +14,8 @@ from runtime.granular.run import NoisyRunError
     ("x", "> 0", "dt must be a number, got 'x'"), (None, "> 0", "must be a number"),
     (0.0, "> 0", "must be a positive finite number, got 0.0"), (float("inf"), "> 0", "positive finite"),
     (-1e-300, ">= 0", "must be a finite number >= 0"), (float("nan"), None, "must be a finite number, got nan"),
+    # a string or a bool is no number (float("25") was taken, and simulate's own "25" failed further on)
+    ("0.5", "> 0", "dt must be a number, got '0.5'"), (True, "> 0", "dt must be a number, got True"),
 ])
 def test_number_refuses(value, minimum, fragment):
     with pytest.raises(UsageError, match=r"^m: ") as err:
@@ -22,7 +24,7 @@ def test_number_refuses(value, minimum, fragment):
 
 
 def test_number_accepts_its_bounds():
-    assert inputs.number("m", "dt", "0.5") == 0.5
+    assert inputs.number("m", "dt", 0.5) == 0.5 and inputs.number("m", "dt", np.float32(0.5)) == 0.5
     assert inputs.number("m", "X", 0, minimum=">= 0") == 0.0
     assert inputs.number("m", "a", -2, minimum=None) == -2.0
 

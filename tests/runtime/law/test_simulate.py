@@ -173,7 +173,12 @@ def test_noise_kinds_differ_and_scale(ring):
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
-    ({"h": 25.0, "init_file": "x.npz"}, "takes no init_file"),
+    ({"h": 25.0, "init_file": "x.npz"}, "takes no init_file \\(options of the traffic family's simulate\\)"),
+    # a typo was called an option of the traffic family's simulate
+    ({"h": 25.0, "sede": 1}, r"takes no option sede \(did you mean seed\?\); its options: eps, h, dt, t_max"),
+    # Python's TypeError further on (h) or taken as 10 (t_max)
+    ({"h": "25"}, "the mean headway h must be a number, got '25'"),
+    ({"h": 25.0, "t_max": "10"}, "t_max must be a number, got '10'"),
     ({"h": 25.0, "a": 1.0}, "a law takes no drag a"),
     ({}, "give the mean headway h"),
     ({"h": 25.0, "init": "paper"}, "unknown init 'paper'"),
