@@ -88,9 +88,10 @@ class Run:
         save_npz(Path(path), {**self.arrays, **self.list_arrays()}, info)
 
     @classmethod
-    def load(cls, path: str | Path, names: tuple[str, ...], family: str | None = None, error: type = UsageError) -> Run:
+    def load(cls, path: str | Path, names: tuple[str, ...], family: str | None = None, error: type = UsageError,
+             optional: tuple[str, ...] = ()) -> Run:
         """A checkpoint written by :meth:`save` (of ``family``, when given) with the arrays ``names`` (and its
-        lists), or ``error`` (one line)."""
+        lists, and those of ``optional`` that it holds: records added since), or ``error`` (one line)."""
         _, info = load_npz(path, (), what="usable checkpoint", error=error)
         try:
             if family is not None and str(info.get("format", "")).startswith("hn-runtime checkpoint") \
@@ -103,8 +104,12 @@ class Run:
                     raise ValueError(f"written by an older runtime ({found!r}); start the run again")
                 raise ValueError("not a checkpoint of this runtime: resume continues files written with a checkpoint path")
             lists = tuple(info.get("lists", ()))
-            arrays, _ = load_npz(path, (*names, *lists), what="usable checkpoint", error=error)
-            run = cls(checkpoint_family(info), info["problem"], info["meta"], {k: arrays[k] for k in names},
+            arrays, _ = load_npz(path, None if optional else (*names, *lists), what="usable checkpoint", error=error)
+            missing = [k for k in (*names, *lists) if k not in arrays]
+            if missing:
+                raise error(f"{path}: not a usable checkpoint (no {', '.join(missing)} array)")
+            kept = (*names, *(k for k in optional if k in arrays))
+            run = cls(checkpoint_family(info), info["problem"], info["meta"], {k: arrays[k] for k in kept},
                       int(info["n_samples"]), int(info["steps_per_sample"]), {k: list(arrays[k]) for k in lists},
                       {k: int(w) for k, w in info.get("widths", {}).items()}, int(info["done"]),
                       int(info.get("substeps", 0)), float(info["wall"]), dict(info.get("extra", {})))

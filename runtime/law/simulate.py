@@ -6,11 +6,13 @@ experiments: h = H_C and the control parameter at CONTROL_C (1 - CONTROL_SIDE ep
 optional noise), integrates x_n'' = F(h_n, dv_n, v_n, h_(n-1)) with fixed-step RK4
 (:mod:`runtime.law.stepper`) in compiled chunks (:func:`runtime.core.runs.advance`: work-bounded
 calls, checkpoints, a clean stop on a signal) and returns a :class:`~runtime.core.results.Result`:
-the sample times ``t``, the headway extremes ``h_max``, ``h_min`` and the mean speed ``v_mean`` at
-each sample, the final ``headway``, ``v`` (speeds) and ``x`` (displacements from the uniform motion
+the sample times ``t``, the headway extremes ``h_max``, ``h_min``, the mean speed ``v_mean`` and the
+lowest speed ``v_min`` at each sample, the final ``headway``, ``v`` (speeds) and ``x`` (displacements from the uniform motion
 n h + V_e(h) t), with metadata (model, hashes, parameter values, the run's parameters, seed, code
 version). A headway at or below the law's minimum stops the run with a SimulationError naming the
-car and the time (exit 2 at the command line; nothing is written).
+car and the time (exit 2 at the command line; nothing is written). A law may let cars reverse (the IDM
+does, far from equilibrium: a known artefact of it): the run goes on, and its metadata's ``reversing``
+(and the command line's line) say when a car's speed went below zero.
 """
 
 from __future__ import annotations
@@ -36,6 +38,9 @@ INITS = ("perturbed", "uniform", "state")
 CLI_INITS = ("perturbed", "uniform")
 NOISE_KINDS = ("uniform", "gaussian")
 STATE_ARRAYS = ("x", "v", "h_max", "h_min", "v_mean")
+#: Records of the run a checkpoint written before them lacks (nan for its samples so far).
+LATER_ARRAYS = ("v_min",)
+RECORDS = ("h_max", "h_min", "v_mean", "v_min")
 #: The default perturbation of init "perturbed": this fraction of h, the standard deviation of the displacements.
 PERTURBATION = 1e-3
 #: The uniform flow's speed error |F(h, 0, V_e, h) / F_v| accepted, relative to 1 + V_e.
@@ -206,7 +211,7 @@ def simulate(
     problem["perturbation"] = perturbation if init != "perturbed" else float(perturbation or PERTURBATION * problem["h"])
     stepper = stepper_for(mod)
     n_samples = sizes["n_samples"]
-    arrays = {"x": x, "v": v, **{k: np.empty(n_samples) for k in ("h_max", "h_min", "v_mean")}}
+    arrays = {"x": x, "v": v, **{k: np.empty(n_samples) for k in RECORDS}}
     run = Run("law", problem, run_meta(mod, checkpoint_interval), arrays, n_samples, sizes["steps_per_sample"],
               extra={"seed": int(sequence.entropy)}, rng=np.random.Generator(np.random.PCG64(noise_seq)))
     return _run(stepper, run, checkpoint, progress)
@@ -227,7 +232,9 @@ def resume(checkpoint: str | Path, progress: bool = False) -> Result:
     Result
         As :func:`simulate` returns it.
     """
-    run = Run.load(checkpoint, STATE_ARRAYS, "law", error=SimulationError)
+    run = Run.load(checkpoint, STATE_ARRAYS, "law", error=SimulationError, optional=LATER_ARRAYS)
+    for name in LATER_ARRAYS:
+        run.arrays.setdefault(name, np.full(run.n_samples, np.nan))
     if len(run.arrays["x"]) != run.problem["N"] or len(run.arrays["h_max"]) != run.n_samples:
         raise SimulationError(f"{checkpoint}: not a usable checkpoint (inconsistent sizes)")
     mod = checkpoint_module(checkpoint, run, check_family, SimulationError)
@@ -304,17 +311,28 @@ def _run(stepper, run: Run, checkpoint, progress: bool) -> Result:
     def chunk(first: int, steps: int) -> None:
         status, step, car = stepper.advance_steps(x, v, h, u0, floor, dt, steps, first, run.steps_per_sample, work,
                                                   arrays["h_max"], arrays["h_min"], arrays["v_mean"], run.rng,
-                                                  problem["noise"], gaussian)
+                                                  problem["noise"], gaussian, arrays["v_min"])
         if status != 0:
             raise SimulationError(_stopped(name, status, first + step, dt, car, x, v, h, u0, floor))
 
     advance_run(run, chunk, problem["N"], checkpoint, sizes["per_checkpoint"], 0, None, progress)
     done = run.done
     metadata = {**result_metadata(mod, "simulation"), "parameters": {**problem, "t_max": done * problem["sample_interval"]},
-                "seed": run.extra.get("seed"), "stopped_by": "time limit", "wall_seconds": run.wall}
+                "seed": run.extra.get("seed"), "stopped_by": "time limit", "wall_seconds": run.wall,
+                "reversing": _reversing(arrays["v_min"][:done], problem["sample_interval"])}
     return Result({"t": np.arange(1, done + 1) * problem["sample_interval"],
-                   **{k: arrays[k][:done].copy() for k in ("h_max", "h_min", "v_mean")},
+                   **{k: arrays[k][:done].copy() for k in RECORDS},
                    "headway": headways(x, h), "v": u0 + v, "x": x.copy()}, metadata)
+
+
+def _reversing(v_min: np.ndarray, interval: float) -> dict | None:
+    """When a car drove backwards: the first sample time with a speed below zero, the lowest speed and the share of
+    samples with one; None where none did (a checkpoint of an older runtime has no record for its first samples)."""
+    below = np.flatnonzero(v_min < 0.0)
+    if below.size == 0:
+        return None
+    return {"first_t": float((below[0] + 1) * interval), "v_min": float(np.nanmin(v_min)),
+            "fraction_of_samples": float(below.size / np.count_nonzero(np.isfinite(v_min)))}
 
 
 def _stopped(name: str, status: int, step: int, dt: float, car: int, x: np.ndarray, w: np.ndarray, h: float, u0: float,
@@ -335,5 +353,10 @@ def describe(result: Result, path: Path) -> str:
     """The command line's line about a finished law simulation: model, parameters, ring, final headway extremes."""
     meta, p = result.metadata, result.metadata["parameters"]
     values = ", ".join(f"{k} = {v:.6g}" for k, v in meta["model_parameters"].items())
-    return (f"{path}: {meta['model']} ({values}) N = {p['N']}, h = {p['h']:.6g}, t = {p['t_max']:g}; final h_max = "
+    line = (f"{path}: {meta['model']} ({values}) N = {p['N']}, h = {p['h']:.6g}, t = {p['t_max']:g}; final h_max = "
             f"{result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({meta['wall_seconds']:.2f} s)")
+    back = meta.get("reversing")
+    if back:
+        line += (f"; note: cars drove backwards (speed down to {back['v_min']:.4g} from t = {back['first_t']:g}, in "
+                 f"{100 * back['fraction_of_samples']:.3g} % of the samples): the law allows v < 0 there")
+    return line

@@ -48,7 +48,7 @@ class Stepper(RingStepper):
     def advance_steps(self, x: np.ndarray, v: np.ndarray, h: float, u0: float, floor: float, dt: float, n_steps: int,
                       first_step: int, steps_per_sample: int, work: np.ndarray, h_max: np.ndarray, h_min: np.ndarray,
                       v_mean: np.ndarray, rng: np.random.Generator | None = None, amplitude: float = 0.0,
-                      gaussian: bool = False) -> tuple[int, int, int]:
+                      gaussian: bool = False, v_min: np.ndarray | None = None) -> tuple[int, int, int]:
         """RK4 for n_steps steps of (x, v) in place, continuing a run at its step first_step.
 
         Parameters
@@ -70,6 +70,9 @@ class Stepper(RingStepper):
         rng, amplitude, gaussian
             The noise: uniform on [-amplitude, amplitude) per car and step (Gaussian of variance
             amplitude^2 / 3 with gaussian), drawn from rng; amplitude 0: none.
+        v_min : numpy.ndarray, optional
+            The lowest speed of a car per sample, as h_max (a law such as the IDM lets cars reverse); none kept
+            without it.
 
         Returns
         -------
@@ -77,8 +80,9 @@ class Stepper(RingStepper):
             status 0 ok, 1 a non-finite value, 2 a collision (a headway at or below floor), at this call's
             step ``step`` and car ``car`` (the follower of the collided gap); x and v as after that step.
         """
+        v_min = np.empty_like(h_max) if v_min is None else v_min
         self.check_call(x, v, work, n_steps, first_step, steps_per_sample,
-                        {"h_max": h_max, "h_min": h_min, "v_mean": v_mean})
+                        {"h_max": h_max, "h_min": h_min, "v_mean": v_mean, "v_min": v_min})
         frame = np.array([h, u0, floor], dtype=np.float64)
         coef = (float(h), float(u0), *(float(p) for p in self.params))  # by value: in registers in the passes
         if amplitude != 0.0 and rng is None:
@@ -87,7 +91,7 @@ class Stepper(RingStepper):
         forcing = (None if amplitude == 0.0 else rng, float(amplitude), bool(gaussian))
         return self.compiled.advance_steps(x, v, np.zeros(2), frame, coef, float(dt), int(n_steps), int(first_step),
                                            int(steps_per_sample), work, self.params, forcing,
-                                           (h_max, h_min, v_mean, frame, None if amplitude == 0.0 else True))
+                                           (h_max, h_min, v_mean, frame, None if amplitude == 0.0 else True, v_min))
 
 
 def stepper_for(model: str | Path | ModuleType) -> Stepper:

@@ -304,3 +304,42 @@ def test_the_issues_command_line_runs_with_its_defaults(tmp_path):
     assert meta["parameters"]["N"] == 100 and meta["parameters"]["t_max"] == 1000.0 and meta["model_parameters"]["a"] == 0.73
     ref = simulate(bind(idm(), {"a": 0.73}), 100, h=25.0, t_max=1000.0, init="perturbed", seed=meta["seed"])
     assert np.array_equal(ref.h_max, h_max)
+
+
+def test_cars_that_drive_backwards_are_recorded_and_named(tmp_path, capsys):
+    """The IDM at a = 0.3 and h = 7.05 (just above s0 + l): cars reverse (its known artefact far from equilibrium),
+    and the run ended with exit 0 and no word of it. v_min is each sample's lowest speed (the last one is the final
+    state's); the metadata and the command line's line say when a speed first went below zero."""
+    from runtime.cli import main
+
+    mod = bind(idm(), {"a": 0.3})
+    res = simulate(mod, 100, h=7.05, t_max=600.0, seed=1)
+    assert res.v_min[-1] == res.v.min() and res.v_mean[-1] == pytest.approx(res.v.mean(), rel=1e-12)
+    assert np.all(res.v_min <= res.v_mean)
+    back = res.metadata["reversing"]
+    first = int(np.flatnonzero(res.v_min < 0)[0])
+    assert back["first_t"] == res.t[first] and back["v_min"] == res.v_min.min() < 0
+    assert simulate(bind(idm(), {"a": 0.73}), 100, h=25.0, t_max=100.0, seed=1).metadata["reversing"] is None
+    out = tmp_path / "r.npz"
+    assert main(["simulate", str(idm().__file__), "--h", "7.05", "--set", "a=0.3", "--t-max", "600", "--seed", "1",
+                 "--out", str(out)]) == 0
+    line = capsys.readouterr().out
+    assert f"note: cars drove backwards (speed down to {back['v_min']:.4g} from t = {back['first_t']:g}" in line
+
+
+def test_a_checkpoint_without_the_lowest_speeds_resumes(tmp_path):
+    """A checkpoint of a runtime before v_min was recorded resumes: v_min is nan for its samples, then recorded (the
+    run's last periodic checkpoint, at t = 10 of 20, stands for one)."""
+    import json
+
+    from runtime import resume
+
+    ck, ring = tmp_path / "ck.npz", bind(idm(), {"a": 0.73})
+    whole = simulate(ring, 40, h=25.0, t_max=20.0, seed=3, checkpoint=ck, checkpoint_interval=10.0)
+    with np.load(ck) as data:
+        old = {k: data[k] for k in data.files if k != "v_min"}
+    np.savez(ck, **old)
+    done = json.loads(str(old["metadata"]))["done"]
+    res = resume(ck)
+    assert done == 10 and np.all(np.isnan(res.v_min[:done])) and np.array_equal(res.v_min[done:], whole.v_min[done:])
+    assert np.array_equal(res.h_max, whole.h_max) and np.array_equal(res.v, whole.v)
