@@ -155,6 +155,13 @@ def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
     bound.__dict__.update({k: v for k, v in vars(mod).items() if k not in ("__name__", "__doc__")})
     bound.__plain_module__ = plain
     bound.__dict__.update(constants)
+    if _lost_critical_point(plain, constants):
+        # the default's texts describe a critical point these values do not have (simulate --eps quoted its mKdV)
+        where = ", ".join(f"{k} = {v:g}" for k, v in chosen.items() if v != float(plain.PARAMETERS[k]))
+        bound.CRITICAL_KIND = "none"
+        bound.CRITICAL_REASON = (f"no critical point at {where} (constants() finds none near the default's; "
+                                 f"`python -m derive MODEL --set ...` there says why)")
+        bound.REDUCTION, bound.REDUCTION_REASON = "none", "no critical point at these parameter values"
     bound.MODEL = {**mod.MODEL, "parameters": {**mod.MODEL.get("parameters", {}), **chosen},
                    "bound_parameters": dict(chosen)}
     bound.PARAMETER_VALUES = tuple(chosen.values())
@@ -165,6 +172,12 @@ def bind(mod: ModuleType, values: dict[str, float] | None = None) -> ModuleType:
         if wrapped is not None:
             setattr(bound, name, wrapped)
     return bound
+
+
+def _lost_critical_point(plain: ModuleType, constants: dict) -> bool:
+    """A module with a critical point at its defaults (H_C finite) and none at the bound values."""
+    default, here = getattr(plain, "H_C", math.nan), constants.get("H_C", math.nan)
+    return hasattr(plain, "CRITICAL_REASON") and math.isfinite(default) and not math.isfinite(here)
 
 
 def _bound_kernel(obj, arguments: dict[str, float]):

@@ -8,6 +8,7 @@ chain, derive/traffic), and the IDM of Treiber, Hennecke & Helbing (2000) typed 
 
 from __future__ import annotations
 
+import math
 import re
 
 import mpmath
@@ -261,3 +262,37 @@ def test_idm_growth_rate_is_the_exact_ring_root_for_every_wavenumber(idm):
             expected = max(mpmath.re(r) for r in roots)
             assert idm.growth_rate(theta, x, *p) == pytest.approx(float(expected), rel=1e-9, abs=1e-15), (x, theta)
         assert (idm.growth_rate(1e-3, x, *p) > 0) == bool(idm.string_unstable(x, *p))
+
+
+BACKWARD_OV = '''from sympy import symbols, tanh
+h, dv, v, h_back = symbols("h dv v h_back", real=True)
+a, g, V1, V2, C1, C2, lc = symbols("a g V1 V2 C1 C2 lc", positive=True)
+def V(x):
+    return V1 + V2 * tanh(C1 * (x - lc) - C2)
+F = a * (V(h) - g * V(h_back) - v)
+parameters = {a: 2.0, g: 0.2, V1: 6.75, V2: 7.91, C1: 0.13, C2: 1.57, lc: 5}
+control = a
+'''
+
+
+def test_constants_lose_the_critical_point_where_the_uniform_flow_stops(tmp_path):
+    """A backward-looking OV law, F = a (V(h) - g V(h_back) - v): V_e = (1 - g) V, and the long-wave analysis gives
+    a_n = 2 V' (1 - g)^2 / (1 + g) at V's inflection h = lc + C2/C1. At g = 1.5, V_e = -V/2 < 0 there (no forward
+    flow; derive refuses a falling V_e): constants() gave a_c = 0.20566 with V_C nan; now every critical constant is
+    nan, as is a bound module's, whose texts say so (they quoted the default's mKdV)."""
+    from runtime import bind
+    from tests.support.laws import derived
+
+    mod = derived(tmp_path, "backward_ov", BACKWARD_OV)
+    p = mod.PARAMETERS
+    slope = p["V2"] * p["C1"]
+    for g in (0.05, 0.5, 0.9):
+        c = mod.constants(g=g)
+        assert c["H_C"] == pytest.approx(p["lc"] + p["C2"] / p["C1"], rel=1e-12)
+        assert c["CONTROL_C"] == pytest.approx(2 * slope * (1 - g) ** 2 / (1 + g), rel=1e-12)
+        assert c["V_C"] == pytest.approx((1 - g) * p["V1"], rel=1e-12)
+    lost = mod.constants(g=1.5)
+    assert all(math.isnan(lost[k]) for k in ("H_C", "CONTROL_C", "V_C"))
+    bound = bind(mod, {"g": 1.5})
+    assert bound.CRITICAL_KIND == bound.REDUCTION == "none" and "no critical point at g = 1.5" in bound.CRITICAL_REASON
+    assert mod.REDUCTION == "mKdV" and bind(mod, {"g": 0.5}).REDUCTION == "mKdV"

@@ -17,6 +17,7 @@ import runtime
 from runtime import SimulationError, UsageError, bind, load_generated
 from runtime.core.bound import kernel, parameter_values
 from runtime.law.simulate import simulate
+from tests.conftest import ROOT
 from tests.support.laws import WILSON_WARD, gov_law, idm
 
 N_CARS = 100
@@ -343,3 +344,11 @@ def test_a_checkpoint_without_the_lowest_speeds_resumes(tmp_path):
     res = resume(ck)
     assert done == 10 and np.all(np.isnan(res.v_min[:done])) and np.array_equal(res.v_min[done:], whole.v_min[done:])
     assert np.array_equal(res.h_max, whole.h_max) and np.array_equal(res.v, whole.v)
+
+
+def test_eps_at_values_without_a_critical_point_says_so():
+    """OVRV at b = 5 > V'(h_c) is string stable for every a (a_n = 2 (V' - b) < 0): simulate --eps quoted the default
+    module's reason, which describes its mKdV point."""
+    bound = bind(load_generated(ROOT / "generated" / "ovrv.py"), {"b": 5.0})
+    with pytest.raises(SimulationError, match=r"the law has none \(no critical point at b = 5 \(constants\(\) finds"):
+        simulate(bound, 50, eps=0.1, t_max=10.0)
