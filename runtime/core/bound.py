@@ -91,6 +91,8 @@ def parse_settings(mod: ModuleType, settings: list[str] | dict | None) -> dict[s
         if key not in known:
             have = ", ".join(known) or "none: it is not a parametric model"
             raise UsageError(f"{name}: --set {key}: not a parameter of the model (its parameters: {have})")
+        if key in out:  # the last one was taken without a word (stability-map refused it)
+            raise UsageError(f"{name}: --set {key} is given twice; give each parameter one value")
         try:
             number = float(value)
         except (TypeError, ValueError):

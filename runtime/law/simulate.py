@@ -60,6 +60,11 @@ def critical_point(mod, eps: float):
                               "mean headway h instead")
     if not (isinstance(eps, int | float) and 0 <= eps < 1):
         raise SimulationError(f"{name}: eps must lie in [0, 1) (control = CONTROL_C (1 - CONTROL_SIDE eps^2)), got {eps!r}")
+    plain = getattr(mod, "__plain_module__", mod)
+    chosen = mod.MODEL.get("bound_parameters", {}).get(mod.CONTROL)
+    if chosen is not None and chosen != float(plain.PARAMETERS[mod.CONTROL]):  # eps replaced it without a word
+        raise SimulationError(f"{name}: eps sets the control {mod.CONTROL} (to CONTROL_C (1 - CONTROL_SIDE eps^2)), and "
+                              f"the model is bound at {mod.CONTROL} = {chosen:g}: give one of eps and --set {mod.CONTROL}")
     return bind(mod, {mod.CONTROL: control_at(mod, eps)}), float(mod.H_C)
 
 

@@ -352,3 +352,14 @@ def test_eps_at_values_without_a_critical_point_says_so():
     bound = bind(load_generated(ROOT / "generated" / "ovrv.py"), {"b": 5.0})
     with pytest.raises(SimulationError, match=r"the law has none \(no critical point at b = 5 \(constants\(\) finds"):
         simulate(bound, 50, eps=0.1, t_max=10.0)
+
+
+def test_eps_and_a_set_control_are_refused_together():
+    """--eps 0.1 --set a=0.5 ran at eps's a = 1.31756, the --set dropped without a word; --set twice took the last."""
+    from runtime.core.bound import parse_settings
+
+    with pytest.raises(SimulationError, match=r"^idm: eps sets the control a .* bound at a = 0.5: give one of eps"):
+        simulate(bind(idm(), {"a": 0.5}), 50, eps=0.1, t_max=10.0)
+    assert simulate(bind(idm(), {"b": 2.0}), 50, eps=0.1, t_max=10.0).metadata["model_parameters"]["b"] == 2.0
+    with pytest.raises(UsageError, match=r"^idm: --set a is given twice; give each parameter one value"):
+        parse_settings(idm(), ["a=1", "a=2"])
