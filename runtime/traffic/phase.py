@@ -30,7 +30,7 @@ import numpy as np
 
 from ..core.engine import Engine, check_backend
 from ..core.errors import UsageError
-from ..core.inputs import seed_value
+from ..core.inputs import integer, number, seed_value
 from ..core.loader import generated_sha256
 from ..core.outputs import check_output_folder
 from ..core.provenance import code_version
@@ -101,12 +101,18 @@ __all__ = [
 PHASE_VERSION = "phase 0.3"  # 0.3: constants.control_side; the branch's stop messages name the control
 
 
-def _check_inputs(mod, workers, scheduler, seed, a_values, a_fundamental, near_critical_eps=()) -> None:
-    """One-line errors for the engine's and the sweeps' arguments, the control values and the near-critical eps, before
-    anything is computed."""
+def _check_inputs(mod, workers, scheduler, sweep, a_values, a_fundamental, near_critical_eps=(), tol=TOL,
+                  m_max=8192) -> None:
+    """One-line errors for the engine's and the sweeps' arguments (their ring size, run length and seed), the
+    convergence tolerance and grid limit, the control values and the near-critical eps, before anything is computed
+    (a sweep of 2 cars was refused by its first task, after the binodal's 100 s; --tol 0 ran as if met)."""
     name, control = mod.MODEL["name"], control_name(mod)
     check_backend(workers, scheduler, name)
-    seed_value(name, seed, allow_none=False)
+    seed_value(name, sweep["seed"], allow_none=False)
+    integer(name, "the sweeps' ring size (--sweep-n)", sweep["n_cars"], 3, " (a ring needs a car ahead and behind)")
+    number(name, "the sweeps' run length (--sweep-t)", sweep["t_run"])
+    number(name, "the convergence tolerance (--tol)", tol)
+    integer(name, "m_max", m_max, 16, " (the largest grid of a resized wave)")
     given = [*(a_values or []), *([] if a_fundamental is None else [a_fundamental])]
     bad = [a for a in given if isinstance(a, bool) or not (isinstance(a, numbers.Real) and math.isfinite(a) and a > 0)]
     if bad:  # a drag, or a law's control: the jams are followed to it from the critical point
@@ -148,7 +154,7 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     require(mod, "phase-diagram", "a phase diagram (travelling waves)")
     name = mod.MODEL["name"]
     sweep = {"n_cars": SWEEP_N_CARS, "t_run": SWEEP_T_RUN, "seed": SWEEP_SEED, **(sweep or {})}
-    _check_inputs(mod, workers, scheduler, sweep["seed"], a_values, a_fundamental, near_critical_eps if checks else ())
+    _check_inputs(mod, workers, scheduler, sweep, a_values, a_fundamental, near_critical_eps if checks else (), tol, m_max)
     folder = check_output_folder(Path(out), name, not checks, force, record=RECORD, kind="phase diagram")
     a_fd = float(a_fundamental if a_fundamental is not None else relative_drag(mod, A_FUNDAMENTAL_OVER_AC))
     a_list = unstable_first(mod, {*(float(a) for a in (a_values or [relative_drag(mod, x) for x in DEFAULT_A_OVER_AC])), a_fd})

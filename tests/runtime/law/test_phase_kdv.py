@@ -156,4 +156,19 @@ def test_control_values_that_are_not_positive_are_refused_before_anything_runs(t
     with pytest.raises(UsageError, match=r"idm: phase-diagram needs positive finite values of a \(--a, --a-fundamental\), got "):
         P.phase_diagram(IDM, a_values, out=tmp_path / "pd", a_fundamental=a_fundamental, workers=0)
     assert not (tmp_path / "pd").exists()
-    P._check_inputs(IDM, 0, None, 0, [np.int64(1), np.float64(0.9)], None)  # numpy numbers are numbers
+    sweep = {"n_cars": 40, "t_run": 100.0, "seed": 0}
+    P._check_inputs(IDM, 0, None, sweep, [np.int64(1), np.float64(0.9)], None)  # numpy numbers are numbers
+
+
+@pytest.mark.parametrize("sweep, tol, message", [
+    ({"n_cars": 2}, 1e-6, r"the sweeps' ring size \(--sweep-n\) = 2: need an integer >= 3"),  # after 98 s of binodal
+    ({"t_run": 0.0}, 1e-6, r"the sweeps' run length \(--sweep-t\) must be a positive finite number"),
+    ({}, 0.0, r"the convergence tolerance \(--tol\) must be a positive finite number"),  # ran as if it were met
+    ({}, -1.0, r"the convergence tolerance \(--tol\) must be a positive finite number"),
+])
+def test_sweep_sizes_and_tolerance_are_refused_before_anything_runs(tmp_path, sweep, tol, message):
+    from runtime.core.errors import UsageError
+
+    with pytest.raises(UsageError, match=f"^idm: {message}"):
+        P.phase_diagram(IDM, None, out=tmp_path / "pd", sweep=sweep, tol=tol, workers=0)
+    assert not (tmp_path / "pd").exists()
