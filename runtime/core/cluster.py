@@ -24,6 +24,8 @@ import tempfile
 import threading
 import time
 
+from .errors import UsageError
+
 #: Seconds to wait for an external scheduler to answer.
 CONNECT_TIMEOUT = 10.0
 #: Seconds the engine waits for the client and the cluster to close after an interrupt (workers are killed first).
@@ -33,8 +35,8 @@ FORKSERVER_PRELOAD = ("dask", "distributed", "msgpack", "cloudpickle", "tornado"
                       "runtime.granular.run", "runtime.granular.ensemble")
 
 
-class EngineError(RuntimeError):
-    """The engine cannot run the job (an unreachable scheduler)."""
+class EngineError(UsageError):
+    """The engine cannot run the job (an unreachable scheduler: the user's address, so exit 2, not an internal error)."""
 
 
 class Slots:

@@ -130,9 +130,17 @@ def check_backend(workers, scheduler=None, name: str = "") -> int | None:
     prefix = f"{name}: " if name else ""
     if scheduler is not None and workers is not None:
         raise UsageError(f"{prefix}give workers (a local cluster) or scheduler (an existing one), not both")
-    if scheduler is not None and not isinstance(scheduler, str):
-        raise UsageError(f"{prefix}scheduler = {scheduler!r}: need an address such as tcp://host:8786")
+    if scheduler is not None and not (isinstance(scheduler, str) and _has_port(scheduler)):
+        # 'bogus' went to distributed, which took 20 s to say "missing port number" in an internal error's traceback
+        raise UsageError(f"{prefix}scheduler = {scheduler!r}: need an address with its port, such as tcp://host:8786")
     return workers
+
+
+def _has_port(address: str) -> bool:
+    """host:port, optionally after a protocol (tcp://, tls://, ws:// ...); an in-process address needs none."""
+    import re
+
+    return address.startswith("inproc://") or re.fullmatch(r"([a-z]+://)?(\[[^\]]+\]|[^:/\s]+):\d+/?", address) is not None
 
 
 def _is_numpy_integer(value) -> bool:

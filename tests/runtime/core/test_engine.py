@@ -255,9 +255,15 @@ def test_bad_arguments_are_refused(monkeypatch):
         run_tasks(engine_tasks.pid, [0], workers=2, scheduler="tcp://127.0.0.1:1")
     with pytest.raises(ValueError, match="on_error"):
         run_tasks(engine_tasks.pid, [0], on_error="ignore")
+    # distributed took 20 s to say "missing port number", as an internal error (exit 70) with a traceback
+    with pytest.raises(ValueError, match=r"scheduler = 'bogus': need an address with its port, such as tcp://host:8786"):
+        run_tasks(engine_tasks.pid, [0], scheduler="bogus")
     monkeypatch.setattr(cluster_module, "CONNECT_TIMEOUT", 1.0)
     with pytest.raises(engine_module.EngineError, match=r"cannot reach the Dask scheduler at tcp://127\.0\.0\.1:9"):
         run_tasks(engine_tasks.pid, [0, 1], scheduler="tcp://127.0.0.1:9")
+    from runtime.core.errors import UsageError
+
+    assert issubclass(engine_module.EngineError, UsageError)  # the user's address: exit 2, not an internal error (70)
 
 
 def _alive(procs: list[psutil.Process]) -> list[int]:
