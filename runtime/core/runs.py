@@ -34,6 +34,7 @@ from .bound import bind, parameter_values
 from .errors import Interrupted, UsageError
 from .loader import generated_sha256, load_generated
 from .progress import progress_bar
+from .provenance import code_version
 from .results import load_npz, save_npz
 
 #: At most this many site-steps per compiled call (~0.1 s): Python, and so a signal handler, runs between calls.
@@ -147,7 +148,7 @@ def result_metadata(mod: ModuleType, kind: str) -> dict:
     return {"kind": kind, "family": mod.MODEL.get("family"), "model": mod.MODEL["name"],
             "model_sha256": mod.MODEL["sha256"], "generated_file": Path(mod.__file__).name,
             "generated_sha256": generated_sha256(mod), "model_parameters": model_parameters(mod),
-            "runtime_version": __version__}
+            "runtime_version": __version__, "code_version": code_version()}
 
 
 def checkpoint_module(path: str | Path, run: Run, check_family: Callable[[ModuleType], None],
