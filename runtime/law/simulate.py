@@ -350,8 +350,15 @@ def _stopped(name: str, status: int, step: int, dt: float, car: int, x: np.ndarr
         return (f"{name}: collision at t = {step * dt:.6g} (step {step}): car {car} is at headway {gap:.6g} from car "
                 f"{(car + 1) % n} ahead, at or below the law's minimum {floor:g} (speed {u0 + w[car]:.6g}); a collision "
                 "of the model, or a numerical instability: a smaller dt tells them apart")
-    return (f"{name}: run stopped at t = {step * dt:.6g} (step {step}): car {car} has a non-finite value (a numerical "
-            "instability: try a smaller dt)")
+    gaps = headways(x, h)
+    finite = gaps[np.isfinite(gaps)]
+    closest = (f"; the ring's smallest finite headway then is {finite.min():.6g} (car {int(np.nanargmin(gaps))})"
+               if finite.size else "")
+    # the same stop at a quarter of the step is the law, not RK4 (Gipps' safe speed takes the square root of a
+    # negative number once cars overlap: that was called a numerical instability)
+    return (f"{name}: run stopped at t = {step * dt:.6g} (step {step}): car {car} has a non-finite value{closest}: F is "
+            "not finite there (outside the law's domain, e.g. cars closer than it allows) or RK4 is unstable (a "
+            "smaller dt tells them apart)")
 
 
 def describe(result: Result, path: Path) -> str:

@@ -363,3 +363,30 @@ def test_eps_and_a_set_control_are_refused_together():
     assert simulate(bind(idm(), {"b": 2.0}), 50, eps=0.1, t_max=10.0).metadata["model_parameters"]["b"] == 2.0
     with pytest.raises(UsageError, match=r"^idm: --set a is given twice; give each parameter one value"):
         parse_settings(idm(), ["a=1", "a=2"])
+
+
+GIPPS_PLAIN = '''from sympy import symbols, sqrt
+h, dv, v = symbols("h dv v", real=True)
+tau, b, T, l = symbols("tau b T l", positive=True)
+V_s = -b * T + sqrt(b**2 * T**2 + (v + dv)**2 + 2 * b * (h - l))
+F = (V_s - v) / tau
+parameters = {tau: 1.0, b: 3.0, T: 1.0, l: 6.5}
+control = tau
+'''
+
+
+def test_a_stop_outside_the_laws_domain_is_not_called_numerical(tmp_path):
+    """Gipps' safe speed at tau = 3: cars close in below l = 6.5 m and V_s takes the square root of a negative number;
+    a quarter of the step stops at the same time. It was "a numerical instability: try a smaller dt"."""
+    from tests.support.laws import derived
+
+    mod = bind(derived(tmp_path, "gipps_plain", GIPPS_PLAIN), {"tau": 3.0})
+    stops = []
+    for dt in (2.0**-4, 2.0**-6):
+        with pytest.raises(SimulationError, match=r"has a non-finite value; the ring's smallest finite headway then is "
+                                                  r"([\d.]+) \(car \d+\): F is not finite there \(outside the law's "
+                                                  r"domain.*\) or RK4 is unstable") as info:
+            simulate(mod, 50, h=20.0, t_max=300.0, seed=1, dt=dt)
+        stops.append(float(str(info.value).split("stopped at t = ")[1].split()[0]))
+        assert float(str(info.value).split("headway then is ")[1].split()[0]) < 6.5
+    assert stops[0] == pytest.approx(stops[1], abs=0.5)  # the law's, not the step's
