@@ -74,6 +74,9 @@ def seed_value(model: str, seed, allow_none: bool = True, error: type[UsageError
 
 def rk4_step(model: str, rate: float, rate_name: str, dt: float, error: type[UsageError] = UsageError) -> None:
     """Refuse a step beyond RK4's real-axis stability limit for a relaxation rate (the drag's eigenvalue -rate)."""
+    if not math.isfinite(rate):  # "use dt <= 0" was the advice (the IDM at a = 1e300)
+        raise error(f"{model}: {rate_name} is not finite ({rate!r}) at these parameter values: no time step is stable; "
+                    "check the parameters' magnitudes")
     if rate * dt > RK4_REAL_LIMIT:
         raise error(f"{model}: dt = {dt:g} is beyond RK4's stability limit for {rate_name} = {rate:.6g} "
                          f"({rate_name} dt = {rate * dt:.3g} > {RK4_REAL_LIMIT}): use dt <= {RK4_REAL_LIMIT / rate:.3g}")

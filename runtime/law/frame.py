@@ -70,8 +70,9 @@ def linear_rate(mod, h: float, u0: float) -> float:
     (e^(i theta) - 1)] (the generated acceleration_slopes); RK4 needs |lambda| dt within its stability limit."""
     f_h, f_dv, f_v, f_hb = (float(s) for s in kernel(mod, "acceleration_slopes")(h, 0.0, u0, h))
     z = np.exp(1j * _THETAS)
-    b = f_v + f_dv * (z - 1.0)
-    c = f_h * (z - 1.0) + f_hb * (1.0 - 1.0 / z)
-    root = np.sqrt(b * b + 4.0 * c)
-    rate = float(np.max(np.maximum(np.abs(0.5 * (b + root)), np.abs(0.5 * (b - root)))))
+    with np.errstate(all="ignore"):  # slopes of 1e300 (a parameter so large): an infinite rate, refused by the caller
+        b = f_v + f_dv * (z - 1.0)
+        c = f_h * (z - 1.0) + f_hb * (1.0 - 1.0 / z)
+        root = np.sqrt(b * b + 4.0 * c)
+        rate = float(np.max(np.maximum(np.abs(0.5 * (b + root)), np.abs(0.5 * (b - root)))))
     return rate if math.isfinite(rate) else math.inf

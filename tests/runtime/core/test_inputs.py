@@ -59,3 +59,11 @@ def test_whole_multiple_refuses_rather_than_rounds_and_names_the_choices():
 def test_every_check_raises_the_callers_error_type(check):
     with pytest.raises(NoisyRunError, match=r"^m: "):
         check(NoisyRunError)
+
+
+def test_an_infinite_rate_is_refused_without_impossible_advice():
+    """The IDM at a = 1e300: the fastest linear rate is inf, and the advice was "use dt <= 0"."""
+    with pytest.raises(UsageError, match=r"^m: the rate is not finite \(inf\) at these parameter values: no time step"):
+        inputs.rk4_step("m", float("inf"), "the rate", 0.0625)
+    with pytest.raises(UsageError, match=r"use dt <= 0\.279"):
+        inputs.rk4_step("m", 10.0, "the rate", 1.0)
