@@ -197,7 +197,9 @@ def phase_diagram(model, a_values=None, out: str | Path = "phase", a_fundamental
     h_grid = np.linspace(max(0.02 * scale, headway_floor(mod), min(p.h_jam for p in bn.points) - 0.3 * scale),
                          max(p.h_free for p in bn.points) + 0.5 * scale, 300)
     data = {
-        "binodal": [p.row() for p in bn.points],
+        # the cars' speed in the jam plateau (its uniform flow's; nan where a law has no positive one): not positive,
+        # the jam's cars drive backwards (the FVDM's Helbing-Tilch V < 0 at small headways), which the record says
+        "binodal": [{**p.row(), "speed_jam": float(flow_speed(mod, p.h_jam, p.a))} for p in bn.points],
         "spinodal": spinodal_curve(mod, h_grid),
         "fundamental": fd,
         "branch": {"stopped_by": bn.branch.stopped_by, "folds": bn.branch.folds, "collision": bn.collision,

@@ -51,6 +51,12 @@ def summary_markdown(data: dict) -> str:
         rings = ", ".join(str(r["N"]) for r in p["ladder"])
         lines.append(f"| {p['a'] / a_c:.3f} | {p['h_jam']:.10f} | {p['h_free']:.10f} | {p['v']:.8f} | "
                      f"{p['theory_h_jam']:.6f} | {p['theory_h_free']:.6f} | {rings} | {p['ladder'][-1]['p']} | {p['error']:.1e} |")
+    # speed_jam: the uniform flow's speed at the jam plateau; nan where a law has no positive one (its kernel's V_e)
+    backwards = [p for p in data["binodal"] if "speed_jam" in p and not p["speed_jam"] > 0]
+    if backwards:
+        where = ", ".join(f"{p['a'] / a_c:.3f} (h_jam = {p['h_jam']:.6g})" for p in backwards)
+        lines += ["", f"At {c}/{c}_c = {where} the jam plateau has no forward uniform flow (its speed V_e(h_jam) is "
+                  "not positive): the jam's cars stand or drive backwards there, which the law allows."]
     br = data["branch"]
     lines += ["", f"Branch (pseudo-arclength on {br['points'][0]['N']} cars, {len(br['points'])} points): stopped by "
               f"{br['stopped_by']}" + (f"; the smallest headway is 0 at {c} = {br['collision']['a']:.8g} = "

@@ -126,6 +126,7 @@ def test_cli_phase_diagram_of_a_law(law_files, paper_law, tmp_path, capsys):
     (point,) = data["binodal"]
     uv = P.binodal(GOV, [A_TABLE], tol=1e-6, a_stop=0.94 * GOV.A_C).points[0]
     assert (point["h_jam"], point["h_free"]) == pytest.approx((uv.h_jam, uv.h_free), abs=1e-6)
+    assert point["speed_jam"] == pytest.approx(float(P.flow_speed(GOV, point["h_jam"])), rel=1e-12) and point["speed_jam"] > 0
     meta = data["metadata"]
     assert meta["constants"]["family"] == "law" and meta["constants"]["control"] == "a"
     assert meta["constants"]["reduction"] == "mKdV" and meta["model"] == paper_law.MODEL["name"]

@@ -354,3 +354,34 @@ def test_output_folder_is_checked_before_computing(tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
         main(["phase-diagram", "ov_bando", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1", "--out", str(foreign)])
     assert stop.value.code == 2
+
+
+def test_a_jam_whose_cars_drive_backwards_is_named_in_the_summary():
+    """The shipped FVDM record (docs/phase/fvdm) has a jam at kappa = 0.30 kappa_c with h_jam = 6.766, where Helbing and
+    Tilch's V = V1 + V2 tanh(C1 (h - lc) - C2) = -0.15 m/s: the table showed it, nothing said so. The record now holds
+    each jam plateau's uniform-flow speed (speed_jam; nan where the law has no positive one), and the summary names the
+    jams without a forward flow."""
+    from runtime.core.loader import load_generated
+    from runtime.traffic.phase_record import summary_markdown
+    from runtime.traffic.phase_theory import flow_speed
+    from tests.conftest import ROOT
+
+    fvdm = load_generated(ROOT / "generated" / "fvdm.py")
+    data = json.loads((ROOT / "docs" / "phase" / "fvdm" / "phase_diagram.json").read_text(encoding="utf-8"))
+    p = fvdm.PARAMETERS
+    backwards = []
+    for row in data["binodal"]:
+        row["speed_jam"] = float(flow_speed(fvdm, row["h_jam"], row["a"]))
+        ve = p["V1"] + p["V2"] * math.tanh(p["C1"] * (row["h_jam"] - p["lc"]) - p["C2"])  # V_e = V, whatever kappa
+        if ve > 0:
+            assert row["speed_jam"] == pytest.approx(ve, rel=1e-12)
+        else:
+            assert math.isnan(row["speed_jam"])
+            backwards.append(row)
+    assert backwards
+    summary = summary_markdown(data)
+    assert "the jam plateau has no forward uniform flow (its speed V_e(h_jam) is not positive)" in summary
+    assert all(f"(h_jam = {r['h_jam']:.6g})" in summary for r in backwards)
+    for row in backwards:
+        row["speed_jam"] = 1.0
+    assert "no forward uniform flow" not in summary_markdown(data)
