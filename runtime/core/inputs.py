@@ -27,14 +27,16 @@ def number(model: str, name: str, value, *, minimum: str | None = "> 0", why: st
            error: type[UsageError] = UsageError) -> float:
     """value as a finite float, refused (``error``, one line) unless it is one and satisfies ``minimum``
     ("> 0", ">= 0", or None: any finite number); ``why`` is added to the message (what the value means)."""
-    try:
-        # a string or a bool is no number here (the command line parses its own): float("25") was taken, and the
-        # caller's own "25" then failed further on with Python's TypeError
-        x = float(value) if not isinstance(value, (str, bytes, bool)) else math.nan
-    except (TypeError, ValueError):
-        x = None
-    if x is None or isinstance(value, (str, bytes, bool)):
-        raise error(f"{model}: {name} must be a number, got {value!r}{why}") from None
+    # a string or a bool is no number here (the command line parses its own): float("25") was taken, and the
+    # caller's own "25" then failed further on with Python's TypeError
+    x = None
+    if not isinstance(value, (str, bytes, bool)):
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            pass
+    if x is None:
+        raise error(f"{model}: {name} must be a number, got {value!r}{why}")
     allowed = {"> 0": x > 0, ">= 0": x >= 0, None: True}[minimum]
     if not (math.isfinite(x) and allowed):
         kind = {"> 0": "a positive finite number", ">= 0": "a finite number >= 0", None: "a finite number"}[minimum]
