@@ -82,6 +82,7 @@ class Model:
     parameter_signs: dict[str, str] = field(default_factory=dict)
     family_name: str | None = None  # set on a fixed-value model made from a parametric one (see at)
     control: str | None = None  # a law's control parameter (family "law"; derive.law.load)
+    h_min: sp.Expr | None = None  # a law's declared minimum headway (its car length): at or below it cars collide
     linear_only: bool = False  # a law derived for its linear map only (``--linear-only``)
 
     @property
@@ -357,7 +358,7 @@ def refuse_misspelled_names(src: str, namespace: dict) -> None:
     """Refuse a top-level name that is a near miss of a setting the file does not define (h_c_gues, h_rnage,
     paramters): a misspelt setting would silently be ignored. The file's own helper names are free, a near miss of a
     setting that is defined too (parameters_si beside parameters) included."""
-    settings = SETTINGS + (("control",) if "F" in namespace else ())
+    settings = SETTINGS + (("control", "h_min") if "F" in namespace else ())
     absent = [k for k in settings if k not in namespace]
     for name in namespace:
         if name.startswith("_") or name in settings or isinstance(namespace[name], types.ModuleType | sp.Symbol):

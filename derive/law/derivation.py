@@ -74,7 +74,7 @@ class LawDerivation:
     full_slopes: list[sp.Expr]  # at any state
     neutral_closed: sp.Expr | None  # p_n(h, v, other parameters) where S gives it in closed form
     depends: bool  # V_e depends on the control
-    h_min: sp.Expr  # the law's singular headway (a parameter expression), or 0
+    h_min: sp.Expr  # the law's minimum headway: the declared h_min, else its singular headway, or 0
     critical: Critical
     constants: dict[str, mpmath.mpf]
     dispersion: tuple  # k_0..k_4 (mpc) of the slow root at the critical point (or at the default, none)
@@ -279,7 +279,7 @@ def derive_law(model: Model) -> LawDerivation:
         critical = find_critical(model, num)
         constants, dispersion = _constants(F, params, control, num, critical, eq)
         der = LawDerivation(model, F, params, control, eq, S, uniform_slopes, full_slopes(F), closed, depends,
-                            singular_headway(F, params, eq.domain[0]), critical, constants, dispersion, F.has(h_back),
+                            minimum_headway(model, F, params, eq), critical, constants, dispersion, F.has(h_back),
                             lower_branch=num.lower_branch)
         return _with_reduction(der)
 
@@ -348,6 +348,23 @@ def _with_reduction(der: LawDerivation) -> LawDerivation:
 def _no_reduction(der: LawDerivation, why: str) -> LawDerivation:
     return replace(der, reduction_kind="none", reduction_reason=f"no weakly nonlinear reduction: {why} (the linear theory "
                    "and the exact lattice still apply)")
+
+
+def minimum_headway(model: Model, F: sp.Expr, params: dict, eq: Equilibrium) -> sp.Expr:
+    """H_MIN, where cars have collided: the model file's ``h_min`` (a car length) where it gives one, else the singular
+    headway. A declared h_min below the singular headway (F undefined above it) or above the start of the uniform flow's
+    branch (a flow of collided cars) is refused."""
+    singular = singular_headway(F, params, eq.domain[0])
+    if model.h_min is None:
+        return singular
+    declared, floor = float(model.h_min.xreplace(params)), float(singular.xreplace(params))
+    if declared < floor:
+        raise ModelError(model.source, "h_min", f"= {declared:g} lies below the law's singular headway {floor:g}, where "
+                                                f"F is undefined: give h_min >= {floor:g}")
+    if declared > eq.domain[0]:
+        raise ModelError(model.source, "h_min", f"= {declared:g} lies above the headway where the law's uniform flow "
+                                                f"begins ({eq.domain[0]:.6g}): those flows would be of collided cars")
+    return model.h_min
 
 
 def singular_headway(F: sp.Expr, params: dict, low: float) -> sp.Expr:

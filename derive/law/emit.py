@@ -126,7 +126,8 @@ def render_module(der: LawDerivation, verification: dict[str, dict]) -> str:
         kernel("_extremum", [h, v, *P], [pw(derivative(S, h) + derivative(S, v) * ve1)],
                "S_h + S_v V_e': zero where the neutral curve has its extremum.", NJIT),
         kernel("_h_min", P, [der.h_min.xreplace(pargs) if der.h_min != 0 else sp.Float(0.0)],
-               "H_MIN: the law's singular headway (0 where it has none).", NJIT),
+               "H_MIN: the law's minimum headway (the model file's h_min, else its singular headway; 0 where it has "
+               "none).", NJIT),
     ]
     if eq.closed_form is not None:
         kernels.append(kernel("_speed_closed", [h, *P], [pw(eq.closed_form)], "V_e(h) in closed form.", NJIT))

@@ -71,7 +71,32 @@ def load_law(src: str, path: Path, raw: bytes, text: str, namespace: dict, conve
         parameter_ranges=ranges,
         parameter_signs=signs,
         control=control,
+        h_min=_declared_minimum(src, namespace, own, parameters, conversions),
     )
+
+
+def _declared_minimum(src: str, namespace: dict, own: dict, parameters: dict,
+                      conversions: list[Conversion]) -> sp.Expr | None:
+    """``h_min``: the headway at or below which cars have collided (a car length, an expression of the parameters),
+    for a law whose F is defined below it (an OV function of h - lc, Gipps' safe speed); None when not given."""
+    if "h_min" not in namespace:
+        return None
+    value = namespace["h_min"]
+    try:
+        expr = sp.sympify(value, strict=True)
+    except (sp.SympifyError, TypeError):
+        expr = None
+    if not isinstance(expr, sp.Expr):
+        raise ModelError(src, "h_min", f"must be a number or an expression of the parameters, got {value!r}")
+    expr = _exact_decimals(expr.xreplace(own), "h_min", conversions)
+    canonical = {parameter_symbol(name): default for name, default in parameters.items()}
+    extra = sorted(s.name for s in expr.free_symbols - set(canonical))
+    if extra:
+        raise ModelError(src, "h_min", f"may depend on the parameters only (a car length), not on {', '.join(extra)}")
+    at = expr.xreplace(canonical)
+    if not (at.is_number and at.is_finite and at.is_nonnegative):
+        raise ModelError(src, "h_min", f"must be a headway >= 0 at the defaults, got {value!r} = {at}")
+    return expr
 
 
 def _control(src: str, namespace: dict, parameters: dict) -> str:

@@ -12,7 +12,8 @@ from .emit import KINK_CONSTANTS, LAW_CONSTANTS, exported_constants, exported_kd
 
 _MEANING = {
     "H_C": "critical headway", "CONTROL_C": "control on the neutral curve at h_c", "V_C": "V_e(h_c)",
-    "H_MIN": "the law's singular headway (collision below it)", "H_LINEAR": "headway of the linear constants",
+    "H_MIN": "the law's minimum headway: h_min of the model file, else its singular headway (collision at or below it)",
+    "H_LINEAR": "headway of the linear constants",
     "C0": "V_e'(h): the kinematic wave speed (cars per unit time per unit headway)", "VE2": "V_e''(h)",
     "F_H": "dF/dh", "F_DV": "dF/d(dv)", "F_V": "dF/dv", "F_HB": "dF/d(h_back)",
 }

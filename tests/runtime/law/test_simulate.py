@@ -390,3 +390,16 @@ def test_a_stop_outside_the_laws_domain_is_not_called_numerical(tmp_path):
         stops.append(float(str(info.value).split("stopped at t = ")[1].split()[0]))
         assert float(str(info.value).split("headway then is ")[1].split()[0]) < 6.5
     assert stops[0] == pytest.approx(stops[1], abs=0.5)  # the law's, not the step's
+
+
+def test_a_declared_car_length_makes_the_overlap_a_collision(tmp_path):
+    """The same Gipps run with h_min = l in its model file: H_MIN = l (6.5 m; it follows l in constants() and bind),
+    and the run stops when a headway reaches it, as a collision naming the car and the time, before any square root
+    of a negative number."""
+    from tests.support.laws import derived
+
+    plain = derived(tmp_path, "gipps_car_length", GIPPS_PLAIN + "h_min = l\n")
+    assert plain.H_MIN == 6.5 and plain.constants(l=8.0)["H_MIN"] == 8.0 and bind(plain, {"l": 8.0}).H_MIN == 8.0
+    with pytest.raises(SimulationError, match=r"^gipps_car_length: collision at t = [\d.]+ \(step \d+\): car \d+ is at "
+                                              r"headway 6\.[0-4]\d* from car \d+ ahead, at or below the law's minimum 6\.5"):
+        simulate(bind(plain, {"tau": 3.0}), 50, h=20.0, t_max=300.0, seed=1)
