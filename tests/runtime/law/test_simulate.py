@@ -375,6 +375,7 @@ control = tau
 '''
 
 
+@pytest.mark.full  # two runs at two steps; the default tier has the same law's collision at its car length (below)
 def test_a_stop_outside_the_laws_domain_is_not_called_numerical(tmp_path):
     """Gipps' safe speed at tau = 3: cars close in below l = 6.5 m and V_s takes the square root of a negative number;
     a quarter of the step stops at the same time. It was "a numerical instability: try a smaller dt"."""
