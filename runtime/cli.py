@@ -322,8 +322,9 @@ def _keep_a_checkpoint(path: Path, force: bool) -> None:
         at = f" saved at t = {int(info['done']) * float(problem['sample_interval']):g} of {float(problem['t_max']):g}"
     except (KeyError, TypeError, ValueError):
         at = ""
-    raise UsageError(f"--checkpoint {path}: holds a run{at}; continue it with `python -m runtime resume {path} --out "
-                     "FILE.npz`, or pass --force to start over and replace it")
+    raise UsageError(f"--checkpoint {path}: holds a run{at} (an interrupted run, or a finished run's last periodic "
+                     f"save); continue it with `python -m runtime resume {path} --out FILE.npz`, or pass --force to "
+                     "start over and replace it")
 
 
 def _check_init(mod, init: str | None) -> None:

@@ -22,6 +22,8 @@ import inspect
 import math
 from types import ModuleType
 
+import numpy as np
+
 from .errors import UsageError
 
 #: what each sign a model's symbol may declare (the generated module's PARAMETER_SIGNS) requires of a value
@@ -40,7 +42,7 @@ def sign_violation(mod: ModuleType, name: str, value: float) -> str | None:
 def _number(mod: ModuleType, name: str, value) -> float:
     """A parameter value as a finite float, else a one-line UsageError naming the model and the parameter."""
     try:
-        x = float(value) if not isinstance(value, (bool, str, bytes)) else None
+        x = float(value) if not isinstance(value, (bool, np.bool_, str, bytes)) else None
     except (TypeError, ValueError):
         x = None
     if x is None:

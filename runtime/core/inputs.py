@@ -30,7 +30,7 @@ def number(model: str, name: str, value, *, minimum: str | None = "> 0", why: st
     # a string or a bool is no number here (the command line parses its own): float("25") was taken, and the
     # caller's own "25" then failed further on with Python's TypeError
     x = None
-    if not isinstance(value, (str, bytes, bool)):
+    if not isinstance(value, (str, bytes, bool, np.bool_)):
         try:
             x = float(value)
         except (TypeError, ValueError):

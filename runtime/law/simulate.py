@@ -284,8 +284,9 @@ def _initial_state(mod, problem: dict, state, rng: np.random.Generator) -> tuple
         if gaps[bad] <= problem["floor"]:  # else reported as a collision at the first step
             raise SimulationError(f"{name}: init 'perturbed': displacements of standard deviation {amplitude:g} put car "
                                   f"{bad} at headway {gaps[bad]:.6g} from car {(bad + 1) % n_cars} ahead, at or below the "
-                                  f"law's minimum {problem['floor']:g}, before the first step; give a smaller perturbation "
-                                  f"(the default is {PERTURBATION:g} h)")
+                                  f"law's minimum {problem['floor']:g}, before the first step; give a larger mean headway h, "
+                                  f"another seed, init 'uniform' or (Python) a smaller perturbation (the default is "
+                                  f"{PERTURBATION:g} h)")
         return x - x.mean(), np.zeros(n_cars)
     if state is None or len(state) != 2 or any(np.shape(s) != (n_cars,) for s in state):
         raise SimulationError(f"{name}: init 'state' needs state = (headways, speeds), two arrays of N = {n_cars} values")
@@ -336,8 +337,10 @@ def _reversing(v_min: np.ndarray, interval: float) -> dict | None:
     below = np.flatnonzero(v_min < 0.0)
     if below.size == 0:
         return None
+    recorded = int(np.count_nonzero(np.isfinite(v_min)))
     return {"first_t": float((below[0] + 1) * interval), "v_min": float(np.nanmin(v_min)),
-            "fraction_of_samples": float(below.size / np.count_nonzero(np.isfinite(v_min)))}
+            "fraction_of_samples": float(below.size / recorded), "samples_recorded": recorded,
+            "samples": int(v_min.size)}
 
 
 def _stopped(name: str, status: int, step: int, dt: float, car: int, x: np.ndarray, w: np.ndarray, h: float, u0: float,
@@ -369,6 +372,9 @@ def describe(result: Result, path: Path) -> str:
             f"{result.h_max[-1]:.6f}, h_min = {result.h_min[-1]:.6f} ({meta['wall_seconds']:.2f} s)")
     back = meta.get("reversing")
     if back:
+        unrecorded = back.get("samples", 0) - back.get("samples_recorded", 0)
+        of = (f"of the {back['samples_recorded']} samples recorded ({unrecorded} before a resumed checkpoint of an "
+              "older runtime are not)" if unrecorded else "of the samples")
         line += (f"; note: cars drove backwards (speed down to {back['v_min']:.4g} from t = {back['first_t']:g}, in "
-                 f"{100 * back['fraction_of_samples']:.3g} % of the samples): the law allows v < 0 there")
+                 f"{100 * back['fraction_of_samples']:.3g} % {of}): the law allows v < 0 there")
     return line

@@ -187,6 +187,7 @@ def test_idm_constants_at_other_values(idm):
     ("abc", "T = 'abc' is not a number"),  # float()'s own error, naming neither the model nor the parameter
     (None, "T = None is not a number"),
     (True, "T = True is not a number"),
+    (__import__("numpy").True_, "T = (np\\.)?True_? is not a number"),  # float(np.True_) is 1.0
     (float("nan"), "T = nan must be a finite number"),
 ])
 def test_constants_refuse_a_value_that_is_no_number_of_its_sign(idm, value, message):

@@ -16,6 +16,7 @@ from runtime.granular.run import NoisyRunError
     (-1e-300, ">= 0", "must be a finite number >= 0"), (float("nan"), None, "must be a finite number, got nan"),
     # a string or a bool is no number (float("25") was taken, and simulate's own "25" failed further on)
     ("0.5", "> 0", "dt must be a number, got '0.5'"), (True, "> 0", "dt must be a number, got True"),
+    (np.True_, "> 0", "dt must be a number, got "),
 ])
 def test_number_refuses(value, minimum, fragment):
     with pytest.raises(UsageError, match=r"^m: ") as err:

@@ -267,6 +267,7 @@ def test_refuses_a_model_of_another_family():
                                                # float()'s own errors, naming neither model nor parameter
                                                ({"a": "x"}, r"parameter a = 'x' is not a number"),
                                                ({"a": None}, r"parameter a = None is not a number"),
+                                               ({"a": np.True_}, r"parameter a = (np\.)?True_? is not a number"),
                                                # it said "must be positive"
                                                ({"a": float("nan")}, r"parameter a = nan must be a finite number")])
 def test_a_value_against_the_declared_sign_is_refused(values, match):
@@ -404,3 +405,12 @@ def test_a_declared_car_length_makes_the_overlap_a_collision(tmp_path):
     with pytest.raises(SimulationError, match=r"^gipps_car_length: collision at t = [\d.]+ \(step \d+\): car \d+ is at "
                                               r"headway 6\.[0-4]\d* from car \d+ ahead, at or below the law's minimum 6\.5"):
         simulate(bind(plain, {"tau": 3.0}), 50, h=20.0, t_max=300.0, seed=1)
+
+
+def test_the_reversing_share_counts_the_recorded_samples_only():
+    """A resumed checkpoint of an older runtime has no v_min for its first samples: the share is of those recorded."""
+    from runtime.law.simulate import _reversing
+
+    back = _reversing(np.array([np.nan, np.nan, -1.0, 1.0]), 2.0)
+    assert back == {"first_t": 6.0, "v_min": -1.0, "fraction_of_samples": 0.5, "samples_recorded": 2, "samples": 4}
+    assert _reversing(np.array([np.nan, 0.0, 1.0]), 1.0) is None
