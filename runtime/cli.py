@@ -27,16 +27,16 @@ from .core.errors import (
     UsageError,
 )
 from .core.signals import interruptible
+from .families import REGISTRY, entry_of, family_named, family_of, require
 
 # numpy, scipy, numba and dask are imported by the commands that use them, not here: `python -m runtime --help`
 # (and a refused argument) answers without them (tests/cli/test_cli_imports.py; benchmarks/bench_cli.py)
 
 PROG = "python -m runtime"
-#: The initial conditions of ``simulate --init`` (runtime.traffic.simulate.CLI_INITS, which imports scipy;
-#: a test holds the two equal).
-CLI_INITS = ("paper", "paper-exact", "uniform", "file", "continue", "travelling")
-#: Those of a law (runtime.law.simulate.CLI_INITS; a test holds the two equal).
-LAW_INITS = ("perturbed", "uniform")
+#: The initial conditions of ``simulate --init``, per family (runtime.families; the traffic ones are
+#: runtime.traffic.simulate.CLI_INITS, which imports scipy, the law's runtime.law.simulate.CLI_INITS: tests hold them equal).
+CLI_INITS = REGISTRY["traffic"].inits
+LAW_INITS = REGISTRY["law"].inits
 
 
 class _Parser(argparse.ArgumentParser):
@@ -303,8 +303,6 @@ def _simulate(args) -> int:
                           seed=args.seed, sample_interval=args.sample_interval, progress=True,
                           checkpoint=args.checkpoint, checkpoint_interval=args.checkpoint_interval, **given)
     path = result.save(out)
-    from .families import family_named
-
     print(family_named(result.metadata.get("family"), str(path)).describe(result, path))  # the family's own line
     return EXIT_OK
 
@@ -330,8 +328,8 @@ def _keep_a_checkpoint(path: Path, force: bool) -> None:
 def _check_init(mod, init: str | None) -> None:
     """--init must be one of the module's family's (argparse takes the union of the families'; the simulate of a
     family names its own API's inits, "state" among them, which the command line has no way to give)."""
-    inits = {"traffic": CLI_INITS, "law": LAW_INITS}.get(mod.MODEL.get("family"))
-    if init is not None and inits is not None and init not in inits:
+    inits = entry_of(mod).inits  # a family without a simulate (granular) has none: its refusal comes from simulate
+    if init is not None and inits and init not in inits:
         raise UsageError(f"{mod.MODEL.get('name')}: --init {init} is not an initial condition of a "
                          f"{mod.MODEL.get('family')} model; choose one of {', '.join(inits)}")
 
@@ -339,8 +337,6 @@ def _check_init(mod, init: str | None) -> None:
 def _simulator(mod):
     """The simulate of the module's family (runtime.families); the traffic one otherwise, which refuses the
     module and names the command that runs it."""
-    from .families import family_of
-
     simulate = getattr(family_of(mod), "simulate", None)
     if simulate is None:
         from .traffic.simulate import simulate
@@ -357,7 +353,6 @@ def _validate(args) -> int:
 
 def _spectrum(args) -> int:
     from .core.outputs import check_output_file
-    from .families import require
     from .granular.ensemble import check_ensemble, run_ensemble
     from .granular.run import NoisySetup
     from .granular.validate import check_record, exponents

@@ -48,6 +48,7 @@ class RuntimeFamily:
     equation: str  # the lattice it integrates, for messages
     validate_options: tuple[str, ...] = ()  # keyword options of its validate beyond quick, out, progress, force
     flagged: dict[str, tuple[str, ...]] = field(default_factory=dict)  # names required when the module's flag is true
+    inits: tuple[str, ...] = ()  # the initial conditions its simulate takes from the command line (simulate --init)
 
     def implementation(self) -> ModuleType:
         """The family's package (validate, stepper_for, resume, describe, ...)."""
@@ -67,7 +68,8 @@ REGISTRY: dict[str, RuntimeFamily] = {
         "traffic", "runtime.traffic",
         (*_COMMON, "A_C", "AMPLITUDE", "GAMMA_STAR", "THETA_PLUS", "THETA_MINUS", "RELAX_C", "RELAX_WIDTH", "V", "site",
          "site_slopes", "coexistence_curve", "kink_profile", "kink_headway", "jam_velocity", "relaxation_rate"),
-        ("simulate", "validate", "sweep", "phase-diagram"), "the traffic lattice (eq. rOV2)"),
+        ("simulate", "validate", "sweep", "phase-diagram"), "the traffic lattice (eq. rOV2)",
+        inits=("paper", "paper-exact", "uniform", "file", "continue", "travelling")),
     "granular": RuntimeFamily(
         "granular", "runtime.granular",
         (*_COMMON, "T_C", "ZETA", "phi", "bond", "force", "SHARED_TANH", "scaled_variables"),
@@ -79,7 +81,8 @@ REGISTRY: dict[str, RuntimeFamily] = {
     "law": RuntimeFamily(
         "law", "runtime.law",
         ("MODEL", "FAST", "PARAMETERS", "CONTROL", "H_MIN", "acceleration", "acceleration_slopes", "equilibrium_speed"),
-        ("simulate", "stability-map", "phase-diagram"), "a car-following law x_n'' = F(h, dv, v, h_back)"),
+        ("simulate", "stability-map", "phase-diagram"), "a car-following law x_n'' = F(h, dv, v, h_back)",
+        inits=("perturbed", "uniform")),
 }
 #: What the law family's analysis commands read beyond its contract (runtime.law: stability-map, travelling
 #: waves, phase-diagram): the linear theory of the generated module (issue 19 item 2); refused by name when missing.

@@ -44,8 +44,9 @@ def test_help_imports_no_heavy_package(package, argv):
 
 
 def test_the_cli_lists_the_simulators_initial_conditions():
-    """runtime.cli keeps its own copy of the --init choices (the simulator's module imports scipy)."""
-    from runtime.cli import CLI_INITS
+    """The family registry keeps its own copy of the --init choices (the simulators' modules import scipy)."""
+    from runtime.cli import CLI_INITS, LAW_INITS
+    from runtime.law.simulate import CLI_INITS as LAW_SIMULATOR_INITS
     from runtime.traffic.simulate import CLI_INITS as SIMULATOR_INITS
 
-    assert CLI_INITS == SIMULATOR_INITS
+    assert CLI_INITS == SIMULATOR_INITS and LAW_INITS == LAW_SIMULATOR_INITS
