@@ -22,9 +22,8 @@ import inspect
 import math
 from types import ModuleType
 
-import numpy as np
-
 from .errors import UsageError
+from .inputs import as_float
 
 #: what each sign a model's symbol may declare (the generated module's PARAMETER_SIGNS) requires of a value
 SIGN_TESTS = {"positive": lambda x: x > 0, "negative": lambda x: x < 0, "nonnegative": lambda x: x >= 0,
@@ -41,10 +40,7 @@ def sign_violation(mod: ModuleType, name: str, value: float) -> str | None:
 
 def _number(mod: ModuleType, name: str, value) -> float:
     """A parameter value as a finite float, else a one-line UsageError naming the model and the parameter."""
-    try:
-        x = float(value) if not isinstance(value, (bool, np.bool_, str, bytes)) else None
-    except (TypeError, ValueError):
-        x = None
+    x = as_float(value)
     if x is None:
         raise UsageError(f"{mod.MODEL.get('name')}: parameter {name} = {value!r} is not a number")
     if not math.isfinite(x):

@@ -23,18 +23,22 @@ from .errors import UsageError
 RK4_REAL_LIMIT = 2.785
 
 
+def as_float(value) -> float | None:
+    """value as a float, or None where it is no number: a string or a bool (numpy's too) is none here (the command line
+    parses its own; float("25") was taken, and the caller's own "25" then failed further on with Python's TypeError)."""
+    if isinstance(value, (str, bytes, bool, np.bool_)):
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
 def number(model: str, name: str, value, *, minimum: str | None = "> 0", why: str = "",
            error: type[UsageError] = UsageError) -> float:
     """value as a finite float, refused (``error``, one line) unless it is one and satisfies ``minimum``
     ("> 0", ">= 0", or None: any finite number); ``why`` is added to the message (what the value means)."""
-    # a string or a bool is no number here (the command line parses its own): float("25") was taken, and the
-    # caller's own "25" then failed further on with Python's TypeError
-    x = None
-    if not isinstance(value, (str, bytes, bool, np.bool_)):
-        try:
-            x = float(value)
-        except (TypeError, ValueError):
-            pass
+    x = as_float(value)
     if x is None:
         raise error(f"{model}: {name} must be a number, got {value!r}{why}")
     allowed = {"> 0": x > 0, ">= 0": x >= 0, None: True}[minimum]
