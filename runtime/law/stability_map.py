@@ -222,12 +222,11 @@ def _edge(pt: _Point, bad: float, good: float) -> float:
     return good
 
 
-def _equilibrium_grid(pt: _Point, hs: np.ndarray) -> np.ndarray:
-    """The scan's headways moved inside the headways that have an equilibrium speed: where the range begins
-    (or ends) without one (e.g. the IDM below s0 + l), the grid is spread anew from the edge of that domain,
-    so no interval end hides between the edge and the next grid point. Holes inside stay (classified
+def _equilibrium_grid(pt: _Point, hs: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """The scan's headways (ok: where they have an equilibrium speed) moved inside the headways that have one: where
+    the range begins (or ends) without one (e.g. the IDM below s0 + l), the grid is spread anew from the edge of that
+    domain, so no interval end hides between the edge and the next grid point. Holes inside stay (classified
     no_equilibrium)."""
-    ok = np.isfinite([pt.speed(h) for h in hs])
     if ok.all() or not ok.any():
         return hs
     first, last = int(np.argmax(ok)), len(ok) - 1 - int(np.argmax(ok[::-1]))
@@ -270,10 +269,11 @@ def point_map(path: str, bound: dict, hs: list[float], values: tuple[float, ...]
     mod = bind(load_generated(path), bound) if bound else load_generated(path)
     pt = _Point(mod, tuple(values))
     scan = np.asarray(hs, dtype=float)
-    hs_arr = _equilibrium_grid(pt, scan)
-    ok = np.isfinite([pt.speed(h) for h in hs_arr])
+    on_scan = np.isfinite([pt.speed(h) for h in scan])
+    hs_arr = _equilibrium_grid(pt, scan, on_scan)
+    ok = on_scan if hs_arr is scan else np.isfinite([pt.speed(h) for h in hs_arr])
     # the scan's own headways without an equilibrium too: the grid moved inside the domain no longer holds them
-    without = sorted({float(h) for h in scan if not math.isfinite(pt.speed(h))}
+    without = sorted({float(h) for h, good in zip(scan, on_scan, strict=True) if not good}
                      | {float(h) for h, good in zip(hs_arr, ok, strict=True) if not good})
     rates = np.array([pt.rate(h) if good else math.nan for h, good in zip(hs_arr, ok, strict=True)])
     unstable = ok & (rates > 0)
